@@ -1,0 +1,195 @@
+//! The pipeline: tile library + config + seed → [`Terrain`].
+//!
+//! [`Generator`] does the seed-independent work once (validating the config, computing edge
+//! labels and rules, resolving weights, fixed cells and the border), so batch generation pays
+//! it only once; [`generate`] is the one-call form.
+
+use glam::Vec2;
+
+use crate::config::Config;
+use crate::connectivity::Connectivity;
+use crate::error::{Error, Result};
+use crate::overhangs::add_overhangs;
+use crate::rng;
+use crate::terrain::{ground_solids, Terrain, TerrainStats, TileGrid};
+use crate::tiles::TileLibrary;
+use crate::wfc::{self, Problem};
+
+/// Prepared generation for one library and config; call [`Generator::generate`] per seed.
+#[derive(Debug, Clone)]
+pub struct Generator<'a> {
+    library: &'a TileLibrary,
+    config: Config,
+    connectivity: Connectivity,
+    weights: Vec<f64>,
+    restrictions: Vec<(usize, Vec<usize>)>,
+    spawn_cell: Option<(usize, usize)>,
+}
+
+impl<'a> Generator<'a> {
+    /// Validates `config` against `library` and prepares the solver rules.
+    pub fn new(library: &'a TileLibrary, config: &Config) -> Result<Self> {
+        config.validate()?;
+        let (lo, _) = library.height_range();
+        if lo <= config.ground_bottom + 0.01 {
+            return Err(Error::config(
+                "ground_bottom",
+                config.ground_bottom,
+                &format!("a height below the lowest tile point {lo:.3} m by at least 0.01 m"),
+            ));
+        }
+        let connectivity = Connectivity::new(library, &config.connectivity, config.tile_size)?;
+        let (w, h) = config.grid;
+        let mut weights: Vec<f64> = library.tiles.iter().map(|t| t.weight).collect();
+        for (fam, wt) in &config.family_weights {
+            let tiles: Vec<usize> = library.family_tiles(fam).collect();
+            if tiles.is_empty() {
+                return Err(Error::config(
+                    "family_weights",
+                    fam,
+                    &format!(
+                        "a family of the tile library ({})",
+                        library
+                            .families
+                            .iter()
+                            .map(|f| f.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
+            let n = tiles.len() as f64;
+            for t in tiles {
+                weights[t] = wt / n;
+            }
+        }
+        let find = |name: &str, context: &str| {
+            library.index_of(name).ok_or_else(|| Error::UnknownTile {
+                name: name.to_string(),
+                context: context.to_string(),
+                count: library.len(),
+            })
+        };
+        for (name, wt) in &config.tile_weights {
+            weights[find(name, "tile_weights")?] = *wt;
+        }
+        if weights.iter().all(|&w| w == 0.0) {
+            return Err(Error::EmptyTileSet(
+                "every tile has weight 0 (family_weights / tile_weights)".into(),
+            ));
+        }
+        let mut restrictions: Vec<(usize, Vec<usize>)> = Vec::new();
+        let mut spawn_cell = None;
+        if let Some(name) = &config.spawn {
+            let t = find(name, "spawn")?;
+            let cell = (0, h / 2);
+            spawn_cell = Some(cell);
+            restrictions.push((cell.1 * w + cell.0, vec![t]));
+        }
+        for f in &config.fixed {
+            let t = find(&f.tile, &format!("fixed cell ({}, {})", f.x, f.y))?;
+            restrictions.push((f.y * w + f.x, vec![t]));
+        }
+        if let Some(level) = config.border {
+            for d in 0..4 {
+                let allowed = connectivity.tiles_flat_on_side(d, level);
+                if allowed.is_empty() {
+                    return Err(Error::EmptyTileSet(format!(
+                        "no tile has a side flat at the border height {level} m"
+                    )));
+                }
+                let cells: Vec<usize> = match d {
+                    0 => (0..h).map(|y| y * w + w - 1).collect(),
+                    1 => (0..w).map(|x| (h - 1) * w + x).collect(),
+                    2 => (0..h).map(|y| y * w).collect(),
+                    _ => (0..w).collect(),
+                };
+                restrictions.extend(cells.into_iter().map(|c| (c, allowed.clone())));
+            }
+        }
+        Ok(Generator {
+            library,
+            config: config.clone(),
+            connectivity,
+            weights,
+            restrictions,
+            spawn_cell,
+        })
+    }
+
+    /// The config in use.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The edge labels and rules in use.
+    pub fn connectivity(&self) -> &Connectivity {
+        &self.connectivity
+    }
+
+    /// Solves only the tile grid for `seed`.
+    pub fn solve_grid(&self, seed: u64) -> Result<wfc::Solution> {
+        let (w, h) = self.config.grid;
+        let problem = Problem {
+            rules: &self.connectivity.rules,
+            width: w,
+            height: h,
+            weights: self.weights.clone(),
+            restrictions: self.restrictions.clone(),
+        };
+        Ok(wfc::solve(&problem, seed, &self.config.wfc)?)
+    }
+
+    /// Generates the terrain for `seed`: solve, assemble the ground, add overhangs.
+    pub fn generate(&self, seed: u64) -> Result<Terrain> {
+        let solution = self.solve_grid(seed)?;
+        let (w, _) = self.config.grid;
+        let s = self.config.tile_size as f32;
+        let grid = TileGrid {
+            width: solution.width,
+            height: solution.height,
+            tile_size: s,
+            names: solution
+                .tiles
+                .iter()
+                .map(|&t| self.library.tiles[t].name.clone())
+                .collect(),
+            tiles: solution.tiles,
+        };
+        let bottom = self.config.ground_bottom as f32;
+        let solids = ground_solids(self.library, &grid, bottom);
+        // spawn area: the spawn tile, or the west column's middle tile when there is none
+        let (sx, sy) = self.spawn_cell.unwrap_or((0, grid.height / 2));
+        let _ = w;
+        let spawn_min = Vec2::new(sx as f32, sy as f32) * s;
+        let mut terrain = Terrain {
+            seed,
+            grid,
+            solids,
+            overhangs: Vec::new(),
+            spawn: [spawn_min, spawn_min + Vec2::splat(s)],
+            bottom,
+            stats: TerrainStats {
+                wfc: solution.stats,
+                ..Default::default()
+            },
+        };
+        if let Some(o) = &self.config.overhangs {
+            add_overhangs(&mut terrain, o, rng::derive(seed, &[rng::tag::OVERHANGS]));
+        }
+        Ok(terrain)
+    }
+}
+
+/// Generates one terrain from a library, a config and a seed.
+///
+/// ```
+/// use terraingen::{generate, Config, TileLibrary};
+/// let library = TileLibrary::default();
+/// let config = Config { grid: (4, 4), ..Config::default() };
+/// let terrain = generate(&library, &config, 3).unwrap();
+/// assert_eq!(terrain.grid.tiles.len(), 16);
+/// ```
+pub fn generate(library: &TileLibrary, config: &Config, seed: u64) -> Result<Terrain> {
+    Generator::new(library, config)?.generate(seed)
+}

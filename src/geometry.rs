@@ -1,0 +1,104 @@
+//! Small 2D polygon helpers shared by the stages that reason about footprints: convex hulls,
+//! convex clipping and areas.
+
+use glam::Vec2;
+
+/// Signed area of a polygon (positive when counter-clockwise).
+pub fn area(poly: &[Vec2]) -> f32 {
+    let n = poly.len();
+    (0..n).map(|i| poly[i].perp_dot(poly[(i + 1) % n])).sum::<f32>() * 0.5
+}
+
+/// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
+pub fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
+    let mut pts: Vec<Vec2> = points.to_vec();
+    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    pts.dedup_by(|a, b| (*a - *b).length_squared() < 1e-12);
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: Vec2, a: Vec2, b: Vec2| (a - o).perp_dot(b - o);
+    let mut hull: Vec<Vec2> = Vec::with_capacity(pts.len() * 2);
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &p in iter {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 1e-9 {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// Clips `subject` by the convex counter-clockwise polygon `clip` (Sutherland–Hodgman).
+pub fn clip_convex(subject: &[Vec2], clip: &[Vec2]) -> Vec<Vec2> {
+    let mut out = subject.to_vec();
+    let n = clip.len();
+    for i in 0..n {
+        if out.is_empty() {
+            break;
+        }
+        let (a, b) = (clip[i], clip[(i + 1) % n]);
+        let inside = |p: Vec2| (b - a).perp_dot(p - a) >= 0.0;
+        let input = std::mem::take(&mut out);
+        let m = input.len();
+        for k in 0..m {
+            let (p, q) = (input[k], input[(k + 1) % m]);
+            let (ip, iq) = (inside(p), inside(q));
+            if ip {
+                out.push(p);
+            }
+            if ip != iq {
+                let dp = (b - a).perp_dot(p - a);
+                let dq = (b - a).perp_dot(q - a);
+                out.push(p + (q - p) * (dp / (dp - dq)));
+            }
+        }
+    }
+    out
+}
+
+/// The axis-aligned rectangle `[min, max]` as a counter-clockwise polygon.
+pub fn rect(min: Vec2, max: Vec2) -> [Vec2; 4] {
+    [min, Vec2::new(max.x, min.y), max, Vec2::new(min.x, max.y)]
+}
+
+/// Whether `p` lies inside the convex counter-clockwise polygon (boundary included).
+pub fn contains_convex(poly: &[Vec2], p: Vec2) -> bool {
+    let n = poly.len();
+    (0..n).all(|i| (poly[(i + 1) % n] - poly[i]).perp_dot(p - poly[i]) >= -1e-6)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hull_clip_and_area() {
+        let pts = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(2.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(2.0, 2.0),
+            Vec2::new(0.0, 2.0),
+            Vec2::new(1.0, 0.0),
+        ];
+        let h = convex_hull(&pts);
+        assert_eq!(h.len(), 4);
+        assert!((area(&h) - 4.0).abs() < 1e-6);
+        let r = rect(Vec2::new(1.0, 1.0), Vec2::new(3.0, 3.0));
+        let c = clip_convex(&h, &r);
+        assert!((area(&c) - 1.0).abs() < 1e-6);
+        let far = rect(Vec2::new(5.0, 5.0), Vec2::new(6.0, 6.0));
+        assert!(area(&clip_convex(&h, &far)).abs() < 1e-9);
+        assert!(contains_convex(&h, Vec2::new(1.0, 1.5)));
+        assert!(!contains_convex(&h, Vec2::new(2.5, 1.0)));
+    }
+}

@@ -1,0 +1,56 @@
+//! # terraingen
+//!
+//! Procedural terrains for training and benchmarking legged robots in confined spaces: steps,
+//! stairs, ramps and rough ground solved by Wave Function Collapse over a library of 1570 tile
+//! types, with overhanging boxes, beams, tilted plates and narrow openings on top, after
+//! "Learning to walk in confined spaces using 3D representation" (Miki et al.).
+//!
+//! Data flows one way:
+//! [`tiles`] (RON families → [`TileLibrary`]) → [`connectivity`] (edge profiles → rules) →
+//! [`wfc`] (solved grid) → [`terrain`] (ground [`solid`]s) → [`overhangs`] → [`mesh`] →
+//! [`export`]. A [`Terrain`] is a list of closed, non-overlapping solids; meshes and every file
+//! format are derived from them.
+//!
+//! ```
+//! use terraingen::{generate, Config, TileLibrary};
+//! use terraingen::export::obj::{write_obj, ObjOptions};
+//!
+//! let library = TileLibrary::default();
+//! assert_eq!(library.len(), 1570);
+//! let config = Config { grid: (6, 6), ..Config::default() };
+//! let terrain = generate(&library, &config, 3)?;
+//! let mesh = terrain.to_mesh();
+//! let mut obj = Vec::new();
+//! write_obj(&mut obj, &mesh, ObjOptions::default(), &[])?;
+//! assert!(String::from_utf8(obj).unwrap().contains("o overhangs"));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! Coordinates are metres, Z up; tile `(x, y)` covers `[x·s, (x+1)·s] × [y·s, (y+1)·s]`.
+//! Library users who do not need the command-line tool depend on the crate with
+//! `default-features = false`.
+
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod connectivity;
+pub mod error;
+pub mod export;
+pub mod expr;
+pub mod generate;
+pub mod geometry;
+pub mod mesh;
+pub mod overhangs;
+pub mod rng;
+pub mod solid;
+pub mod terrain;
+pub mod tiles;
+pub mod wfc;
+
+pub use config::Config;
+pub use error::{Error, Result};
+pub use generate::{generate, Generator};
+pub use mesh::{TerrainMesh, TriMesh};
+pub use solid::{Shape, Solid, Tag};
+pub use terrain::{Overhang, OverhangKind, Terrain, TileGrid};
+pub use tiles::TileLibrary;

@@ -1,0 +1,215 @@
+//! Solids: the canonical geometry of a terrain.
+//!
+//! A terrain is a list of closed, non-overlapping solids, each tagged [`Tag::Ground`] or
+//! [`Tag::Overhang`]. Meshes, exports, voxel grids and physics colliders are all derived from
+//! these. Coordinates are metres, Z up, in `f32` glam types (the types parry3d and rapier3d use
+//! at their boundary).
+
+use glam::{Quat, Vec2, Vec3};
+use serde::Serialize;
+
+/// What a solid is part of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tag {
+    /// Walkable ground (tiles).
+    Ground,
+    /// Something hanging above the ground.
+    Overhang,
+}
+
+/// The shape of one solid.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum Shape {
+    /// A box, possibly rotated. Ground boxes are axis-aligned.
+    Cuboid {
+        /// Centre.
+        center: Vec3,
+        /// Half extents along the box's own axes.
+        half_extents: Vec3,
+        /// Orientation.
+        rotation: Quat,
+    },
+    /// A vertical prism over a convex footprint with a planar, possibly sloped, top
+    /// (ramps, wedges).
+    Prism {
+        /// Footprint vertices, counter-clockwise seen from above.
+        footprint: Vec<Vec2>,
+        /// Top height above each footprint vertex.
+        top: Vec<f32>,
+        /// Height of the flat bottom.
+        bottom: f32,
+    },
+    /// A block whose top is a triangulated height grid (rough ground): `(nx + 1) × (ny + 1)`
+    /// vertex heights, row-major, each cell split along its (i, j)–(i+1, j+1) diagonal.
+    Heightfield {
+        /// Minimum x, y corner.
+        origin: Vec2,
+        /// Cell size along x and y.
+        cell: Vec2,
+        /// Cells along x.
+        nx: usize,
+        /// Cells along y.
+        ny: usize,
+        /// Vertex heights.
+        heights: Vec<f32>,
+        /// Height of the flat bottom.
+        bottom: f32,
+    },
+}
+
+/// A closed solid with its tag.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Solid {
+    /// Ground or overhang.
+    pub tag: Tag,
+    /// Geometry.
+    pub shape: Shape,
+}
+
+/// An axis-aligned bounding box.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Aabb {
+    /// Minimum corner.
+    pub min: Vec3,
+    /// Maximum corner.
+    pub max: Vec3,
+}
+
+impl Aabb {
+    /// The empty box (grows with [`Aabb::union`]).
+    pub const EMPTY: Aabb = Aabb {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
+
+    /// Smallest box holding both.
+    pub fn union(self, o: Aabb) -> Aabb {
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+
+    /// Whether the boxes' interiors overlap in x and y.
+    pub fn overlaps_xy(&self, o: &Aabb) -> bool {
+        self.min.x < o.max.x && o.min.x < self.max.x && self.min.y < o.max.y && o.min.y < self.max.y
+    }
+}
+
+impl Shape {
+    /// The eight corners of a cuboid (bit 0: +x, bit 1: +y, bit 2: +z in its own frame).
+    pub fn cuboid_corners(center: Vec3, half: Vec3, rotation: Quat) -> [Vec3; 8] {
+        std::array::from_fn(|k| {
+            let s = Vec3::new(
+                if k & 1 != 0 { 1.0 } else { -1.0 },
+                if k & 2 != 0 { 1.0 } else { -1.0 },
+                if k & 4 != 0 { 1.0 } else { -1.0 },
+            );
+            center + rotation * (s * half)
+        })
+    }
+
+    /// An axis-aligned box from its minimum and maximum corners.
+    pub fn aligned_box(min: Vec3, max: Vec3) -> Shape {
+        Shape::Cuboid {
+            center: (min + max) * 0.5,
+            half_extents: (max - min) * 0.5,
+            rotation: Quat::IDENTITY,
+        }
+    }
+
+    /// Bounding box.
+    pub fn aabb(&self) -> Aabb {
+        match self {
+            Shape::Cuboid {
+                center,
+                half_extents,
+                rotation,
+            } => Shape::cuboid_corners(*center, *half_extents, *rotation)
+                .iter()
+                .fold(Aabb::EMPTY, |b, p| b.union(Aabb { min: *p, max: *p })),
+            Shape::Prism {
+                footprint,
+                top,
+                bottom,
+            } => {
+                let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+                for p in footprint {
+                    lo = lo.min(*p);
+                    hi = hi.max(*p);
+                }
+                let ztop = top.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                Aabb {
+                    min: lo.extend(*bottom),
+                    max: hi.extend(ztop),
+                }
+            }
+            Shape::Heightfield {
+                origin,
+                cell,
+                nx,
+                ny,
+                heights,
+                bottom,
+            } => {
+                let ztop = heights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                Aabb {
+                    min: origin.extend(*bottom),
+                    max: (*origin + *cell * Vec2::new(*nx as f32, *ny as f32)).extend(ztop),
+                }
+            }
+        }
+    }
+
+    /// Volume in cubic metres.
+    pub fn volume(&self) -> f32 {
+        match self {
+            Shape::Cuboid { half_extents, .. } => 8.0 * half_extents.x * half_extents.y * half_extents.z,
+            Shape::Prism {
+                footprint,
+                top,
+                bottom,
+            } => {
+                // fan triangulation from vertex 0: area times mean height of each triangle
+                (1..footprint.len() - 1)
+                    .map(|i| {
+                        let (a, b, c) = (footprint[0], footprint[i], footprint[i + 1]);
+                        let area = 0.5 * (b - a).perp_dot(c - a);
+                        area * ((top[0] + top[i] + top[i + 1]) / 3.0 - bottom)
+                    })
+                    .sum()
+            }
+            Shape::Heightfield {
+                cell,
+                nx,
+                heights,
+                ny,
+                bottom,
+                ..
+            } => {
+                let w = nx + 1;
+                let tri = 0.5 * cell.x * cell.y;
+                let mut v = 0.0;
+                for j in 0..*ny {
+                    for i in 0..*nx {
+                        let h = |a: usize, b: usize| heights[b * w + a] - bottom;
+                        v += tri * (h(i, j) + h(i + 1, j) + h(i + 1, j + 1)) / 3.0;
+                        v += tri * (h(i, j) + h(i + 1, j + 1) + h(i, j + 1)) / 3.0;
+                    }
+                }
+                v
+            }
+        }
+    }
+}
+
+impl Solid {
+    /// A ground solid.
+    pub fn ground(shape: Shape) -> Solid {
+        Solid {
+            tag: Tag::Ground,
+            shape,
+        }
+    }
+}

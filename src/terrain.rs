@@ -1,0 +1,268 @@
+//! The [`Terrain`] type, and assembly of ground solids from a solved tile grid.
+//!
+//! Tile `(x, y)` of the grid covers `[x·s, (x+1)·s] × [y·s, (y+1)·s]` for tile size `s`; the
+//! terrain's origin is its minimum x, y corner at height 0. Raster tiles become axis-aligned
+//! boxes (equal-height cells merged into rectangles), planar tiles become prisms, heightfield
+//! tiles become heightfield blocks; every ground solid reaches down to the same `bottom`, so
+//! neighbouring pieces meet face to face and never overlap.
+
+use glam::{Quat, Vec2, Vec3};
+use serde::Serialize;
+
+use crate::solid::{Aabb, Shape, Solid, Tag};
+use crate::tiles::{TileLibrary, TileShape};
+use crate::wfc::SolveStats;
+
+/// Which tile type stands in which cell.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TileGrid {
+    /// Cells along x.
+    pub width: usize,
+    /// Cells along y.
+    pub height: usize,
+    /// Tile size, metres.
+    pub tile_size: f32,
+    /// Library index per cell, row-major (`tiles[y * width + x]`).
+    pub tiles: Vec<usize>,
+    /// Tile name per cell, row-major.
+    pub names: Vec<String>,
+}
+
+impl TileGrid {
+    /// Number of distinct tile types used.
+    pub fn distinct(&self) -> usize {
+        let mut t = self.tiles.clone();
+        t.sort_unstable();
+        t.dedup();
+        t.len()
+    }
+}
+
+/// The kind of an overhang.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum OverhangKind {
+    /// A wide, thin, level slab.
+    Ceiling,
+    /// A long, narrow bar.
+    Beam,
+    /// A slab rolled and/or pitched.
+    TiltedPlate,
+    /// One of two slabs with a narrow opening between them.
+    OpeningPair,
+}
+
+/// One overhang as placed: a rotated box and how high it hangs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Overhang {
+    /// Kind.
+    pub kind: OverhangKind,
+    /// Box centre.
+    pub center: Vec3,
+    /// Full size along the box's own axes (length, width, thickness).
+    pub size: Vec3,
+    /// Orientation.
+    pub rotation: Quat,
+    /// Roll, pitch, yaw in radians (the rotation is yaw · pitch · roll).
+    pub rpy: Vec3,
+    /// Height of the box's lowest point above the highest ground under its footprint.
+    pub clearance: f32,
+    /// Index of its solid in [`Terrain::solids`].
+    pub solid: usize,
+    /// For an opening pair, the other box's index in [`Terrain::overhangs`].
+    pub partner: Option<usize>,
+}
+
+/// Counters from generation, for summaries and benchmarks.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct TerrainStats {
+    /// The WFC search.
+    pub wfc: SolveStats,
+    /// Overhang candidates rejected (overlap, bounds, passability).
+    pub overhangs_rejected: u32,
+    /// Whether the ground (before overhangs) connects the spawn area to the far side for the
+    /// configured robot; `None` when the passability check is off.
+    pub ground_passable: Option<bool>,
+}
+
+/// A generated terrain: solids plus what produced them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Terrain {
+    /// The seed it was generated from.
+    pub seed: u64,
+    /// The tile grid.
+    pub grid: TileGrid,
+    /// All solids: ground first (tile by tile, row-major), then overhangs.
+    pub solids: Vec<Solid>,
+    /// Overhang records, in placement order.
+    pub overhangs: Vec<Overhang>,
+    /// Spawn area (x, y minimum and maximum corner), on flat ground.
+    pub spawn: [Vec2; 2],
+    /// Height of the bottom of the ground.
+    pub bottom: f32,
+    /// Generation counters.
+    pub stats: TerrainStats,
+}
+
+impl Terrain {
+    /// Bounding box of all solids.
+    pub fn bounds(&self) -> Aabb {
+        self.solids
+            .iter()
+            .fold(Aabb::EMPTY, |b, s| b.union(s.shape.aabb()))
+    }
+
+    /// Extent of the tile grid in x and y, metres.
+    pub fn extent(&self) -> Vec2 {
+        Vec2::new(self.grid.width as f32, self.grid.height as f32) * self.grid.tile_size
+    }
+
+    /// The solids with tag `tag`.
+    pub fn solids_tagged(&self, tag: Tag) -> impl Iterator<Item = &Solid> {
+        self.solids.iter().filter(move |s| s.tag == tag)
+    }
+
+    /// Ground height at `(x, y)` from the tile grid (top surface of the ground, ignoring
+    /// overhangs); `None` outside the grid.
+    pub fn ground_height(&self, library: &TileLibrary, x: f32, y: f32) -> Option<f32> {
+        let s = self.grid.tile_size;
+        let (fx, fy) = (x / s, y / s);
+        if fx < 0.0 || fy < 0.0 {
+            return None;
+        }
+        let (i, j) = (fx as usize, fy as usize);
+        let (i, j) = (
+            if i == self.grid.width && fx == i as f32 { i - 1 } else { i },
+            if j == self.grid.height && fy == j as f32 { j - 1 } else { j },
+        );
+        if i >= self.grid.width || j >= self.grid.height {
+            return None;
+        }
+        let tile = &library.tiles[self.grid.tiles[j * self.grid.width + i]];
+        Some(tile.shape.top((fx - i as f32) as f64, (fy - j as f32) as f64) as f32)
+    }
+}
+
+/// Ground solids of one tile whose minimum corner is at `origin`.
+pub fn tile_solids(shape: &TileShape, origin: Vec2, size: f32, bottom: f32) -> Vec<Solid> {
+    match shape {
+        TileShape::Raster { n, heights } => merge_rectangles(*n, heights)
+            .into_iter()
+            .map(|(i0, j0, i1, j1, h)| {
+                let c = size / *n as f32;
+                let min = origin + Vec2::new(i0 as f32, j0 as f32) * c;
+                let max = origin + Vec2::new(i1 as f32, j1 as f32) * c;
+                Solid::ground(Shape::aligned_box(min.extend(bottom), max.extend(h as f32)))
+            })
+            .collect(),
+        TileShape::Planar { pieces } => pieces
+            .iter()
+            .map(|p| {
+                Solid::ground(Shape::Prism {
+                    footprint: p
+                        .footprint
+                        .iter()
+                        .map(|q| origin + Vec2::new(q[0] as f32, q[1] as f32) * size)
+                        .collect(),
+                    top: p.heights.iter().map(|&h| h as f32).collect(),
+                    bottom,
+                })
+            })
+            .collect(),
+        TileShape::Heightfield { n, heights } => vec![Solid::ground(Shape::Heightfield {
+            origin,
+            cell: Vec2::splat(size / *n as f32),
+            nx: *n,
+            ny: *n,
+            heights: heights.iter().map(|&h| h as f32).collect(),
+            bottom,
+        })],
+    }
+}
+
+/// Greedy merge of equal-height raster cells into rectangles `(i0, j0, i1, j1, height)`
+/// (half-open cell ranges), scanning rows from the minimum corner.
+fn merge_rectangles(n: usize, heights: &[f64]) -> Vec<(usize, usize, usize, usize, f64)> {
+    let mut used = vec![false; n * n];
+    let mut out = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            if used[j * n + i] {
+                continue;
+            }
+            let h = heights[j * n + i];
+            let same = |i: usize, j: usize| !used[j * n + i] && heights[j * n + i] == h;
+            let mut i1 = i + 1;
+            while i1 < n && same(i1, j) {
+                i1 += 1;
+            }
+            let mut j1 = j + 1;
+            while j1 < n && (i..i1).all(|k| same(k, j1)) {
+                j1 += 1;
+            }
+            for jj in j..j1 {
+                for ii in i..i1 {
+                    used[jj * n + ii] = true;
+                }
+            }
+            out.push((i, j, i1, j1, h));
+        }
+    }
+    out
+}
+
+/// Builds the ground solids of a whole grid (tiles row-major, each tile's solids in order).
+pub fn ground_solids(library: &TileLibrary, grid: &TileGrid, bottom: f32) -> Vec<Solid> {
+    use rayon::prelude::*;
+    let s = grid.tile_size;
+    (0..grid.tiles.len())
+        .into_par_iter()
+        .map(|k| {
+            let origin = Vec2::new((k % grid.width) as f32, (k / grid.width) as f32) * s;
+            tile_solids(&library.tiles[grid.tiles[k]].shape, origin, s, bottom)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+impl Overhang {
+    /// The overhang's solid shape.
+    pub fn shape(&self) -> Shape {
+        Shape::Cuboid {
+            center: self.center,
+            half_extents: self.size * 0.5,
+            rotation: self.rotation,
+        }
+    }
+}
+
+/// Tags of all solids, ground first: helper for summaries.
+pub fn count_tagged(solids: &[Solid], tag: Tag) -> usize {
+    solids.iter().filter(|s| s.tag == tag).count()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rectangles_cover_the_raster_exactly_once() {
+        let n = 6;
+        let heights: Vec<f64> = (0..n * n)
+            .map(|k| ((k % n) / 2 + (k / n) / 3) as f64 * 0.1)
+            .collect();
+        let rects = merge_rectangles(n, &heights);
+        let mut cover = vec![0; n * n];
+        for (i0, j0, i1, j1, h) in rects {
+            for j in j0..j1 {
+                for i in i0..i1 {
+                    cover[j * n + i] += 1;
+                    assert_eq!(heights[j * n + i], h);
+                }
+            }
+        }
+        assert!(cover.iter().all(|&c| c == 1));
+    }
+}

@@ -1,0 +1,687 @@
+//! Tile families (RON data) and the tile library they expand into.
+//!
+//! A *family* is one RON file (see `tiles/` in the repository, embedded in the binary at build
+//! time). It names parameters with lists of values, an optional `when` filter, the rotations
+//! (and optionally mirrors) to generate, and a ground rule written in the [`crate::expr`]
+//! language. Expanding every family over the cartesian product of its parameters, rotations and
+//! mirrors, and dropping geometric duplicates (e.g. rotations of a symmetric tile), gives the
+//! [`TileLibrary`]: a list of [`TileType`]s with stable names such as
+//! `stairs_n4_r0.15_h0.20_rot90`.
+//!
+//! ```ron
+//! Family(
+//!     name: "stairs",
+//!     description: "A straight flight of `treads` treads rising by `riser` toward +x.",
+//!     params: { "treads": [3, 4], "riser": [0.1, 0.15], "h": [0.0, 0.2] },
+//!     when: "h + riser * (treads - 1) <= 1.0",
+//!     label: "n{treads}_r{riser}_h{h}",
+//!     rotations: [0, 90, 180, 270],
+//!     ground: Raster(cells: 12, height: "h + riser * floor(u * treads)"),
+//! )
+//! ```
+
+pub mod shape;
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use rayon::prelude::*;
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+use crate::expr::Expr;
+pub use shape::{Piece, TileShape};
+
+/// One family as written in its RON file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Family")]
+pub struct FamilyDef {
+    /// Family name; also the first part of every tile name.
+    pub name: String,
+    /// What the family is, for `terraingen tiles`.
+    #[serde(default)]
+    pub description: String,
+    /// Parameter name → values. Every combination is expanded.
+    #[serde(default)]
+    pub params: BTreeMap<String, Vec<f64>>,
+    /// Optional filter over the parameters: combinations where it is 0 are skipped.
+    #[serde(default)]
+    pub when: Option<String>,
+    /// Tile-name middle part with `{param}` placeholders; default: `name{value}` per parameter.
+    #[serde(default)]
+    pub label: Option<String>,
+    /// Rotations to generate, degrees counter-clockwise (multiples of 90).
+    #[serde(default = "default_rotations")]
+    pub rotations: Vec<u32>,
+    /// Also generate the mirror image of every rotation.
+    #[serde(default)]
+    pub mirror: bool,
+    /// Relative frequency of the whole family in generated terrain (split evenly over its tiles).
+    #[serde(default = "one")]
+    pub weight: f64,
+    /// The ground rule.
+    pub ground: GroundDef,
+}
+
+fn default_rotations() -> Vec<u32> {
+    vec![0]
+}
+fn one() -> f64 {
+    1.0
+}
+
+/// How a family's ground is described.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum GroundDef {
+    /// Piecewise-constant: `height` evaluated at the centre of each of `cells × cells` cells.
+    /// Becomes boxes.
+    Raster {
+        /// Cells per side.
+        cells: usize,
+        /// Height expression over `u`, `v` and the parameters.
+        height: String,
+    },
+    /// Convex planar pieces; each piece's `height` is evaluated at its footprint vertices.
+    /// Becomes convex prisms.
+    Planar {
+        /// The pieces; their footprints must tile the unit square.
+        pieces: Vec<PieceDef>,
+    },
+    /// Smooth surface: `height` evaluated at the `(cells + 1)²` vertices. Becomes a heightfield
+    /// patch. Pin the border to a level (e.g. with `border(u, v)`) so the tile can connect.
+    Heightfield {
+        /// Cells per side.
+        cells: usize,
+        /// Height expression over `u`, `v` and the parameters.
+        height: String,
+    },
+}
+
+/// One convex piece of a [`GroundDef::Planar`] family.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Piece")]
+pub struct PieceDef {
+    /// Footprint vertices in tile units, counter-clockwise.
+    pub footprint: Vec<(f64, f64)>,
+    /// Height expression over `u`, `v` and the parameters, evaluated at each vertex.
+    pub height: String,
+}
+
+/// One tile type of the library.
+#[derive(Debug, Clone)]
+pub struct TileType {
+    /// Unique name, e.g. `stairs_n4_r0.15_h0.20_rot90`.
+    pub name: String,
+    /// Index of its family in [`TileLibrary::families`].
+    pub family: usize,
+    /// Parameter values it was expanded from (sorted by name).
+    pub params: Vec<(String, f64)>,
+    /// Rotation in degrees counter-clockwise.
+    pub rotation: u32,
+    /// Whether it is the mirror image.
+    pub mirrored: bool,
+    /// Selection weight (family weight divided by the family's tile count).
+    pub weight: f64,
+    /// Ground geometry in tile units.
+    pub shape: TileShape,
+}
+
+/// A family after expansion.
+#[derive(Debug, Clone)]
+pub struct Family {
+    /// Family name.
+    pub name: String,
+    /// Description from the RON file.
+    pub description: String,
+    /// The file it came from.
+    pub file: String,
+    /// Family weight.
+    pub weight: f64,
+    /// Number of distinct tile types it contributed.
+    pub count: usize,
+    /// Number of expanded variants dropped because their geometry equals an earlier tile.
+    pub duplicates: usize,
+}
+
+/// The expanded set of tile types that WFC draws from.
+#[derive(Debug, Clone)]
+pub struct TileLibrary {
+    /// Families in load order (files sorted by name).
+    pub families: Vec<Family>,
+    /// Tile types, grouped by family in load order.
+    pub tiles: Vec<TileType>,
+    by_name: HashMap<String, usize>,
+}
+
+mod embedded {
+    include!(concat!(env!("OUT_DIR"), "/default_tiles.rs"));
+}
+
+impl Default for TileLibrary {
+    /// The built-in library of exactly 1570 tile types, from the RON files under `tiles/`
+    /// embedded at build time.
+    fn default() -> Self {
+        let sources: Vec<(String, String)> = embedded::FILES
+            .iter()
+            .map(|(name, text)| (format!("<embedded tiles/{name}>"), text.to_string()))
+            .collect();
+        // The embedded files are tested; failing here is a build defect, not user input.
+        TileLibrary::from_sources(&sources).expect("the embedded tile library is valid")
+    }
+}
+
+impl TileLibrary {
+    /// Loads every `*.ron` file in `dir` (sorted by file name) as one family each.
+    pub fn load(dir: impl AsRef<Path>) -> Result<TileLibrary> {
+        let dir = dir.as_ref();
+        let read_err = |source| Error::Read {
+            path: dir.to_path_buf(),
+            source,
+        };
+        let mut files: Vec<_> = std::fs::read_dir(dir)
+            .map_err(read_err)?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            return Err(Error::EmptyTileSet(format!(
+                "{} has no *.ron family files",
+                dir.display()
+            )));
+        }
+        let sources = files
+            .iter()
+            .map(|p| {
+                std::fs::read_to_string(p)
+                    .map(|t| (p.display().to_string(), t))
+                    .map_err(|source| Error::Read {
+                        path: p.clone(),
+                        source,
+                    })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        TileLibrary::from_sources(&sources)
+    }
+
+    /// Builds a library from `(file name, RON text)` pairs, one family per file.
+    pub fn from_sources(sources: &[(String, String)]) -> Result<TileLibrary> {
+        let defs = sources
+            .iter()
+            .map(|(file, text)| {
+                crate::error::parse_ron::<FamilyDef>(text, file).map(|d| (file.clone(), d))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut seen_names: HashMap<&str, &str> = HashMap::new();
+        for (file, def) in &defs {
+            if let Some(prev) = seen_names.insert(&def.name, file) {
+                return Err(family_err(
+                    file,
+                    &def.name,
+                    format!("the family name is also used by {prev}; names must be unique"),
+                ));
+            }
+        }
+        let expanded = defs
+            .par_iter()
+            .map(|(file, def)| expand(file, def))
+            .collect::<Result<Vec<_>>>()?;
+
+        let mut families = Vec::new();
+        let mut tiles: Vec<TileType> = Vec::new();
+        let mut fingerprints: HashMap<Vec<i64>, usize> = HashMap::new();
+        for (fi, ((file, def), variants)) in defs.iter().zip(expanded).enumerate() {
+            let mut kept = Vec::new();
+            let mut duplicates = 0;
+            for (mut tile, fp) in variants {
+                if fingerprints.contains_key(&fp) {
+                    duplicates += 1;
+                    continue;
+                }
+                fingerprints.insert(fp, tiles.len() + kept.len());
+                tile.family = fi;
+                kept.push(tile);
+            }
+            let count = kept.len();
+            for t in &mut kept {
+                t.weight = def.weight / count.max(1) as f64;
+            }
+            tiles.extend(kept);
+            families.push(Family {
+                name: def.name.clone(),
+                description: def.description.clone(),
+                file: file.clone(),
+                weight: def.weight,
+                count,
+                duplicates,
+            });
+        }
+        if tiles.is_empty() {
+            return Err(Error::EmptyTileSet(
+                "the families expand to no tile (check their params and `when` filters)".into(),
+            ));
+        }
+        let mut by_name = HashMap::new();
+        for (i, t) in tiles.iter().enumerate() {
+            if by_name.insert(t.name.clone(), i).is_some() {
+                return Err(family_err(
+                    &families[t.family].file,
+                    &families[t.family].name,
+                    format!(
+                        "two different tiles are both named `{}`; add the distinguishing \
+                         parameters to `label`",
+                        t.name
+                    ),
+                ));
+            }
+        }
+        Ok(TileLibrary {
+            families,
+            tiles,
+            by_name,
+        })
+    }
+
+    /// Number of tile types.
+    pub fn len(&self) -> usize {
+        self.tiles.len()
+    }
+
+    /// True when the library has no tiles (never the case for a loaded library).
+    pub fn is_empty(&self) -> bool {
+        self.tiles.is_empty()
+    }
+
+    /// Index of the tile called `name`.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.by_name.get(name).copied()
+    }
+
+    /// Indices of the tiles of the family called `name`.
+    pub fn family_tiles(&self, name: &str) -> impl Iterator<Item = usize> + '_ {
+        let fam = self.families.iter().position(|f| f.name == name);
+        self.tiles
+            .iter()
+            .enumerate()
+            .filter(move |(_, t)| Some(t.family) == fam)
+            .map(|(i, _)| i)
+    }
+
+    /// Lowest and highest ground height over all tiles.
+    pub fn height_range(&self) -> (f64, f64) {
+        self.tiles.iter().map(|t| t.shape.height_range()).fold(
+            (f64::INFINITY, f64::NEG_INFINITY),
+            |(a, b), (lo, hi)| (a.min(lo), b.max(hi)),
+        )
+    }
+}
+
+fn family_err(file: &str, family: &str, message: String) -> Error {
+    Error::Family {
+        file: file.to_string(),
+        family: family.to_string(),
+        message,
+    }
+}
+
+/// Formats a parameter value for tile names: shortest form, at least two decimals for
+/// fractional values (`0.15`, `0.20`, `3`).
+fn fmt_value(x: f64) -> String {
+    if x.fract() == 0.0 && x.abs() < 1e9 {
+        format!("{}", x as i64)
+    } else {
+        let s = format!("{x:.3}");
+        let s = s.trim_end_matches('0');
+        if s.split('.').nth(1).is_some_and(|d| d.len() < 2) {
+            format!("{x:.2}")
+        } else {
+            s.to_string()
+        }
+    }
+}
+
+/// Expands one family into (tile, fingerprint) pairs, before cross-family de-duplication.
+fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
+    let err = |m: String| family_err(file, &def.name, m);
+    if def.name.is_empty()
+        || !def
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_')
+    {
+        return Err(err(format!(
+            "name `{}` must be non-empty and use only ASCII letters, digits and `_`",
+            def.name
+        )));
+    }
+    if !(def.weight.is_finite() && def.weight >= 0.0) {
+        return Err(err(format!(
+            "weight {} must be a finite number >= 0",
+            def.weight
+        )));
+    }
+    for r in &def.rotations {
+        if r % 90 != 0 || *r >= 360 {
+            return Err(err(format!(
+                "rotation {r} is not one of 0, 90, 180, 270"
+            )));
+        }
+    }
+    if def.rotations.is_empty() {
+        return Err(err("rotations is empty; use [0] for a single orientation".into()));
+    }
+    let names: Vec<&str> = def.params.keys().map(String::as_str).collect();
+    for (k, vals) in &def.params {
+        if ["u", "v", "pi"].contains(&k.as_str()) {
+            return Err(err(format!("parameter name `{k}` is reserved (u, v, pi)")));
+        }
+        if vals.is_empty() || vals.iter().any(|x| !x.is_finite()) {
+            return Err(err(format!(
+                "parameter `{k}` needs a non-empty list of finite numbers"
+            )));
+        }
+    }
+    let mut vars = vec!["u", "v"];
+    vars.extend(&names);
+    let parse = |what: &str, text: &str, vars: &[&str]| {
+        Expr::parse(text, vars).map_err(|e| err(format!("{what} `{text}`: {e}")))
+    };
+    let when = def
+        .when
+        .as_deref()
+        .map(|w| parse("when", w, &names))
+        .transpose()?;
+    enum Rule {
+        Raster(usize, Expr),
+        Planar(Vec<(Vec<[f64; 2]>, Expr)>),
+        Heightfield(usize, Expr),
+    }
+    let rule = match &def.ground {
+        GroundDef::Raster { cells, height } | GroundDef::Heightfield { cells, height } => {
+            if !(1..=256).contains(cells) {
+                return Err(err(format!("cells = {cells}: expected 1 to 256")));
+            }
+            let e = parse("height", height, &vars)?;
+            if matches!(def.ground, GroundDef::Raster { .. }) {
+                Rule::Raster(*cells, e)
+            } else {
+                Rule::Heightfield(*cells, e)
+            }
+        }
+        GroundDef::Planar { pieces } => {
+            if pieces.is_empty() {
+                return Err(err("Planar needs at least one piece".into()));
+            }
+            let mut out = Vec::new();
+            for (k, p) in pieces.iter().enumerate() {
+                let fp: Vec<[f64; 2]> = p.footprint.iter().map(|&(a, b)| [a, b]).collect();
+                check_footprint(&fp).map_err(|m| err(format!("piece {k}: {m}")))?;
+                out.push((fp, parse(&format!("piece {k} height"), &p.height, &vars)?));
+            }
+            let test = TileShape::Planar {
+                pieces: out
+                    .iter()
+                    .map(|(fp, _)| Piece {
+                        footprint: fp.clone(),
+                        heights: vec![0.0; fp.len()],
+                    })
+                    .collect(),
+            };
+            check_partition(&test).map_err(err)?;
+            Rule::Planar(out)
+        }
+    };
+
+    // cartesian product of parameter values, in name order
+    let mut combos: Vec<Vec<f64>> = vec![vec![]];
+    for vals in def.params.values() {
+        combos = combos
+            .into_iter()
+            .flat_map(|c| {
+                vals.iter().map(move |&x| {
+                    let mut c = c.clone();
+                    c.push(x);
+                    c
+                })
+            })
+            .collect();
+    }
+    let mut out = Vec::new();
+    for combo in combos {
+        if let Some(w) = &when {
+            if w.eval(&combo, 0) == 0.0 {
+                continue;
+            }
+        }
+        let label = tile_label(def, &names, &combo);
+        let base_name = if label.is_empty() {
+            def.name.clone()
+        } else {
+            format!("{}_{label}", def.name)
+        };
+        let seed = crate::rng::hash_str(&base_name);
+        let mut vals = vec![0.0, 0.0];
+        vals.extend(&combo);
+        let mut eval_at = |u: f64, v: f64, e: &Expr| {
+            vals[0] = u;
+            vals[1] = v;
+            e.eval(&vals, seed)
+        };
+        let shape = match &rule {
+            Rule::Raster(n, e) => TileShape::Raster {
+                n: *n,
+                heights: (0..n * n)
+                    .map(|k| {
+                        let (i, j) = (k % n, k / n);
+                        eval_at((i as f64 + 0.5) / *n as f64, (j as f64 + 0.5) / *n as f64, e)
+                    })
+                    .collect(),
+            },
+            Rule::Heightfield(n, e) => TileShape::Heightfield {
+                n: *n,
+                heights: (0..(n + 1) * (n + 1))
+                    .map(|k| {
+                        let (i, j) = (k % (n + 1), k / (n + 1));
+                        eval_at(i as f64 / *n as f64, j as f64 / *n as f64, e)
+                    })
+                    .collect(),
+            },
+            Rule::Planar(pieces) => TileShape::Planar {
+                pieces: pieces
+                    .iter()
+                    .map(|(fp, e)| Piece {
+                        footprint: fp.clone(),
+                        heights: fp.iter().map(|p| eval_at(p[0], p[1], e)).collect(),
+                    })
+                    .collect(),
+            },
+        };
+        check_heights(&shape).map_err(|m| err(format!("tile `{base_name}`: {m}")))?;
+        let multi = def.rotations.len() > 1 || def.mirror;
+        for &mirror in if def.mirror { &[false, true][..] } else { &[false][..] } {
+            let base = if mirror { shape.mirrored() } else { shape.clone() };
+            for &rot in &def.rotations {
+                let mut s = base.clone();
+                for _ in 0..rot / 90 {
+                    s = s.rotated90();
+                }
+                let mut name = base_name.clone();
+                if multi {
+                    name.push_str(&format!("_rot{rot}"));
+                }
+                if mirror {
+                    name.push_str("_mirror");
+                }
+                let fp = s.fingerprint();
+                out.push((
+                    TileType {
+                        name,
+                        family: 0,
+                        params: names
+                            .iter()
+                            .map(|n| n.to_string())
+                            .zip(combo.iter().copied())
+                            .collect(),
+                        rotation: rot,
+                        mirrored: mirror,
+                        weight: 0.0,
+                        shape: s,
+                    },
+                    fp,
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn tile_label(def: &FamilyDef, names: &[&str], combo: &[f64]) -> String {
+    match &def.label {
+        Some(pattern) => {
+            let mut s = pattern.clone();
+            for (n, v) in names.iter().zip(combo) {
+                s = s.replace(&format!("{{{n}}}"), &fmt_value(*v));
+            }
+            s
+        }
+        None => names
+            .iter()
+            .zip(combo)
+            .map(|(n, v)| format!("{n}{}", fmt_value(*v)))
+            .collect::<Vec<_>>()
+            .join("_"),
+    }
+}
+
+fn check_heights(shape: &TileShape) -> std::result::Result<(), String> {
+    let (lo, hi) = shape.height_range();
+    if !(lo.is_finite() && hi.is_finite()) {
+        return Err("the height expression gives NaN or infinity somewhere".into());
+    }
+    if lo < -0.45 || hi > 20.0 {
+        return Err(format!(
+            "heights range over [{lo:.3}, {hi:.3}] m; ground heights must lie in [-0.45, 20] m"
+        ));
+    }
+    if let TileShape::Planar { pieces } = shape {
+        for (k, p) in pieces.iter().enumerate() {
+            let [a, b, c] = p.plane();
+            for (q, h) in p.footprint.iter().zip(&p.heights) {
+                if (a * q[0] + b * q[1] + c - h).abs() > 1e-6 {
+                    return Err(format!(
+                        "piece {k}: the heights at its vertices do not lie on one plane"
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check_footprint(fp: &[[f64; 2]]) -> std::result::Result<(), String> {
+    if fp.len() < 3 {
+        return Err("a footprint needs at least 3 vertices".into());
+    }
+    if fp
+        .iter()
+        .any(|p| !(0.0..=1.0).contains(&p[0]) || !(0.0..=1.0).contains(&p[1]))
+    {
+        return Err("footprint vertices must lie in the unit square [0,1]²".into());
+    }
+    let n = fp.len();
+    for i in 0..n {
+        let (a, b, c) = (fp[i], fp[(i + 1) % n], fp[(i + 2) % n]);
+        let cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
+        if cross <= 1e-12 {
+            return Err(
+                "the footprint must be convex and counter-clockwise, with no repeated or \
+                 collinear vertices"
+                    .into(),
+            );
+        }
+    }
+    Ok(())
+}
+
+fn check_partition(shape: &TileShape) -> std::result::Result<(), String> {
+    let TileShape::Planar { pieces } = shape else {
+        return Ok(());
+    };
+    let area: f64 = pieces.iter().map(Piece::area).sum();
+    if (area - 1.0).abs() > 1e-9 {
+        return Err(format!(
+            "the piece footprints cover an area of {area:.6}; they must tile the unit square \
+             (area 1) without overlap"
+        ));
+    }
+    for j in 0..17 {
+        for i in 0..17 {
+            let p = [(i as f64 + 0.37) / 17.0, (j as f64 + 0.61) / 17.0];
+            let hits = pieces.iter().filter(|pc| pc.contains(p, -1e-9)).count();
+            if hits > 1 {
+                return Err(format!(
+                    "pieces overlap at ({:.3}, {:.3}); footprints must tile the unit square",
+                    p[0], p[1]
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lib(text: &str) -> Result<TileLibrary> {
+        TileLibrary::from_sources(&[("test.ron".into(), text.into())])
+    }
+
+    #[test]
+    fn value_formatting() {
+        assert_eq!(fmt_value(0.15), "0.15");
+        assert_eq!(fmt_value(0.2), "0.20");
+        assert_eq!(fmt_value(3.0), "3");
+        assert_eq!(fmt_value(0.125), "0.125");
+    }
+
+    #[test]
+    fn expansion_rotations_and_duplicates() {
+        let l = lib(r#"Family(name: "step", params: {"r": [0.1, 0.2]}, rotations: [0, 90, 180, 270],
+            ground: Raster(cells: 2, height: "if(u > 0.5, r, 0)"))"#)
+        .unwrap();
+        assert_eq!(l.len(), 8);
+        assert!(l.index_of("step_r0.10_rot90").is_some());
+        let l = lib(r#"Family(name: "flat", params: {"h": [0, 0.5]}, rotations: [0, 90, 180, 270],
+            ground: Raster(cells: 1, height: "h"))"#)
+        .unwrap();
+        assert_eq!(l.len(), 2, "rotations of a flat tile are duplicates");
+        assert_eq!(l.families[0].duplicates, 6);
+    }
+
+    #[test]
+    fn bad_families_name_the_problem() {
+        let e = lib("Family(name: \"x\", ground: Raster(cells: 2, height: \"u +\"))").unwrap_err();
+        assert!(e.to_string().contains("test.ron: family `x`: height `u +`"), "{e}");
+        let e = lib("Family(name: \"x\", colour: 3, ground: Raster(cells: 2, height: \"0\"))")
+            .unwrap_err();
+        let s = e.to_string();
+        assert!(s.starts_with("test.ron:1:") && s.contains("colour"), "{s}");
+        let e = lib("Family(name: \"x\",\n ground: Raster(cells: 2, height: \"0\")").unwrap_err();
+        assert!(e.to_string().starts_with("test.ron:2:"), "{e}");
+        let e = lib("Family(name: \"x\", rotations: [45], ground: Raster(cells: 2, height: \"0\"))")
+            .unwrap_err();
+        assert!(e.to_string().contains("rotation 45"), "{e}");
+        let e = lib("Family(name: \"x\", ground: Raster(cells: 2, height: \"-3\"))").unwrap_err();
+        assert!(e.to_string().contains("[-0.45, 20]"), "{e}");
+        let e = lib(r#"Family(name: "x", ground: Planar(pieces: [
+            Piece(footprint: [(0,0),(1,0),(1,1)], height: "0")]))"#)
+        .unwrap_err();
+        assert!(e.to_string().contains("area of 0.5"), "{e}");
+        let e = lib(r#"Family(name: "x", params: {"h": [0]}, when: "h > 1",
+            ground: Raster(cells: 1, height: "h"))"#)
+        .unwrap_err();
+        assert!(matches!(e, Error::EmptyTileSet(_)), "{e}");
+    }
+}

@@ -1,0 +1,337 @@
+//! The ground geometry of one tile type, in tile units.
+//!
+//! A tile covers the unit square `[0,1]²` (u along +x, v along +y); heights are in metres.
+//! Three shape kinds cover every family: a piecewise-constant [`TileShape::Raster`] (steps,
+//! stairs, platforms, pits, gaps, narrow paths), piecewise-planar [`TileShape::Planar`] convex
+//! pieces (ramps and ramp corners) and a smooth [`TileShape::Heightfield`] (rough ground). This
+//! module owns their top-surface queries, rotations and mirrors; turning them into world-space
+//! solids happens in [`crate::terrain`].
+
+/// A convex piece of planar ground: footprint polygon (counter-clockwise, tile units) and the
+/// top height at each footprint vertex (the heights lie on one plane).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Piece {
+    /// Footprint vertices, counter-clockwise, in tile units.
+    pub footprint: Vec<[f64; 2]>,
+    /// Top height at each vertex, metres.
+    pub heights: Vec<f64>,
+}
+
+impl Piece {
+    /// True when `p` lies inside or on the boundary (within `eps`) of the footprint.
+    pub fn contains(&self, p: [f64; 2], eps: f64) -> bool {
+        let n = self.footprint.len();
+        (0..n).all(|i| {
+            let a = self.footprint[i];
+            let b = self.footprint[(i + 1) % n];
+            let cross = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            cross >= -eps * len
+        })
+    }
+
+    /// The plane `z = a*u + b*v + c` through the piece's top vertices.
+    pub fn plane(&self) -> [f64; 3] {
+        let (p0, p1, p2) = self.best_triangle();
+        let (a, b) = (self.footprint[p0], self.footprint[p1]);
+        let c = self.footprint[p2];
+        let (za, zb, zc) = (self.heights[p0], self.heights[p1], self.heights[p2]);
+        let det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+        let ga = ((zb - za) * (c[1] - a[1]) - (zc - za) * (b[1] - a[1])) / det;
+        let gb = ((b[0] - a[0]) * (zc - za) - (c[0] - a[0]) * (zb - za)) / det;
+        [ga, gb, za - ga * a[0] - gb * a[1]]
+    }
+
+    fn best_triangle(&self) -> (usize, usize, usize) {
+        // The three vertices spanning the largest area give the best-conditioned plane.
+        let n = self.footprint.len();
+        let mut best = (0, 1, 2, 0.0);
+        for i in 0..n {
+            for j in i + 1..n {
+                for k in j + 1..n {
+                    let (a, b, c) = (self.footprint[i], self.footprint[j], self.footprint[k]);
+                    let area = ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs();
+                    if area > best.3 {
+                        best = (i, j, k, area);
+                    }
+                }
+            }
+        }
+        (best.0, best.1, best.2)
+    }
+
+    /// Signed area of the footprint (positive when counter-clockwise).
+    pub fn area(&self) -> f64 {
+        let n = self.footprint.len();
+        (0..n)
+            .map(|i| {
+                let (a, b) = (self.footprint[i], self.footprint[(i + 1) % n]);
+                a[0] * b[1] - b[0] * a[1]
+            })
+            .sum::<f64>()
+            * 0.5
+    }
+}
+
+/// Ground geometry of one tile type in tile units (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub enum TileShape {
+    /// `n × n` cells of constant height, row-major (`heights[j * n + i]`, i along u).
+    Raster {
+        /// Cells per side.
+        n: usize,
+        /// Cell heights, metres.
+        heights: Vec<f64>,
+    },
+    /// Convex planar pieces that tile the unit square.
+    Planar {
+        /// The pieces.
+        pieces: Vec<Piece>,
+    },
+    /// `(n + 1) × (n + 1)` vertex heights, row-major; each cell is split into two triangles
+    /// along its (i, j)–(i+1, j+1) diagonal.
+    Heightfield {
+        /// Cells per side.
+        n: usize,
+        /// Vertex heights, metres.
+        heights: Vec<f64>,
+    },
+}
+
+/// Rotates a point of the unit square 90° counter-clockwise about its centre.
+fn rot90(p: [f64; 2]) -> [f64; 2] {
+    [1.0 - p[1], p[0]]
+}
+
+impl TileShape {
+    /// Height of the top surface at `(u, v)` (clamped into the tile).
+    pub fn top(&self, u: f64, v: f64) -> f64 {
+        let (u, v) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
+        match self {
+            TileShape::Raster { n, heights } => {
+                let i = ((u * *n as f64) as usize).min(n - 1);
+                let j = ((v * *n as f64) as usize).min(n - 1);
+                heights[j * n + i]
+            }
+            TileShape::Planar { pieces } => {
+                let piece = pieces
+                    .iter()
+                    .find(|p| p.contains([u, v], 1e-9))
+                    .or_else(|| pieces.iter().find(|p| p.contains([u, v], 1e-6)))
+                    .unwrap_or(&pieces[0]);
+                let [a, b, c] = piece.plane();
+                a * u + b * v + c
+            }
+            TileShape::Heightfield { n, heights } => {
+                let nf = *n as f64;
+                let (x, y) = (u * nf, v * nf);
+                let i = (x as usize).min(n - 1);
+                let j = (y as usize).min(n - 1);
+                let (fx, fy) = (x - i as f64, y - j as f64);
+                let w = n + 1;
+                let h = |i: usize, j: usize| heights[j * w + i];
+                if fx >= fy {
+                    // triangle (i,j) (i+1,j) (i+1,j+1)
+                    h(i, j) + (h(i + 1, j) - h(i, j)) * fx + (h(i + 1, j + 1) - h(i + 1, j)) * fy
+                } else {
+                    // triangle (i,j) (i+1,j+1) (i,j+1)
+                    h(i, j) + (h(i, j + 1) - h(i, j)) * fy + (h(i + 1, j + 1) - h(i, j + 1)) * fx
+                }
+            }
+        }
+    }
+
+    /// The lowest and highest top height.
+    pub fn height_range(&self) -> (f64, f64) {
+        let it: Box<dyn Iterator<Item = f64>> = match self {
+            TileShape::Raster { heights, .. } | TileShape::Heightfield { heights, .. } => {
+                Box::new(heights.iter().copied())
+            }
+            TileShape::Planar { pieces } => {
+                Box::new(pieces.iter().flat_map(|p| p.heights.iter().copied()))
+            }
+        };
+        it.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), h| {
+            (lo.min(h), hi.max(h))
+        })
+    }
+
+    /// This shape rotated 90° counter-clockwise about the tile centre.
+    pub fn rotated90(&self) -> TileShape {
+        match self {
+            TileShape::Raster { n, heights } => {
+                let n = *n;
+                // new cell (i, j) shows old cell (j, n-1-i)
+                let heights = (0..n * n)
+                    .map(|k| {
+                        let (i, j) = (k % n, k / n);
+                        heights[(n - 1 - i) * n + j]
+                    })
+                    .collect();
+                TileShape::Raster { n, heights }
+            }
+            TileShape::Heightfield { n, heights } => {
+                let w = n + 1;
+                // new vertex (i, j) shows old vertex (j, n-i)
+                let heights = (0..w * w)
+                    .map(|k| {
+                        let (i, j) = (k % w, k / w);
+                        heights[(n - i) * w + j]
+                    })
+                    .collect();
+                TileShape::Heightfield { n: *n, heights }
+            }
+            TileShape::Planar { pieces } => TileShape::Planar {
+                pieces: pieces
+                    .iter()
+                    .map(|p| Piece {
+                        footprint: p.footprint.iter().map(|&q| rot90(q)).collect(),
+                        heights: p.heights.clone(),
+                    })
+                    .collect(),
+            },
+        }
+    }
+
+    /// This shape mirrored across the line u = 0.5.
+    pub fn mirrored(&self) -> TileShape {
+        match self {
+            TileShape::Raster { n, heights } => TileShape::Raster {
+                n: *n,
+                heights: (0..n * n)
+                    .map(|k| heights[(k / n) * n + (n - 1 - k % n)])
+                    .collect(),
+            },
+            TileShape::Heightfield { n, heights } => {
+                let w = n + 1;
+                TileShape::Heightfield {
+                    n: *n,
+                    heights: (0..w * w)
+                        .map(|k| heights[(k / w) * w + (n - k % w)])
+                        .collect(),
+                }
+            }
+            TileShape::Planar { pieces } => TileShape::Planar {
+                pieces: pieces
+                    .iter()
+                    .map(|p| {
+                        // mirroring reverses orientation: reverse to stay counter-clockwise
+                        let footprint = p.footprint.iter().rev().map(|q| [1.0 - q[0], q[1]]);
+                        Piece {
+                            footprint: footprint.collect(),
+                            heights: p.heights.iter().rev().copied().collect(),
+                        }
+                    })
+                    .collect(),
+            },
+        }
+    }
+
+    /// A geometry fingerprint: top heights at a 24 × 24 grid of points, in 0.1 mm. Two tiles
+    /// with equal fingerprints are the same tile type.
+    pub fn fingerprint(&self) -> Vec<i64> {
+        const N: usize = 24;
+        let kind = match self {
+            TileShape::Raster { .. } => 0,
+            TileShape::Planar { .. } => 1,
+            TileShape::Heightfield { .. } => 2,
+        };
+        let mut out = Vec::with_capacity(N * N + 1);
+        out.push(kind);
+        for j in 0..N {
+            for i in 0..N {
+                let (u, v) = ((i as f64 + 0.5) / N as f64, (j as f64 + 0.5) / N as f64);
+                out.push((self.top(u, v) * 1e4).round() as i64);
+            }
+        }
+        out
+    }
+
+    /// Top heights sampled just inside side `side` (0 = +x, 1 = +y, 2 = −x, 3 = −y) at `m`
+    /// evenly spaced points, read counter-clockwise around the tile: +x from −y to +y, +y from
+    /// +x to −x, −x from +y to −y, −y from −x to +x. A side of one tile therefore matches the
+    /// *reverse* of its neighbour's opposite side.
+    pub fn edge_profile(&self, side: usize, m: usize) -> Vec<f64> {
+        const EPS: f64 = 1e-7;
+        (0..m)
+            .map(|k| {
+                let t = (k as f64 + 0.5) / m as f64;
+                let (u, v) = match side {
+                    0 => (1.0 - EPS, t),
+                    1 => (1.0 - t, 1.0 - EPS),
+                    2 => (EPS, 1.0 - t),
+                    _ => (t, EPS),
+                };
+                self.top(u, v)
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step() -> TileShape {
+        // west half at 0, east half at 0.2
+        TileShape::Raster {
+            n: 2,
+            heights: vec![0.0, 0.2, 0.0, 0.2],
+        }
+    }
+
+    #[test]
+    fn rotation_moves_sides_counter_clockwise() {
+        let s = step();
+        let r = s.rotated90();
+        for side in 0..4 {
+            assert_eq!(s.edge_profile(side, 6), r.edge_profile((side + 1) % 4, 6));
+        }
+        // the raised half moves from east to north
+        assert_eq!(r.top(0.5, 0.9), 0.2);
+        assert_eq!(r.top(0.5, 0.1), 0.0);
+        let four = r.rotated90().rotated90().rotated90();
+        assert_eq!(four, s);
+    }
+
+    #[test]
+    fn rotation_and_mirror_agree_for_all_kinds() {
+        let hf = TileShape::Heightfield {
+            n: 2,
+            heights: (0..9).map(|k| k as f64 * 0.01).collect(),
+        };
+        let planar = TileShape::Planar {
+            pieces: vec![
+                Piece {
+                    footprint: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
+                    heights: vec![0.0, 0.3, 0.3],
+                },
+                Piece {
+                    footprint: vec![[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+                    heights: vec![0.0, 0.3, 0.0],
+                },
+            ],
+        };
+        for s in [step(), hf, planar] {
+            let r = s.rotated90();
+            let m = s.mirrored();
+            for &(u, v) in &[(0.1, 0.2), (0.7, 0.4), (0.33, 0.9)] {
+                // r(q) = s(R^-1 q), R^-1(u, v) = (v, 1 - u)
+                assert!((r.top(u, v) - s.top(v, 1.0 - u)).abs() < 1e-9);
+                assert!((m.top(u, v) - s.top(1.0 - u, v)).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn planar_plane_interpolates() {
+        let p = Piece {
+            footprint: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+            heights: vec![0.0, 0.5, 0.5, 0.0],
+        };
+        assert!((p.area() - 1.0).abs() < 1e-12);
+        let s = TileShape::Planar { pieces: vec![p] };
+        assert!((s.top(0.5, 0.3) - 0.25).abs() < 1e-12);
+        assert_eq!(s.edge_profile(3, 2), vec![0.125, 0.375]);
+    }
+}

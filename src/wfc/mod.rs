@@ -1,0 +1,48 @@
+//! Wave Function Collapse on a rectangular grid, generic over adjacency rules.
+//!
+//! The solver knows nothing about terrain: it takes [`Rules`] (a label per tile and side, and
+//! which labels may face each other), per-tile weights, per-cell restrictions, and a seed.
+//!
+//! Design (chosen to solve 1570 tiles on 100 × 100 grids every time):
+//! - cell domains are bitsets;
+//! - propagation is AC-4 on *labels*: for every (cell, side, label) the solver counts the
+//!   cell's remaining tiles that carry that label on that side. When a count drops to zero, the
+//!   neighbour's tiles whose facing label is no longer supported are removed with one mask
+//!   operation per word, instead of checking tiles pair by pair;
+//! - the next cell to collapse comes from a min-heap keyed on (remaining count, hashed per-cell
+//!   tie-break), with lazy deletion;
+//! - a contradiction undoes the last decision from an undo log of changed domain words (support
+//!   counts are restored from the same log) and bans that choice; after `backtrack_budget`
+//!   backtracks the attempt restarts with seed `derive(seed, attempt)` and a budget grown by
+//!   `budget_growth`;
+//! - constraints that contradict before any choice is made (incompatible fixed cells, a border
+//!   no tile can satisfy) are reported at once; a search that exhausts every alternative proves
+//!   the problem unsatisfiable; otherwise the solver stops after `max_attempts`.
+
+mod rules;
+mod solver;
+
+pub use rules::{opposite, Rules, SIDES};
+pub use solver::{solve, Problem, SolveOptions, SolveStats, Solution};
+
+/// Why the solver returned no grid.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WfcError {
+    /// The constraints admit no solution: shown before any choice, or by exhausting the search.
+    #[error("the tile constraints cannot be satisfied: {0}")]
+    Unsatisfiable(String),
+    /// Every attempt ran out of backtracking budget.
+    #[error(
+        "WFC gave up after {attempts} attempts and {backtracks} backtracks; raise \
+         wfc.max_attempts or wfc.backtrack_budget, or add tiles that connect the used edge profiles"
+    )]
+    GaveUp {
+        /// Attempts made.
+        attempts: u32,
+        /// Backtracks over all attempts.
+        backtracks: u64,
+    },
+    /// The rules or the problem are malformed.
+    #[error("invalid WFC input: {0}")]
+    Invalid(String),
+}

@@ -1,0 +1,577 @@
+//! The search: bitset domains, AC-4 label supports, heap selection, undo log, restarts.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use rand::Rng;
+
+use super::rules::{opposite, Rules, SIDES};
+use super::WfcError;
+use crate::rng;
+
+/// What to solve: a grid, the rules, tile weights and per-cell restrictions.
+#[derive(Debug, Clone)]
+pub struct Problem<'r> {
+    /// The adjacency rules.
+    pub rules: &'r Rules,
+    /// Cells along x.
+    pub width: usize,
+    /// Cells along y.
+    pub height: usize,
+    /// Selection weight per tile (length `rules.n_tiles()`); non-negative.
+    pub weights: Vec<f64>,
+    /// `(cell index y * width + x, allowed tiles)`: each listed cell may only take those tiles.
+    pub restrictions: Vec<(usize, Vec<usize>)>,
+}
+
+/// Search limits.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolveOptions {
+    /// Backtracks allowed in the first attempt.
+    pub backtrack_budget: u64,
+    /// Factor by which the budget grows after each failed attempt.
+    pub budget_growth: f64,
+    /// Attempts before giving up.
+    pub max_attempts: u32,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        SolveOptions {
+            backtrack_budget: 1000,
+            budget_growth: 2.0,
+            max_attempts: 10,
+        }
+    }
+}
+
+/// How the search went.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct SolveStats {
+    /// Attempts made (1 = solved without a restart).
+    pub attempts: u32,
+    /// Backtracks over all attempts.
+    pub backtracks: u64,
+    /// Choices made in the successful attempt.
+    pub decisions: u64,
+}
+
+/// A solved grid.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Solution {
+    /// Cells along x.
+    pub width: usize,
+    /// Cells along y.
+    pub height: usize,
+    /// Tile per cell, row-major (`tiles[y * width + x]`).
+    pub tiles: Vec<usize>,
+    /// Search statistics.
+    pub stats: SolveStats,
+}
+
+/// Solves `problem` deterministically for `seed`.
+///
+/// ```
+/// use terraingen::wfc::{solve, Problem, Rules, SolveOptions};
+/// // tiles 0..3 along a line: neighbours differ by at most one
+/// let rules = Rules::from_predicate(3, |a, _, b| a.abs_diff(b) <= 1);
+/// let problem = Problem { rules: &rules, width: 8, height: 8, weights: vec![1.0; 3],
+///                         restrictions: vec![(0, vec![0]), (63, vec![2])] };
+/// let s = solve(&problem, 42, &SolveOptions::default()).unwrap();
+/// assert_eq!((s.tiles[0], s.tiles[63]), (0, 2));
+/// ```
+pub fn solve(problem: &Problem, seed: u64, options: &SolveOptions) -> Result<Solution, WfcError> {
+    let rules = problem.rules;
+    if problem.width == 0 || problem.height == 0 {
+        return Err(WfcError::Invalid(format!(
+            "grid {}x{} has no cells",
+            problem.width, problem.height
+        )));
+    }
+    if problem.weights.len() != rules.n_tiles
+        || problem.weights.iter().any(|w| !(w.is_finite() && *w >= 0.0))
+    {
+        return Err(WfcError::Invalid(
+            "weights must be one finite non-negative number per tile".into(),
+        ));
+    }
+    let mut base = State::new(problem);
+    base.initial_propagation(problem)?;
+    let mut budget = options.backtrack_budget.max(1) as f64;
+    let mut total_backtracks = 0;
+    let attempts = options.max_attempts.max(1);
+    for attempt in 0..attempts {
+        let mut st = base.clone();
+        let attempt_seed = rng::derive(seed, &[rng::tag::WFC, attempt as u64]);
+        let outcome = st.search(problem, attempt_seed, budget as u64);
+        total_backtracks += st.backtracks;
+        match outcome {
+            Outcome::Solved => {
+                let tiles = (0..st.cells)
+                    .map(|c| st.first_tile(c).expect("a solved cell has one tile"))
+                    .collect();
+                return Ok(Solution {
+                    width: problem.width,
+                    height: problem.height,
+                    tiles,
+                    stats: SolveStats {
+                        attempts: attempt + 1,
+                        backtracks: total_backtracks,
+                        decisions: st.decisions,
+                    },
+                });
+            }
+            Outcome::Exhausted => {
+                return Err(WfcError::Unsatisfiable(
+                    "the search tried every alternative and none fits".into(),
+                ))
+            }
+            Outcome::OutOfBudget => budget *= options.budget_growth.max(1.0),
+        }
+    }
+    Err(WfcError::GaveUp {
+        attempts,
+        backtracks: total_backtracks,
+    })
+}
+
+enum Outcome {
+    Solved,
+    OutOfBudget,
+    Exhausted,
+}
+
+struct Contradiction(usize);
+
+#[derive(Clone)]
+struct State<'r> {
+    rules: &'r Rules,
+    width: usize,
+    height: usize,
+    cells: usize,
+    words: usize,
+    /// label masks: `masks[(d * n_labels + l) * words ..][..words]`
+    masks: std::sync::Arc<Vec<u64>>,
+    dom: Vec<u64>,
+    count: Vec<u32>,
+    /// support counts: `sc[(cell * SIDES + d) * n_labels + l]`
+    sc: Vec<u16>,
+    trail: Vec<(u32, u64)>,
+    logging: bool,
+    events: Vec<(u32, u8, u32)>,
+    heap: BinaryHeap<Reverse<(u32, u32, u32)>>,
+    tie: Vec<u32>,
+    backtracks: u64,
+    decisions: u64,
+}
+
+impl<'r> State<'r> {
+    fn new(problem: &Problem<'r>) -> State<'r> {
+        let rules = problem.rules;
+        let (t, nl) = (rules.n_tiles, rules.n_labels);
+        let words = t.div_ceil(64);
+        let cells = problem.width * problem.height;
+        let mut masks = vec![0u64; SIDES * nl * words];
+        let mut totals = vec![0u16; SIDES * nl];
+        for d in 0..SIDES {
+            for tile in 0..t {
+                let l = rules.label[d][tile] as usize;
+                masks[(d * nl + l) * words + tile / 64] |= 1 << (tile % 64);
+                totals[d * nl + l] += 1;
+            }
+        }
+        let mut full = vec![!0u64; words];
+        if t % 64 != 0 {
+            full[words - 1] = (1u64 << (t % 64)) - 1;
+        }
+        State {
+            rules,
+            width: problem.width,
+            height: problem.height,
+            cells,
+            words,
+            masks: std::sync::Arc::new(masks),
+            dom: full.repeat(cells),
+            count: vec![t as u32; cells],
+            sc: totals.repeat(cells),
+            trail: Vec::new(),
+            logging: false,
+            events: Vec::new(),
+            heap: BinaryHeap::new(),
+            tie: vec![0; cells],
+            backtracks: 0,
+            decisions: 0,
+        }
+    }
+
+    fn neighbour(&self, cell: usize, d: usize) -> Option<usize> {
+        let (x, y) = (cell % self.width, cell / self.width);
+        match d {
+            0 if x + 1 < self.width => Some(cell + 1),
+            1 if y + 1 < self.height => Some(cell + self.width),
+            2 if x > 0 => Some(cell - 1),
+            3 if y > 0 => Some(cell - self.width),
+            _ => None,
+        }
+    }
+
+    fn describe(&self, cell: usize) -> String {
+        format!("cell ({}, {})", cell % self.width, cell / self.width)
+    }
+
+    /// Bans the tiles in `mask` (one slice of `words` words) from `cell`.
+    fn ban(&mut self, cell: usize, mask: &[u64]) -> Result<(), Contradiction> {
+        let nl = self.rules.n_labels;
+        let mut changed = false;
+        for (w, &m) in mask.iter().enumerate() {
+            let idx = cell * self.words + w;
+            let old = self.dom[idx];
+            let removed = old & m;
+            if removed == 0 {
+                continue;
+            }
+            changed = true;
+            if self.logging {
+                self.trail.push((idx as u32, old));
+            }
+            self.dom[idx] = old & !m;
+            self.count[cell] -= removed.count_ones();
+            let mut bits = removed;
+            while bits != 0 {
+                let tile = w * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                for d in 0..SIDES {
+                    let l = self.rules.label[d][tile];
+                    let k = (cell * SIDES + d) * nl + l as usize;
+                    self.sc[k] -= 1;
+                    if self.sc[k] == 0 {
+                        self.events.push((cell as u32, d as u8, l));
+                    }
+                }
+            }
+        }
+        if self.count[cell] == 0 {
+            return Err(Contradiction(cell));
+        }
+        if changed && self.count[cell] > 1 {
+            self.heap
+                .push(Reverse((self.count[cell], self.tie[cell], cell as u32)));
+        }
+        Ok(())
+    }
+
+    fn ban_label(&mut self, cell: usize, d: usize, l: usize) -> Result<(), Contradiction> {
+        let masks = std::sync::Arc::clone(&self.masks);
+        let start = (d * self.rules.n_labels + l) * self.words;
+        self.ban(cell, &masks[start..start + self.words])
+    }
+
+    fn propagate(&mut self) -> Result<(), Contradiction> {
+        let nl = self.rules.n_labels;
+        while let Some((c, d, l)) = self.events.pop() {
+            let (c, d) = (c as usize, d as usize);
+            let Some(n) = self.neighbour(c, d) else {
+                continue;
+            };
+            let od = opposite(d);
+            for i in 0..self.rules.compat[d][l as usize].len() {
+                let l2 = self.rules.compat[d][l as usize][i] as usize;
+                let base = (c * SIDES + d) * nl;
+                let supported = self.rules.compat[od][l2]
+                    .iter()
+                    .any(|&l3| self.sc[base + l3 as usize] > 0);
+                if !supported {
+                    if let Err(e) = self.ban_label(n, od, l2) {
+                        self.events.clear();
+                        return Err(e);
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn initial_propagation(&mut self, problem: &Problem) -> Result<(), WfcError> {
+        let (nl, words) = (self.rules.n_labels, self.words);
+        // labels that no tile anywhere can face are banned from every cell with a neighbour there
+        let totals: Vec<u16> = self.sc[..SIDES * nl].to_vec();
+        for d in 0..SIDES {
+            let od = opposite(d);
+            let mut unsupported = vec![0u64; words];
+            for l in 0..nl {
+                let ok = self.rules.compat[d][l]
+                    .iter()
+                    .any(|&m| totals[od * nl + m as usize] > 0);
+                if !ok {
+                    let start = (d * nl + l) * words;
+                    for (u, m) in unsupported.iter_mut().zip(&self.masks[start..start + words]) {
+                        *u |= m;
+                    }
+                }
+            }
+            if unsupported.iter().all(|&w| w == 0) {
+                continue;
+            }
+            for c in 0..self.cells {
+                if self.neighbour(c, d).is_some() {
+                    self.ban(c, &unsupported).map_err(|Contradiction(c)| {
+                        WfcError::Unsatisfiable(format!(
+                            "no tile can stand at {} (its neighbours' edges match no tile)",
+                            self.describe(c)
+                        ))
+                    })?;
+                }
+            }
+        }
+        for (cell, allowed) in &problem.restrictions {
+            if *cell >= self.cells {
+                return Err(WfcError::Invalid(format!(
+                    "restricted cell {cell} is outside the {}x{} grid",
+                    self.width, self.height
+                )));
+            }
+            let mut mask = vec![!0u64; words];
+            for &t in allowed {
+                if t >= self.rules.n_tiles {
+                    return Err(WfcError::Invalid(format!("tile {t} does not exist")));
+                }
+                mask[t / 64] &= !(1 << (t % 64));
+            }
+            self.ban(*cell, &mask).map_err(|_| {
+                WfcError::Unsatisfiable(format!(
+                    "the constraints on {} leave it no tile (its allowed tiles were already \
+                     ruled out by its neighbours or the border)",
+                    self.describe(*cell)
+                ))
+            })?;
+        }
+        self.propagate().map_err(|Contradiction(c)| {
+            WfcError::Unsatisfiable(format!(
+                "the fixed cells and border constraints conflict: {} is left with no tile that \
+                 fits its neighbours",
+                self.describe(c)
+            ))
+        })
+    }
+
+    fn first_tile(&self, cell: usize) -> Option<usize> {
+        let row = &self.dom[cell * self.words..(cell + 1) * self.words];
+        row.iter()
+            .enumerate()
+            .find(|(_, w)| **w != 0)
+            .map(|(i, w)| i * 64 + w.trailing_zeros() as usize)
+    }
+
+    fn undo_to(&mut self, len: usize) {
+        let nl = self.rules.n_labels;
+        let mut touched = Vec::new();
+        while self.trail.len() > len {
+            let (idx, old) = self.trail.pop().expect("trail longer than len");
+            let idx = idx as usize;
+            let cell = idx / self.words;
+            let w = idx % self.words;
+            let restored = old & !self.dom[idx];
+            self.dom[idx] = old;
+            self.count[cell] += restored.count_ones();
+            let mut bits = restored;
+            while bits != 0 {
+                let tile = w * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                for d in 0..SIDES {
+                    let l = self.rules.label[d][tile] as usize;
+                    self.sc[(cell * SIDES + d) * nl + l] += 1;
+                }
+            }
+            touched.push(cell);
+        }
+        touched.sort_unstable();
+        touched.dedup();
+        for cell in touched {
+            if self.count[cell] > 1 {
+                self.heap
+                    .push(Reverse((self.count[cell], self.tie[cell], cell as u32)));
+            }
+        }
+    }
+
+    fn pick_cell(&mut self) -> Option<usize> {
+        while let Some(Reverse((cnt, _, cell))) = self.heap.pop() {
+            let cell = cell as usize;
+            if cnt == self.count[cell] && cnt > 1 {
+                return Some(cell);
+            }
+        }
+        None
+    }
+
+    fn pick_tile(&self, cell: usize, weights: &[f64], rng: &mut impl Rng) -> usize {
+        let row = &self.dom[cell * self.words..(cell + 1) * self.words];
+        let tiles = || {
+            row.iter().enumerate().flat_map(|(w, &bits)| {
+                let mut b = bits;
+                std::iter::from_fn(move || {
+                    (b != 0).then(|| {
+                        let t = w * 64 + b.trailing_zeros() as usize;
+                        b &= b - 1;
+                        t
+                    })
+                })
+            })
+        };
+        let total: f64 = tiles().map(|t| weights[t]).sum();
+        if total > 0.0 {
+            let mut r = rng.random::<f64>() * total;
+            let mut last = 0;
+            for t in tiles() {
+                if weights[t] > 0.0 {
+                    last = t;
+                    r -= weights[t];
+                    if r < 0.0 {
+                        return t;
+                    }
+                }
+            }
+            last
+        } else {
+            let k = rng.random_range(0..self.count[cell] as usize);
+            tiles().nth(k).expect("count matches the domain")
+        }
+    }
+
+    fn search(&mut self, problem: &Problem, seed: u64, budget: u64) -> Outcome {
+        let mut rng = rng::stream(seed, &[]);
+        for c in 0..self.cells {
+            self.tie[c] = rng::derive(seed, &[c as u64]) as u32;
+        }
+        self.heap.clear();
+        for c in 0..self.cells {
+            if self.count[c] > 1 {
+                self.heap
+                    .push(Reverse((self.count[c], self.tie[c], c as u32)));
+            }
+        }
+        self.logging = true;
+        let mut frames: Vec<(usize, usize, usize)> = Vec::new(); // (trail length, cell, tile)
+        let mut single = vec![0u64; self.words];
+        while let Some(cell) = self.pick_cell() {
+            let tile = self.pick_tile(cell, &problem.weights, &mut rng);
+            self.decisions += 1;
+            frames.push((self.trail.len(), cell, tile));
+            single.iter_mut().for_each(|w| *w = !0);
+            single[tile / 64] &= !(1 << (tile % 64));
+            let mut result = self.ban(cell, &single).and_then(|_| self.propagate());
+            while result.is_err() {
+                self.events.clear();
+                self.backtracks += 1;
+                if self.backtracks > budget {
+                    return Outcome::OutOfBudget;
+                }
+                let Some((len, cell, tile)) = frames.pop() else {
+                    return Outcome::Exhausted;
+                };
+                self.undo_to(len);
+                single.iter_mut().for_each(|w| *w = 0);
+                single[tile / 64] |= 1 << (tile % 64);
+                result = self.ban(cell, &single).and_then(|_| self.propagate());
+            }
+        }
+        Outcome::Solved
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(rules: &Rules, s: &Solution) {
+        for y in 0..s.height {
+            for x in 0..s.width {
+                let a = s.tiles[y * s.width + x];
+                if x + 1 < s.width {
+                    assert!(rules.compatible(a, 0, s.tiles[y * s.width + x + 1]));
+                }
+                if y + 1 < s.height {
+                    assert!(rules.compatible(a, 1, s.tiles[(y + 1) * s.width + x]));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn solves_a_height_walk_and_respects_restrictions() {
+        let rules = Rules::from_predicate(6, |a, _, b| a.abs_diff(b) <= 1);
+        let p = Problem {
+            rules: &rules,
+            width: 30,
+            height: 20,
+            weights: vec![1.0; 6],
+            restrictions: vec![(0, vec![0]), (599, vec![5])],
+        };
+        let s = solve(&p, 1, &SolveOptions::default()).unwrap();
+        check(&rules, &s);
+        assert_eq!(s.tiles[0], 0);
+        assert_eq!(s.tiles[599], 5);
+        assert_eq!(s, solve(&p, 1, &SolveOptions::default()).unwrap());
+        assert_ne!(s.tiles, solve(&p, 2, &SolveOptions::default()).unwrap().tiles);
+    }
+
+    #[test]
+    fn incompatible_fixed_neighbours_fail_fast() {
+        let rules = Rules::from_predicate(3, |a, _, b| a.abs_diff(b) <= 1);
+        let p = Problem {
+            rules: &rules,
+            width: 5,
+            height: 5,
+            weights: vec![1.0; 3],
+            restrictions: vec![(0, vec![0]), (1, vec![2])],
+        };
+        let e = solve(&p, 1, &SolveOptions::default()).unwrap_err();
+        assert!(matches!(e, WfcError::Unsatisfiable(_)), "{e}");
+    }
+
+    #[test]
+    fn contradicting_parity_is_unsatisfiable() {
+        // a 2-colouring forces checkerboard parity; two same-parity cells fixed to different
+        // colours far apart cannot both hold
+        let rules = Rules::from_predicate(2, |a, _, b| a != b);
+        let p = Problem {
+            rules: &rules,
+            width: 4,
+            height: 4,
+            weights: vec![1.0; 2],
+            restrictions: vec![(0, vec![0]), (10, vec![1])],
+        };
+        let e = solve(
+            &p,
+            3,
+            &SolveOptions {
+                backtrack_budget: 1_000_000,
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(e, WfcError::Unsatisfiable(_)), "{e}");
+    }
+
+    #[test]
+    fn backtracking_finds_solutions_greedy_misses() {
+        // 4 colours, neighbours must differ and also differ by exactly 1 mod 4 horizontally
+        let rules = Rules::from_predicate(4, |a, d, b| match d {
+            0 => b == (a + 1) % 4,
+            2 => a == (b + 1) % 4,
+            _ => a != b,
+        });
+        let p = Problem {
+            rules: &rules,
+            width: 12,
+            height: 12,
+            weights: vec![1.0; 4],
+            restrictions: vec![],
+        };
+        for seed in 0..5 {
+            let s = solve(&p, seed, &SolveOptions::default()).unwrap();
+            check(&rules, &s);
+        }
+    }
+}
