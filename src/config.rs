@@ -256,7 +256,11 @@ impl Config {
             ));
         }
         if self.wfc.max_attempts == 0 || self.wfc.max_attempts > 1000 {
-            return Err(Error::config("wfc.max_attempts", self.wfc.max_attempts, "1 to 1000"));
+            return Err(Error::config(
+                "wfc.max_attempts",
+                self.wfc.max_attempts,
+                "1 to 1000",
+            ));
         }
         for (k, v) in self.family_weights.iter().chain(&self.tile_weights) {
             non_negative(&format!("weight of `{k}`"), *v)?;
@@ -286,7 +290,11 @@ impl Config {
             range("overhangs.opening", o.opening, 0.0)?;
             non_negative("overhangs.gap", o.gap)?;
             if !(o.max_tilt_deg.is_finite() && (0.0..=80.0).contains(&o.max_tilt_deg)) {
-                return Err(Error::config("overhangs.max_tilt_deg", o.max_tilt_deg, "0 to 80 degrees"));
+                return Err(Error::config(
+                    "overhangs.max_tilt_deg",
+                    o.max_tilt_deg,
+                    "0 to 80 degrees",
+                ));
             }
             let k = o.kinds;
             for (name, v) in [
@@ -347,7 +355,8 @@ mod tests {
         let e = Config::from_ron("(\n  grid: (3, 3),\n  colour: 1)", "c.ron").unwrap_err();
         let s = e.to_string();
         assert!(s.starts_with("c.ron:3:") && s.contains("colour"), "{s}");
-        let e = Config::from_ron("(overhangs: Some((clearance: (1.0, 0.5))))", "c.ron").unwrap_err();
+        let e =
+            Config::from_ron("(overhangs: Some((clearance: (1.0, 0.5))))", "c.ron").unwrap_err();
         assert!(e.to_string().contains("overhangs.clearance"), "{e}");
     }
 }

@@ -104,7 +104,9 @@ impl Connectivity {
                     (0..n as u32)
                         .filter(|&m| {
                             let q = &profiles[m as usize];
-                            p.iter().zip(q.iter().rev()).all(|(a, b)| (a - b).abs() <= tol)
+                            p.iter()
+                                .zip(q.iter().rev())
+                                .all(|(a, b)| (a - b).abs() <= tol)
                         })
                         .collect()
                 })

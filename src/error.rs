@@ -95,7 +95,6 @@ impl Error {
     }
 
     /// Shorthand for [`Error::Config`].
-
     pub(crate) fn config(field: &str, value: impl std::fmt::Display, expected: &str) -> Error {
         Error::Config {
             field: field.to_string(),

@@ -348,13 +348,16 @@ fn lex(text: &str) -> Result<Vec<Token>, ExprError> {
             i += 1;
         } else {
             let rest: String = chars[i..chars.len().min(i + 2)].iter().collect();
-            let op = OPS.iter().find(|op| rest.starts_with(*op)).ok_or(ExprError {
-                column,
-                message: format!(
-                    "unexpected character `{c}` (expected a number, a name, an operator \
+            let op = OPS
+                .iter()
+                .find(|op| rest.starts_with(*op))
+                .ok_or(ExprError {
+                    column,
+                    message: format!(
+                        "unexpected character `{c}` (expected a number, a name, an operator \
                      + - * / % ^ < <= > >= == != && || ! or parentheses)"
-                ),
-            })?;
+                    ),
+                })?;
             i += op.len();
             let kind = match *op {
                 "(" => TokKind::LParen,

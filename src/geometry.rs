@@ -6,7 +6,10 @@ use glam::Vec2;
 /// Signed area of a polygon (positive when counter-clockwise).
 pub fn area(poly: &[Vec2]) -> f32 {
     let n = poly.len();
-    (0..n).map(|i| poly[i].perp_dot(poly[(i + 1) % n])).sum::<f32>() * 0.5
+    (0..n)
+        .map(|i| poly[i].perp_dot(poly[(i + 1) % n]))
+        .sum::<f32>()
+        * 0.5
 }
 
 /// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
@@ -27,7 +30,9 @@ pub fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
             Box::new(pts.iter().rev())
         };
         for &p in iter {
-            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 1e-9 {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 1e-9
+            {
                 hull.pop();
             }
             hull.push(p);

@@ -69,7 +69,9 @@ fn parse_grid(s: &str) -> std::result::Result<(usize, usize), String> {
     let w: usize = w.trim().parse().map_err(|_| bad())?;
     let h: usize = h.trim().parse().map_err(|_| bad())?;
     if w == 0 || h == 0 {
-        return Err(format!("grid {w}x{h} has no cells; both sides must be at least 1"));
+        return Err(format!(
+            "grid {w}x{h} has no cells; both sides must be at least 1"
+        ));
     }
     Ok((w, h))
 }
@@ -109,8 +111,17 @@ fn print_tiles(json: bool, dir: Option<&Path>) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    let width = lib.families.iter().map(|f| f.name.len()).max().unwrap_or(6).max(6);
-    println!("{:<width$}  {:>5}  {:>6}  description", "family", "tiles", "weight");
+    let width = lib
+        .families
+        .iter()
+        .map(|f| f.name.len())
+        .max()
+        .unwrap_or(6)
+        .max(6);
+    println!(
+        "{:<width$}  {:>5}  {:>6}  description",
+        "family", "tiles", "weight"
+    );
     for f in &lib.families {
         println!(
             "{:<width$}  {:>5}  {:>6}  {}",
@@ -131,7 +142,8 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
         bail!(
             "cannot write {}: unknown output format `{}` (supported: .obj)",
             args.out.display(),
-            ext.map(|e| format!(".{e}")).unwrap_or_else(|| "no extension".into())
+            ext.map(|e| format!(".{e}"))
+                .unwrap_or_else(|| "no extension".into())
         );
     }
     let mut config = match &args.config {

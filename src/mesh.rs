@@ -120,7 +120,8 @@ pub fn solid_mesh(solid: &Solid) -> TriMesh {
         } => {
             let n = footprint.len() as u32;
             let mut m = TriMesh::default();
-            m.vertices.extend(footprint.iter().map(|p| p.extend(*bottom)));
+            m.vertices
+                .extend(footprint.iter().map(|p| p.extend(*bottom)));
             m.vertices
                 .extend(footprint.iter().zip(top).map(|(p, z)| p.extend(*z)));
             for i in 1..n - 1 {
@@ -225,7 +226,12 @@ mod tests {
                 rotation: Quat::from_rotation_z(0.3) * Quat::from_rotation_x(0.4),
             },
             Shape::Prism {
-                footprint: vec![Vec2::ZERO, Vec2::new(2.0, 0.0), Vec2::new(2.0, 2.0), Vec2::new(0.0, 2.0)],
+                footprint: vec![
+                    Vec2::ZERO,
+                    Vec2::new(2.0, 0.0),
+                    Vec2::new(2.0, 2.0),
+                    Vec2::new(0.0, 2.0),
+                ],
                 top: vec![0.0, 1.0, 1.0, 0.0],
                 bottom: -0.5,
             },
@@ -242,7 +248,11 @@ mod tests {
             let m = solid_mesh(&Solid::ground(shape.clone()));
             assert_closed(&m);
             let v = m.signed_volume();
-            assert!((v - shape.volume()).abs() < 1e-3 * v.abs().max(1.0), "{v} vs {}", shape.volume());
+            assert!(
+                (v - shape.volume()).abs() < 1e-3 * v.abs().max(1.0),
+                "{v} vs {}",
+                shape.volume()
+            );
             assert!(v > 0.0);
             for k in 0..m.triangles.len() {
                 assert!(m.triangle_area(k) > 1e-6);

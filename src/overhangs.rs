@@ -120,9 +120,16 @@ impl<'a> GroundIndex<'a> {
                         (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
                         |(a, b), p| (a.min(*p), b.max(*p)),
                     );
-                    let idx = |x: f32, c: f32, n: usize| (((x) / c).floor().max(0.0) as usize).min(n);
-                    let (i0, i1) = (idx(clo.x - origin.x, cell.x, *nx), idx(chi.x - origin.x, cell.x, *nx));
-                    let (j0, j1) = (idx(clo.y - origin.y, cell.y, *ny), idx(chi.y - origin.y, cell.y, *ny));
+                    let idx =
+                        |x: f32, c: f32, n: usize| (((x) / c).floor().max(0.0) as usize).min(n);
+                    let (i0, i1) = (
+                        idx(clo.x - origin.x, cell.x, *nx),
+                        idx(chi.x - origin.x, cell.x, *nx),
+                    );
+                    let (j0, j1) = (
+                        idx(clo.y - origin.y, cell.y, *ny),
+                        idx(chi.y - origin.y, cell.y, *ny),
+                    );
                     for j in j0..=(j1 + 1).min(*ny) {
                         for i in i0..=(i1 + 1).min(*nx) {
                             raise(heights[j * (nx + 1) + i]);
@@ -222,7 +229,9 @@ pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) {
     let target = (cfg.density * (extent.x * extent.y) as f64 / 100.0).round() as usize;
     let mut rng = rng::stream(seed, &[rng::tag::OVERHANGS]);
     let index = GroundIndex::new(terrain);
-    let mut clear = cfg.passability.map(|p| ClearanceGrid::new(terrain, &index, p));
+    let mut clear = cfg
+        .passability
+        .map(|p| ClearanceGrid::new(terrain, &index, p));
     let ground_passable = clear.as_ref().map(|c| c.path.is_some());
     let mut placed = Placed { boxes: Vec::new() };
     let mut accepted: Vec<Overhang> = Vec::new();
@@ -238,11 +247,13 @@ pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) {
             let mut ok = true;
             for c in &group {
                 let fp = c.footprint();
-                let inside = fp.iter().all(|p| {
-                    p.x >= 0.0 && p.y >= 0.0 && p.x <= extent.x && p.y <= extent.y
-                });
+                let inside = fp
+                    .iter()
+                    .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= extent.x && p.y <= extent.y);
                 let spawn_clip = clip_convex(&fp, &rect(spawn[0], spawn[1]));
-                let Some(g) = index.max_under(&fp).filter(|_| inside && area(&spawn_clip) <= 1e-6)
+                let Some(g) = index
+                    .max_under(&fp)
+                    .filter(|_| inside && area(&spawn_clip) <= 1e-6)
                 else {
                     ok = false;
                     break;
@@ -340,7 +351,11 @@ fn draw(rng: &mut impl Rng, cfg: &OverhangConfig, extent: Vec2) -> Vec<Candidate
     };
     match kind {
         OverhangKind::Ceiling => {
-            let size = Vec3::new(uniform(rng, cfg.ceiling_size), uniform(rng, cfg.ceiling_size), thick);
+            let size = Vec3::new(
+                uniform(rng, cfg.ceiling_size),
+                uniform(rng, cfg.ceiling_size),
+                thick,
+            );
             vec![level(kind, xy, size, clearance)]
         }
         OverhangKind::Beam => {
@@ -365,12 +380,18 @@ fn draw(rng: &mut impl Rng, cfg: &OverhangConfig, extent: Vec2) -> Vec<Candidate
                 1 => (0.0, pitch),
                 _ => (roll, pitch),
             };
-            let size = Vec3::new(uniform(rng, cfg.plate_size), uniform(rng, cfg.plate_size), thick);
+            let size = Vec3::new(
+                uniform(rng, cfg.plate_size),
+                uniform(rng, cfg.plate_size),
+                thick,
+            );
             vec![Candidate {
                 kind,
                 xy,
                 size,
-                rotation: Quat::from_rotation_z(yaw) * Quat::from_rotation_y(pitch) * Quat::from_rotation_x(roll),
+                rotation: Quat::from_rotation_z(yaw)
+                    * Quat::from_rotation_y(pitch)
+                    * Quat::from_rotation_x(roll),
                 rpy: Vec3::new(roll, pitch, yaw),
                 clearance,
             }]
@@ -378,7 +399,10 @@ fn draw(rng: &mut impl Rng, cfg: &OverhangConfig, extent: Vec2) -> Vec<Candidate
         OverhangKind::OpeningPair => {
             let opening = uniform(rng, cfg.opening);
             let len = uniform(rng, cfg.ceiling_size);
-            let widths = [uniform(rng, cfg.ceiling_size), uniform(rng, cfg.ceiling_size)];
+            let widths = [
+                uniform(rng, cfg.ceiling_size),
+                uniform(rng, cfg.ceiling_size),
+            ];
             let side = Quat::from_rotation_z(yaw) * Vec3::Y;
             let c2 = uniform(rng, cfg.clearance);
             [(-1.0, widths[0], clearance), (1.0, widths[1], c2)]
@@ -444,9 +468,7 @@ impl ClearanceGrid {
                             }
                             bb.max.z
                         }
-                        Shape::Heightfield { .. } => index
-                            .max_under(&cell)
-                            .unwrap_or(bb.max.z),
+                        Shape::Heightfield { .. } => index.max_under(&cell).unwrap_or(bb.max.z),
                     };
                     let g = &mut ground[j * nx + i];
                     *g = g.max(z);
@@ -459,7 +481,10 @@ impl ClearanceGrid {
                 ((v.y / res) as usize).min(ny - 1),
             )
         };
-        let (s0, s1) = (cell_of(terrain.spawn[0]), cell_of(terrain.spawn[1] - Vec2::splat(1e-4)));
+        let (s0, s1) = (
+            cell_of(terrain.spawn[0]),
+            cell_of(terrain.spawn[1] - Vec2::splat(1e-4)),
+        );
         let start = (s0.1..=s1.1)
             .flat_map(|j| (s0.0..=s1.0).map(move |i| j * nx + i))
             .collect();
@@ -510,7 +535,8 @@ impl ClearanceGrid {
                 let k = j * nx + i;
                 let blocked = (ceiling[k] - self.ground[k] < need) as u32;
                 pre[(j + 1) * (nx + 1) + i + 1] =
-                    blocked + pre[j * (nx + 1) + i + 1] + pre[(j + 1) * (nx + 1) + i] - pre[j * (nx + 1) + i];
+                    blocked + pre[j * (nx + 1) + i + 1] + pre[(j + 1) * (nx + 1) + i]
+                        - pre[j * (nx + 1) + i];
             }
         }
         let r = self.radius;

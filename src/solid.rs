@@ -165,7 +165,9 @@ impl Shape {
     /// Volume in cubic metres.
     pub fn volume(&self) -> f32 {
         match self {
-            Shape::Cuboid { half_extents, .. } => 8.0 * half_extents.x * half_extents.y * half_extents.z,
+            Shape::Cuboid { half_extents, .. } => {
+                8.0 * half_extents.x * half_extents.y * half_extents.z
+            }
             Shape::Prism {
                 footprint,
                 top,

@@ -132,14 +132,25 @@ impl Terrain {
         }
         let (i, j) = (fx as usize, fy as usize);
         let (i, j) = (
-            if i == self.grid.width && fx == i as f32 { i - 1 } else { i },
-            if j == self.grid.height && fy == j as f32 { j - 1 } else { j },
+            if i == self.grid.width && fx == i as f32 {
+                i - 1
+            } else {
+                i
+            },
+            if j == self.grid.height && fy == j as f32 {
+                j - 1
+            } else {
+                j
+            },
         );
         if i >= self.grid.width || j >= self.grid.height {
             return None;
         }
         let tile = &library.tiles[self.grid.tiles[j * self.grid.width + i]];
-        Some(tile.shape.top((fx - i as f32) as f64, (fy - j as f32) as f64) as f32)
+        Some(
+            tile.shape
+                .top((fx - i as f32) as f64, (fy - j as f32) as f64) as f32,
+        )
     }
 }
 

@@ -310,10 +310,12 @@ impl TileLibrary {
 
     /// Lowest and highest ground height over all tiles.
     pub fn height_range(&self) -> (f64, f64) {
-        self.tiles.iter().map(|t| t.shape.height_range()).fold(
-            (f64::INFINITY, f64::NEG_INFINITY),
-            |(a, b), (lo, hi)| (a.min(lo), b.max(hi)),
-        )
+        self.tiles
+            .iter()
+            .map(|t| t.shape.height_range())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (lo, hi)| {
+                (a.min(lo), b.max(hi))
+            })
     }
 }
 
@@ -363,13 +365,13 @@ fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
     }
     for r in &def.rotations {
         if r % 90 != 0 || *r >= 360 {
-            return Err(err(format!(
-                "rotation {r} is not one of 0, 90, 180, 270"
-            )));
+            return Err(err(format!("rotation {r} is not one of 0, 90, 180, 270")));
         }
     }
     if def.rotations.is_empty() {
-        return Err(err("rotations is empty; use [0] for a single orientation".into()));
+        return Err(err(
+            "rotations is empty; use [0] for a single orientation".into()
+        ));
     }
     let names: Vec<&str> = def.params.keys().map(String::as_str).collect();
     for (k, vals) in &def.params {
@@ -474,7 +476,11 @@ fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
                 heights: (0..n * n)
                     .map(|k| {
                         let (i, j) = (k % n, k / n);
-                        eval_at((i as f64 + 0.5) / *n as f64, (j as f64 + 0.5) / *n as f64, e)
+                        eval_at(
+                            (i as f64 + 0.5) / *n as f64,
+                            (j as f64 + 0.5) / *n as f64,
+                            e,
+                        )
                     })
                     .collect(),
             },
@@ -499,8 +505,16 @@ fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
         };
         check_heights(&shape).map_err(|m| err(format!("tile `{base_name}`: {m}")))?;
         let multi = def.rotations.len() > 1 || def.mirror;
-        for &mirror in if def.mirror { &[false, true][..] } else { &[false][..] } {
-            let base = if mirror { shape.mirrored() } else { shape.clone() };
+        for &mirror in if def.mirror {
+            &[false, true][..]
+        } else {
+            &[false][..]
+        } {
+            let base = if mirror {
+                shape.mirrored()
+            } else {
+                shape.clone()
+            };
             for &rot in &def.rotations {
                 let mut s = base.clone();
                 for _ in 0..rot / 90 {
@@ -648,13 +662,17 @@ mod tests {
 
     #[test]
     fn expansion_rotations_and_duplicates() {
-        let l = lib(r#"Family(name: "step", params: {"r": [0.1, 0.2]}, rotations: [0, 90, 180, 270],
-            ground: Raster(cells: 2, height: "if(u > 0.5, r, 0)"))"#)
+        let l = lib(
+            r#"Family(name: "step", params: {"r": [0.1, 0.2]}, rotations: [0, 90, 180, 270],
+            ground: Raster(cells: 2, height: "if(u > 0.5, r, 0)"))"#,
+        )
         .unwrap();
         assert_eq!(l.len(), 8);
         assert!(l.index_of("step_r0.10_rot90").is_some());
-        let l = lib(r#"Family(name: "flat", params: {"h": [0, 0.5]}, rotations: [0, 90, 180, 270],
-            ground: Raster(cells: 1, height: "h"))"#)
+        let l = lib(
+            r#"Family(name: "flat", params: {"h": [0, 0.5]}, rotations: [0, 90, 180, 270],
+            ground: Raster(cells: 1, height: "h"))"#,
+        )
         .unwrap();
         assert_eq!(l.len(), 2, "rotations of a flat tile are duplicates");
         assert_eq!(l.families[0].duplicates, 6);
@@ -663,15 +681,19 @@ mod tests {
     #[test]
     fn bad_families_name_the_problem() {
         let e = lib("Family(name: \"x\", ground: Raster(cells: 2, height: \"u +\"))").unwrap_err();
-        assert!(e.to_string().contains("test.ron: family `x`: height `u +`"), "{e}");
+        assert!(
+            e.to_string().contains("test.ron: family `x`: height `u +`"),
+            "{e}"
+        );
         let e = lib("Family(name: \"x\", colour: 3, ground: Raster(cells: 2, height: \"0\"))")
             .unwrap_err();
         let s = e.to_string();
         assert!(s.starts_with("test.ron:1:") && s.contains("colour"), "{s}");
         let e = lib("Family(name: \"x\",\n ground: Raster(cells: 2, height: \"0\")").unwrap_err();
         assert!(e.to_string().starts_with("test.ron:2:"), "{e}");
-        let e = lib("Family(name: \"x\", rotations: [45], ground: Raster(cells: 2, height: \"0\"))")
-            .unwrap_err();
+        let e =
+            lib("Family(name: \"x\", rotations: [45], ground: Raster(cells: 2, height: \"0\"))")
+                .unwrap_err();
         assert!(e.to_string().contains("rotation 45"), "{e}");
         let e = lib("Family(name: \"x\", ground: Raster(cells: 2, height: \"-3\"))").unwrap_err();
         assert!(e.to_string().contains("[-0.45, 20]"), "{e}");

@@ -50,7 +50,8 @@ impl Piece {
             for j in i + 1..n {
                 for k in j + 1..n {
                     let (a, b, c) = (self.footprint[i], self.footprint[j], self.footprint[k]);
-                    let area = ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs();
+                    let area =
+                        ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs();
                     if area > best.3 {
                         best = (i, j, k, area);
                     }

@@ -90,13 +90,17 @@ pub fn solve(problem: &Problem, seed: u64, options: &SolveOptions) -> Result<Sol
         )));
     }
     if problem.weights.len() != rules.n_tiles
-        || problem.weights.iter().any(|w| !(w.is_finite() && *w >= 0.0))
+        || problem
+            .weights
+            .iter()
+            .any(|w| !(w.is_finite() && *w >= 0.0))
     {
         return Err(WfcError::Invalid(
             "weights must be one finite non-negative number per tile".into(),
         ));
     }
-    let mut base = State::new(problem);
+    let tables = Tables::new(rules);
+    let mut base = State::new(problem, &tables);
     base.initial_propagation(problem)?;
     let mut budget = options.backtrack_budget.max(1) as f64;
     let mut total_backtracks = 0;
@@ -142,17 +146,55 @@ enum Outcome {
     Exhausted,
 }
 
+/// A cell whose domain ran empty.
 struct Contradiction(usize);
+
+/// How far from the cell that ran empty a decision may be and still be taken as its cause.
+const BACKJUMP_RADIUS: usize = 2;
+
+/// Per-rules lookup tables shared by every attempt.
+struct Tables {
+    words: usize,
+    /// label masks: `masks[(d * n_labels + l) * words ..][..words]`
+    masks: Vec<u64>,
+    /// per tile and side: offset `d * n_labels + label` into a cell's support counts
+    offsets: Vec<[u32; SIDES]>,
+    /// tiles per (side, label), the initial support count of every cell
+    totals: Vec<u16>,
+}
+
+impl Tables {
+    fn new(rules: &Rules) -> Tables {
+        let (t, nl) = (rules.n_tiles, rules.n_labels);
+        let words = t.div_ceil(64);
+        let mut masks = vec![0u64; SIDES * nl * words];
+        let mut totals = vec![0u16; SIDES * nl];
+        let mut offsets = vec![[0u32; SIDES]; t];
+        for (tile, off) in offsets.iter_mut().enumerate() {
+            for (d, o) in off.iter_mut().enumerate() {
+                let l = rules.label[d][tile] as usize;
+                masks[(d * nl + l) * words + tile / 64] |= 1 << (tile % 64);
+                totals[d * nl + l] += 1;
+                *o = (d * nl + l) as u32;
+            }
+        }
+        Tables {
+            words,
+            masks,
+            offsets,
+            totals,
+        }
+    }
+}
 
 #[derive(Clone)]
 struct State<'r> {
     rules: &'r Rules,
+    tables: &'r Tables,
     width: usize,
     height: usize,
     cells: usize,
     words: usize,
-    /// label masks: `masks[(d * n_labels + l) * words ..][..words]`
-    masks: std::sync::Arc<Vec<u64>>,
     dom: Vec<u64>,
     count: Vec<u32>,
     /// support counts: `sc[(cell * SIDES + d) * n_labels + l]`
@@ -161,44 +203,44 @@ struct State<'r> {
     logging: bool,
     events: Vec<(u32, u8, u32)>,
     heap: BinaryHeap<Reverse<(u32, u32, u32)>>,
+    dirty: Vec<bool>,
+    dirty_list: Vec<u32>,
+    /// scratch: combined ban masks per side
+    acc: Vec<u64>,
+    /// scratch: support counts before a recount
+    old_sc: Vec<u16>,
     tie: Vec<u32>,
     backtracks: u64,
     decisions: u64,
 }
 
 impl<'r> State<'r> {
-    fn new(problem: &Problem<'r>) -> State<'r> {
-        let rules = problem.rules;
-        let (t, nl) = (rules.n_tiles, rules.n_labels);
-        let words = t.div_ceil(64);
+    fn new(problem: &Problem<'r>, tables: &'r Tables) -> State<'r> {
+        let t = problem.rules.n_tiles;
+        let words = tables.words;
         let cells = problem.width * problem.height;
-        let mut masks = vec![0u64; SIDES * nl * words];
-        let mut totals = vec![0u16; SIDES * nl];
-        for d in 0..SIDES {
-            for tile in 0..t {
-                let l = rules.label[d][tile] as usize;
-                masks[(d * nl + l) * words + tile / 64] |= 1 << (tile % 64);
-                totals[d * nl + l] += 1;
-            }
-        }
         let mut full = vec![!0u64; words];
         if t % 64 != 0 {
             full[words - 1] = (1u64 << (t % 64)) - 1;
         }
         State {
-            rules,
+            rules: problem.rules,
+            tables,
             width: problem.width,
             height: problem.height,
             cells,
             words,
-            masks: std::sync::Arc::new(masks),
             dom: full.repeat(cells),
             count: vec![t as u32; cells],
-            sc: totals.repeat(cells),
+            sc: tables.totals.repeat(cells),
             trail: Vec::new(),
             logging: false,
             events: Vec::new(),
             heap: BinaryHeap::new(),
+            dirty: vec![false; cells],
+            dirty_list: Vec::new(),
+            acc: Vec::new(),
+            old_sc: Vec::new(),
             tie: vec![0; cells],
             backtracks: 0,
             decisions: 0,
@@ -216,6 +258,13 @@ impl<'r> State<'r> {
         }
     }
 
+    /// Chebyshev distance between two cells.
+    fn distance(&self, a: usize, b: usize) -> usize {
+        let (ax, ay) = (a % self.width, a / self.width);
+        let (bx, by) = (b % self.width, b / self.width);
+        ax.abs_diff(bx).max(ay.abs_diff(by))
+    }
+
     fn describe(&self, cell: usize) -> String {
         format!("cell ({}, {})", cell % self.width, cell / self.width)
     }
@@ -223,79 +272,155 @@ impl<'r> State<'r> {
     /// Bans the tiles in `mask` (one slice of `words` words) from `cell`.
     fn ban(&mut self, cell: usize, mask: &[u64]) -> Result<(), Contradiction> {
         let nl = self.rules.n_labels;
-        let mut changed = false;
+        let words = self.words;
+        let row = cell * words;
+        let removed_total: u32 = (0..words)
+            .map(|w| (self.dom[row + w] & mask[w]).count_ones())
+            .sum();
+        if removed_total == 0 {
+            return Ok(());
+        }
+        let remaining = self.count[cell] - removed_total;
+        let offsets = &self.tables.offsets;
+        let sc = &mut self.sc[cell * SIDES * nl..(cell + 1) * SIDES * nl];
+        // Removing most of a domain (a decision) is cheaper as a recount of what is left.
+        let recount = removed_total as usize > remaining as usize + SIDES * nl / 4;
         for (w, &m) in mask.iter().enumerate() {
-            let idx = cell * self.words + w;
-            let old = self.dom[idx];
+            let old = self.dom[row + w];
             let removed = old & m;
             if removed == 0 {
                 continue;
             }
-            changed = true;
             if self.logging {
-                self.trail.push((idx as u32, old));
+                self.trail.push(((row + w) as u32, old));
             }
-            self.dom[idx] = old & !m;
-            self.count[cell] -= removed.count_ones();
-            let mut bits = removed;
-            while bits != 0 {
-                let tile = w * 64 + bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                for d in 0..SIDES {
-                    let l = self.rules.label[d][tile];
-                    let k = (cell * SIDES + d) * nl + l as usize;
-                    self.sc[k] -= 1;
-                    if self.sc[k] == 0 {
-                        self.events.push((cell as u32, d as u8, l));
+            self.dom[row + w] = old & !m;
+            if !recount {
+                let mut bits = removed;
+                while bits != 0 {
+                    let tile = w * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    for &o in &offsets[tile] {
+                        let k = o as usize;
+                        sc[k] -= 1;
+                        if sc[k] == 0 {
+                            let (d, l) = (k / nl, (k % nl) as u32);
+                            self.events.push((cell as u32, d as u8, l));
+                        }
                     }
                 }
             }
         }
-        if self.count[cell] == 0 {
+        if recount {
+            let mut old_sc = std::mem::take(&mut self.old_sc);
+            old_sc.clear();
+            old_sc.extend_from_slice(sc);
+            sc.iter_mut().for_each(|c| *c = 0);
+            for w in 0..words {
+                let mut bits = self.dom[row + w];
+                while bits != 0 {
+                    let tile = w * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    for &o in &offsets[tile] {
+                        sc[o as usize] += 1;
+                    }
+                }
+            }
+            for (k, (&before, &now)) in old_sc.iter().zip(sc.iter()).enumerate() {
+                if before > 0 && now == 0 {
+                    self.events
+                        .push((cell as u32, (k / nl) as u8, (k % nl) as u32));
+                }
+            }
+            self.old_sc = old_sc;
+        }
+        self.count[cell] = remaining;
+        if remaining == 0 {
             return Err(Contradiction(cell));
         }
-        if changed && self.count[cell] > 1 {
-            self.heap
-                .push(Reverse((self.count[cell], self.tie[cell], cell as u32)));
+        if !self.dirty[cell] {
+            self.dirty[cell] = true;
+            self.dirty_list.push(cell as u32);
         }
         Ok(())
     }
 
-    fn ban_label(&mut self, cell: usize, d: usize, l: usize) -> Result<(), Contradiction> {
-        let masks = std::sync::Arc::clone(&self.masks);
-        let start = (d * self.rules.n_labels + l) * self.words;
-        self.ban(cell, &masks[start..start + self.words])
+    /// Queues every cell changed since the last flush for selection (one heap entry each).
+    fn flush_dirty(&mut self, requeue: bool) {
+        for c in std::mem::take(&mut self.dirty_list) {
+            let c = c as usize;
+            self.dirty[c] = false;
+            if requeue && self.count[c] > 1 {
+                self.heap
+                    .push(Reverse((self.count[c], self.tie[c], c as u32)));
+            }
+        }
     }
 
     fn propagate(&mut self) -> Result<(), Contradiction> {
-        let nl = self.rules.n_labels;
-        while let Some((c, d, l)) = self.events.pop() {
-            let (c, d) = (c as usize, d as usize);
-            let Some(n) = self.neighbour(c, d) else {
-                continue;
-            };
-            let od = opposite(d);
-            for i in 0..self.rules.compat[d][l as usize].len() {
-                let l2 = self.rules.compat[d][l as usize][i] as usize;
+        let (nl, words) = (self.rules.n_labels, self.words);
+        let mut acc = std::mem::take(&mut self.acc);
+        acc.clear();
+        acc.resize(SIDES * words, 0);
+        // Events come in blocks, one block per `ban` call, all for the same cell. Each block is
+        // turned into at most one combined ban per neighbour.
+        while let Some(&(c, _, _)) = self.events.last() {
+            let c = c as usize;
+            let mut any = [false; SIDES];
+            let nbr: [Option<usize>; SIDES] = std::array::from_fn(|d| self.neighbour(c, d));
+            while let Some(&(c2, d, l)) = self.events.last() {
+                if c2 as usize != c {
+                    break;
+                }
+                self.events.pop();
+                let d = d as usize;
+                let Some(n) = nbr[d] else {
+                    continue;
+                };
+                let od = opposite(d);
                 let base = (c * SIDES + d) * nl;
-                let supported = self.rules.compat[od][l2]
-                    .iter()
-                    .any(|&l3| self.sc[base + l3 as usize] > 0);
-                if !supported {
-                    if let Err(e) = self.ban_label(n, od, l2) {
-                        self.events.clear();
-                        return Err(e);
+                for &l2 in &self.rules.compat[d][l as usize] {
+                    let l2 = l2 as usize;
+                    // skip when the neighbour has no tile with that label left, or when
+                    // another label of this cell still supports it
+                    if self.sc[(n * SIDES + od) * nl + l2] == 0
+                        || self.rules.compat[od][l2]
+                            .iter()
+                            .any(|&l3| self.sc[base + l3 as usize] > 0)
+                    {
+                        continue;
                     }
+                    let m = &self.tables.masks[(od * nl + l2) * words..][..words];
+                    for (a, &b) in acc[d * words..(d + 1) * words].iter_mut().zip(m) {
+                        *a |= b;
+                    }
+                    any[d] = true;
+                }
+            }
+            for d in 0..SIDES {
+                if !any[d] {
+                    continue;
+                }
+                let n = nbr[d].expect("only sides with a neighbour accumulate");
+                let result = self.ban(n, &acc[d * words..(d + 1) * words]);
+                acc[d * words..(d + 1) * words]
+                    .iter_mut()
+                    .for_each(|a| *a = 0);
+                if let Err(e) = result {
+                    self.events.clear();
+                    self.acc = acc;
+                    return Err(e);
                 }
             }
         }
+        self.acc = acc;
         Ok(())
     }
 
     fn initial_propagation(&mut self, problem: &Problem) -> Result<(), WfcError> {
         let (nl, words) = (self.rules.n_labels, self.words);
         // labels that no tile anywhere can face are banned from every cell with a neighbour there
-        let totals: Vec<u16> = self.sc[..SIDES * nl].to_vec();
+        let totals = &self.tables.totals;
         for d in 0..SIDES {
             let od = opposite(d);
             let mut unsupported = vec![0u64; words];
@@ -305,7 +430,10 @@ impl<'r> State<'r> {
                     .any(|&m| totals[od * nl + m as usize] > 0);
                 if !ok {
                     let start = (d * nl + l) * words;
-                    for (u, m) in unsupported.iter_mut().zip(&self.masks[start..start + words]) {
+                    for (u, m) in unsupported
+                        .iter_mut()
+                        .zip(&self.tables.masks[start..start + words])
+                    {
                         *u |= m;
                     }
                 }
@@ -378,9 +506,8 @@ impl<'r> State<'r> {
             while bits != 0 {
                 let tile = w * 64 + bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                for d in 0..SIDES {
-                    let l = self.rules.label[d][tile] as usize;
-                    self.sc[(cell * SIDES + d) * nl + l] += 1;
+                for &o in &self.tables.offsets[tile] {
+                    self.sc[cell * SIDES * nl + o as usize] += 1;
                 }
             }
             touched.push(cell);
@@ -445,6 +572,7 @@ impl<'r> State<'r> {
             self.tie[c] = rng::derive(seed, &[c as u64]) as u32;
         }
         self.heap.clear();
+        self.flush_dirty(false);
         for c in 0..self.cells {
             if self.count[c] > 1 {
                 self.heap
@@ -454,6 +582,7 @@ impl<'r> State<'r> {
         self.logging = true;
         let mut frames: Vec<(usize, usize, usize)> = Vec::new(); // (trail length, cell, tile)
         let mut single = vec![0u64; self.words];
+        let mut jumped = false;
         while let Some(cell) = self.pick_cell() {
             let tile = self.pick_tile(cell, &problem.weights, &mut rng);
             self.decisions += 1;
@@ -461,20 +590,35 @@ impl<'r> State<'r> {
             single.iter_mut().for_each(|w| *w = !0);
             single[tile / 64] &= !(1 << (tile % 64));
             let mut result = self.ban(cell, &single).and_then(|_| self.propagate());
-            while result.is_err() {
+            while let Err(Contradiction(empty)) = result {
                 self.events.clear();
+                self.flush_dirty(false);
                 self.backtracks += 1;
                 if self.backtracks > budget {
                     return Outcome::OutOfBudget;
                 }
+                // Backjump: undo to the latest decision near the cell that ran empty (the
+                // decisions in between, elsewhere on the grid, did not cause it) and ban it.
+                let near = frames
+                    .iter()
+                    .rposition(|&(_, c, _)| self.distance(c, empty) <= BACKJUMP_RADIUS);
+                if let Some(k) = near {
+                    jumped |= k + 1 < frames.len();
+                    frames.truncate(k + 1);
+                }
                 let Some((len, cell, tile)) = frames.pop() else {
-                    return Outcome::Exhausted;
+                    return if jumped {
+                        Outcome::OutOfBudget
+                    } else {
+                        Outcome::Exhausted
+                    };
                 };
                 self.undo_to(len);
                 single.iter_mut().for_each(|w| *w = 0);
                 single[tile / 64] |= 1 << (tile % 64);
                 result = self.ban(cell, &single).and_then(|_| self.propagate());
             }
+            self.flush_dirty(true);
         }
         Outcome::Solved
     }
@@ -513,7 +657,10 @@ mod tests {
         assert_eq!(s.tiles[0], 0);
         assert_eq!(s.tiles[599], 5);
         assert_eq!(s, solve(&p, 1, &SolveOptions::default()).unwrap());
-        assert_ne!(s.tiles, solve(&p, 2, &SolveOptions::default()).unwrap().tiles);
+        assert_ne!(
+            s.tiles,
+            solve(&p, 2, &SolveOptions::default()).unwrap().tiles
+        );
     }
 
     #[test]
