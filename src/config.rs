@@ -209,9 +209,9 @@ impl Config {
     /// Reads and parses a RON config file.
     pub fn load(path: impl AsRef<std::path::Path>) -> Result<Config> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
+        let text = std::fs::read_to_string(path).map_err(|cause| Error::Read {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Config::from_ron(&text, &path.display().to_string())
     }

@@ -2,7 +2,8 @@
 //!
 //! Each side of each tile is sampled just inside the edge every `spacing` metres (20 samples
 //! per side for 2 m tiles at the default 0.1 m), reading counter-clockwise around the tile.
-//! Heights are quantised to integers, `round(h / quantum)` (default quantum 0.01 m). Identical
+//! Heights are quantised to integers, `h / quantum` rounded half up (default quantum 0.01 m;
+//! see [`quantise`]). Identical
 //! quantised profiles share a *label*. Two tiles may face each other across an edge when one
 //! side's profile equals the reverse of the other's (the two read the shared edge in opposite
 //! directions) with every sample within `tolerance` quanta (default 0: exact match). The labels
@@ -15,6 +16,14 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::tiles::TileLibrary;
 use crate::wfc::{Rules, SIDES};
+
+/// `h / quantum` to the nearest integer, halves rounded up. The ratio is first snapped to
+/// 1e-4 so that float noise (a rotated tile computes the same height along another path)
+/// never splits a tie differently on the two sides of an edge.
+pub fn quantise(h: f64, quantum: f64) -> i32 {
+    let r = ((h / quantum) * 1e4).round() / 1e4;
+    (r + 0.5).floor() as i32
+}
 
 /// How edge profiles are sampled and compared.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -78,7 +87,7 @@ impl Connectivity {
                     .shape
                     .edge_profile(d, samples)
                     .iter()
-                    .map(|h| (h / cfg.quantum).round() as i32)
+                    .map(|&h| quantise(h, cfg.quantum))
                     .collect();
                 let id = *ids.entry(q.clone()).or_insert_with(|| {
                     profiles.push(q);
@@ -125,7 +134,7 @@ impl Connectivity {
 
     /// Tiles whose side `d` is flat at height `h` (within the tolerance), e.g. for a border.
     pub fn tiles_flat_on_side(&self, d: usize, h: f64) -> Vec<usize> {
-        let q = (h / self.quantum).round() as i32;
+        let q = quantise(h, self.quantum);
         let tol = self.tolerance as i32;
         (0..self.rules.n_tiles())
             .filter(|&t| {

@@ -81,7 +81,10 @@ impl<'a> Generator<'a> {
         let mut restrictions: Vec<(usize, Vec<usize>)> = Vec::new();
         let mut spawn_cell = None;
         if let Some(name) = &config.spawn {
-            let t = find(name, "spawn")?;
+            let t = find(
+                name,
+                "spawn (name one of your tiles, or set `spawn: None` in the config)",
+            )?;
             let cell = (0, h / 2);
             spawn_cell = Some(cell);
             restrictions.push((cell.1 * w + cell.0, vec![t]));
@@ -143,7 +146,6 @@ impl<'a> Generator<'a> {
     /// Generates the terrain for `seed`: solve, assemble the ground, add overhangs.
     pub fn generate(&self, seed: u64) -> Result<Terrain> {
         let solution = self.solve_grid(seed)?;
-        let (w, _) = self.config.grid;
         let s = self.config.tile_size as f32;
         let grid = TileGrid {
             width: solution.width,
@@ -160,7 +162,6 @@ impl<'a> Generator<'a> {
         let solids = ground_solids(self.library, &grid, bottom);
         // spawn area: the spawn tile, or the west column's middle tile when there is none
         let (sx, sy) = self.spawn_cell.unwrap_or((0, grid.height / 2));
-        let _ = w;
         let spawn_min = Vec2::new(sx as f32, sy as f32) * s;
         let mut terrain = Terrain {
             seed,

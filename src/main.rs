@@ -47,7 +47,7 @@ struct GenerateArgs {
     #[arg(long, value_name = "WxH", value_parser = parse_grid)]
     grid: Option<(usize, usize)>,
     /// Tile edge length in metres (default 2).
-    #[arg(long, value_name = "METRES")]
+    #[arg(long, value_name = "METRES", allow_negative_numbers = true)]
     tile_size: Option<f64>,
     /// Config file (RON); `terraingen config` prints the defaults. Flags override it.
     #[arg(long, value_name = "FILE.ron")]

@@ -94,25 +94,18 @@ impl Terrain {
 /// The closed mesh of one solid.
 pub fn solid_mesh(solid: &Solid) -> TriMesh {
     match &solid.shape {
+        Shape::AxisBox { min, max } => box_mesh(std::array::from_fn(|k| {
+            Vec3::new(
+                if k & 1 != 0 { max.x } else { min.x },
+                if k & 2 != 0 { max.y } else { min.y },
+                if k & 4 != 0 { max.z } else { min.z },
+            )
+        })),
         Shape::Cuboid {
             center,
             half_extents,
             rotation,
-        } => {
-            let corners = Shape::cuboid_corners(*center, *half_extents, *rotation);
-            let mut m = TriMesh {
-                vertices: corners.to_vec(),
-                triangles: Vec::with_capacity(12),
-            };
-            // corner k: bit 0 = +x, bit 1 = +y, bit 2 = +z; faces counter-clockwise from outside
-            m.quad(0, 2, 3, 1); // -z
-            m.quad(4, 5, 7, 6); // +z
-            m.quad(0, 1, 5, 4); // -y
-            m.quad(2, 6, 7, 3); // +y
-            m.quad(0, 4, 6, 2); // -x
-            m.quad(1, 3, 7, 5); // +x
-            m
-        }
+        } => box_mesh(Shape::cuboid_corners(*center, *half_extents, *rotation)),
         Shape::Prism {
             footprint,
             top,
@@ -143,6 +136,22 @@ pub fn solid_mesh(solid: &Solid) -> TriMesh {
             bottom,
         } => heightfield_mesh(*origin, *cell, *nx, *ny, heights, *bottom),
     }
+}
+
+/// A box from its corners (bit 0: +x, bit 1: +y, bit 2: +z).
+fn box_mesh(corners: [Vec3; 8]) -> TriMesh {
+    let mut m = TriMesh {
+        vertices: corners.to_vec(),
+        triangles: Vec::with_capacity(12),
+    };
+    // faces counter-clockwise from outside
+    m.quad(0, 2, 3, 1); // -z
+    m.quad(4, 5, 7, 6); // +z
+    m.quad(0, 1, 5, 4); // -y
+    m.quad(2, 6, 7, 3); // +y
+    m.quad(0, 4, 6, 2); // -x
+    m.quad(1, 3, 7, 5); // +x
+    m
 }
 
 fn heightfield_mesh(

@@ -75,8 +75,9 @@ impl<'a> GroundIndex<'a> {
         })
     }
 
-    /// Highest ground top over the convex polygon `poly` (exact for boxes and prisms,
-    /// conservative for heightfields). `None` if no ground lies under it.
+    /// Highest ground top over the convex polygon `poly`, exact for every solid kind (the
+    /// polygon is clipped against each box, prism footprint and heightfield triangle under it).
+    /// `None` if no ground lies under it.
     fn max_under(&self, poly: &[Vec2]) -> Option<f32> {
         let (lo, hi) = poly.iter().fold(
             (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
@@ -89,7 +90,7 @@ impl<'a> GroundIndex<'a> {
                 continue;
             }
             match &solid.shape {
-                Shape::Cuboid { .. } => {
+                Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
                     let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
                     if area(&clipped) > 1e-7 {
                         raise(bb.max.z);
@@ -121,7 +122,7 @@ impl<'a> GroundIndex<'a> {
                         |(a, b), p| (a.min(*p), b.max(*p)),
                     );
                     let idx =
-                        |x: f32, c: f32, n: usize| (((x) / c).floor().max(0.0) as usize).min(n);
+                        |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
                     let (i0, i1) = (
                         idx(clo.x - origin.x, cell.x, *nx),
                         idx(chi.x - origin.x, cell.x, *nx),
@@ -130,9 +131,26 @@ impl<'a> GroundIndex<'a> {
                         idx(clo.y - origin.y, cell.y, *ny),
                         idx(chi.y - origin.y, cell.y, *ny),
                     );
-                    for j in j0..=(j1 + 1).min(*ny) {
-                        for i in i0..=(i1 + 1).min(*nx) {
-                            raise(heights[j * (nx + 1) + i]);
+                    let w = nx + 1;
+                    for j in j0..=j1 {
+                        for i in i0..=i1 {
+                            let p = |a: usize, b: usize| {
+                                (
+                                    *origin + *cell * Vec2::new(a as f32, b as f32),
+                                    heights[b * w + a],
+                                )
+                            };
+                            let (a, b, c, d) = (p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1));
+                            for tri in [[a, b, c], [a, c, d]] {
+                                let fp = tri.map(|q| q.0);
+                                let part = clip_convex(&clipped, &fp);
+                                if area(&part) > 1e-9 {
+                                    let pl = prism_plane(&fp, &tri.map(|q| q.1));
+                                    for q in part {
+                                        raise(pl.x * q.x + pl.y * q.y + pl.z);
+                                    }
+                                }
+                            }
                         }
                     }
                 }
@@ -313,6 +331,29 @@ pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) {
     terrain.stats.ground_passable = ground_passable;
 }
 
+/// Whether a robot described by `p` can go from the spawn area to the far (+x) tile column of
+/// the finished terrain, ground and overhangs together. Placement keeps this true whenever the
+/// ground alone allows it; this function checks a terrain after the fact.
+pub fn crossable(terrain: &Terrain, p: &Passability) -> bool {
+    let index = GroundIndex::new(terrain);
+    let mut grid = ClearanceGrid::new(terrain, &index, *p);
+    for o in &terrain.overhangs {
+        let c = Candidate {
+            kind: o.kind,
+            xy: o.center.truncate(),
+            size: o.size,
+            rotation: o.rotation,
+            rpy: o.rpy,
+            clearance: o.clearance,
+        };
+        let low = o.center.z - c.depth_below_center();
+        for cell in grid.cells_under(&c.footprint()) {
+            grid.ceiling[cell] = grid.ceiling[cell].min(low);
+        }
+    }
+    grid.find_path(&grid.ceiling).is_some()
+}
+
 /// Draws one overhang (two boxes for an opening pair), not yet lifted.
 fn draw(rng: &mut impl Rng, cfg: &OverhangConfig, extent: Vec2) -> Vec<Candidate> {
     let k = cfg.kinds;
@@ -458,7 +499,7 @@ impl ClearanceGrid {
                                 .map(|q| pl.x * q.x + pl.y * q.y + pl.z)
                                 .fold(f32::NEG_INFINITY, f32::max)
                         }
-                        Shape::Cuboid { .. } => {
+                        Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
                             let ov = cmin.x < bb.max.x - 1e-6
                                 && cmin.x + res > bb.min.x + 1e-6
                                 && cmin.y < bb.max.y - 1e-6

@@ -21,7 +21,15 @@ pub enum Tag {
 /// The shape of one solid.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub enum Shape {
-    /// A box, possibly rotated. Ground boxes are axis-aligned.
+    /// An axis-aligned box given by its corners (ground blocks), so that neighbouring boxes
+    /// share bit-identical faces.
+    AxisBox {
+        /// Minimum corner.
+        min: Vec3,
+        /// Maximum corner.
+        max: Vec3,
+    },
+    /// A rotated box (overhangs).
     Cuboid {
         /// Centre.
         center: Vec3,
@@ -110,18 +118,13 @@ impl Shape {
         })
     }
 
-    /// An axis-aligned box from its minimum and maximum corners.
-    pub fn aligned_box(min: Vec3, max: Vec3) -> Shape {
-        Shape::Cuboid {
-            center: (min + max) * 0.5,
-            half_extents: (max - min) * 0.5,
-            rotation: Quat::IDENTITY,
-        }
-    }
-
     /// Bounding box.
     pub fn aabb(&self) -> Aabb {
         match self {
+            Shape::AxisBox { min, max } => Aabb {
+                min: *min,
+                max: *max,
+            },
             Shape::Cuboid {
                 center,
                 half_extents,
@@ -165,6 +168,7 @@ impl Shape {
     /// Volume in cubic metres.
     pub fn volume(&self) -> f32 {
         match self {
+            Shape::AxisBox { min, max } => (*max - *min).element_product(),
             Shape::Cuboid { half_extents, .. } => {
                 8.0 * half_extents.x * half_extents.y * half_extents.z
             }

@@ -163,7 +163,10 @@ pub fn tile_solids(shape: &TileShape, origin: Vec2, size: f32, bottom: f32) -> V
                 let c = size / *n as f32;
                 let min = origin + Vec2::new(i0 as f32, j0 as f32) * c;
                 let max = origin + Vec2::new(i1 as f32, j1 as f32) * c;
-                Solid::ground(Shape::aligned_box(min.extend(bottom), max.extend(h as f32)))
+                Solid::ground(Shape::AxisBox {
+                    min: min.extend(bottom),
+                    max: max.extend(h as f32),
+                })
             })
             .collect(),
         TileShape::Planar { pieces } => pieces

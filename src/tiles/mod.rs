@@ -175,9 +175,9 @@ impl TileLibrary {
     /// Loads every `*.ron` file in `dir` (sorted by file name) as one family each.
     pub fn load(dir: impl AsRef<Path>) -> Result<TileLibrary> {
         let dir = dir.as_ref();
-        let read_err = |source| Error::Read {
+        let read_err = |cause| Error::Read {
             path: dir.to_path_buf(),
-            source,
+            cause,
         };
         let mut files: Vec<_> = std::fs::read_dir(dir)
             .map_err(read_err)?
@@ -196,9 +196,9 @@ impl TileLibrary {
             .map(|p| {
                 std::fs::read_to_string(p)
                     .map(|t| (p.display().to_string(), t))
-                    .map_err(|source| Error::Read {
+                    .map_err(|cause| Error::Read {
                         path: p.clone(),
-                        source,
+                        cause,
                     })
             })
             .collect::<Result<Vec<_>>>()?;

@@ -1,0 +1,266 @@
+//! The `terraingen` binary: the main job, determinism across runs and thread counts, the
+//! `tiles` and `config` subcommands, and clear failures without partial output on bad input.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_terraingen"))
+}
+
+fn run(args: &[&str], dir: &Path) -> Output {
+    bin()
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("terraingen runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn main_job_writes_an_obj_and_a_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(&["--seed", "3", "--out", "terrain.obj"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(dir.path().join("terrain.obj")).unwrap();
+    assert!(text.contains("\no ground\n") && text.contains("\no overhangs\n"));
+    assert!(text.contains("units: metres; up axis: +Z"));
+    let summary = String::from_utf8(o.stdout).unwrap();
+    assert!(summary.contains("grid 20x20"), "{summary}");
+    for word in ["distinct tiles", "overhangs", "triangles", " s"] {
+        assert!(summary.contains(word), "{summary}");
+    }
+    // the ground spans 40 m x 40 m
+    let xs: Vec<f32> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("v "))
+        .map(|l| l.split(' ').next().unwrap().parse().unwrap())
+        .collect();
+    let (lo, hi) = xs
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+    assert_eq!((lo, hi), (0.0, 40.0));
+}
+
+#[test]
+fn same_seed_is_byte_identical_across_runs_and_thread_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let make = |name: &str, seed: &str, threads: &str| {
+        let o = bin()
+            .args(["--seed", seed, "--grid", "12x9", "--out", name])
+            .env("RAYON_NUM_THREADS", threads)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(dir.path().join(name)).unwrap()
+    };
+    let a = make("a.obj", "5", "1");
+    let b = make("b.obj", "5", "2");
+    let c = make("c.obj", "5", "2");
+    let d = make("d.obj", "6", "2");
+    assert!(a == b && b == c, "same seed must give the same bytes");
+    assert_ne!(a, d, "different seeds give different terrain");
+}
+
+#[test]
+fn options_change_the_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        &[
+            "--seed",
+            "1",
+            "--grid",
+            "6x4",
+            "--tile-size",
+            "1.5",
+            "--no-overhangs",
+            "--y-up",
+            "--out",
+            "sub/dir/t.obj",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(dir.path().join("sub/dir/t.obj")).unwrap();
+    assert!(text.contains("up axis: +Y"));
+    // no overhang vertices: the overhangs object is empty
+    let after = text.split("o overhangs\n").nth(1).unwrap();
+    assert!(after.trim().is_empty());
+    // Y up: x spans 6 * 1.5 m, the former y axis is now -z
+    let vs: Vec<Vec<f32>> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("v "))
+        .map(|l| l.split(' ').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let max_x = vs.iter().map(|v| v[0]).fold(f32::MIN, f32::max);
+    let min_z = vs.iter().map(|v| v[2]).fold(f32::MAX, f32::min);
+    assert_eq!(max_x, 9.0);
+    assert_eq!(min_z, -6.0);
+}
+
+#[test]
+fn config_subcommand_prints_an_editable_default() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(&["config"], dir.path());
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    let parsed = terraingen::Config::from_ron(&text, "stdout").unwrap();
+    assert_eq!(parsed, terraingen::Config::default());
+    // edit it and use it
+    let edited = text.replace("grid: (20, 20)", "grid: (5, 3)");
+    assert_ne!(edited, text, "the printed config names the grid");
+    std::fs::write(dir.path().join("c.ron"), edited).unwrap();
+    let o = run(&["--config", "c.ron", "--out", "x.obj"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8(o.stdout).unwrap().contains("grid 5x3"));
+}
+
+#[test]
+fn tiles_subcommand_lists_families_and_total() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(&["tiles"], dir.path());
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.lines().any(|l| l.starts_with("stairs ")), "{text}");
+    assert!(text
+        .lines()
+        .last()
+        .unwrap()
+        .split_whitespace()
+        .eq(["total", "1570"]));
+    let o = run(&["tiles", "--json"], dir.path());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["total"], 1570);
+    let sum: u64 = v["families"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|c| c.as_u64().unwrap())
+        .sum();
+    assert_eq!(sum, 1570);
+}
+
+/// Runs with bad input: must fail with a message containing `expect`, and write nothing.
+fn assert_fails(args: &[&str], setup: impl Fn(&Path), expect: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    setup(dir.path());
+    let before: Vec<_> = walk(dir.path());
+    let o = run(args, dir.path());
+    assert!(!o.status.success(), "{args:?} should fail");
+    let err = stderr(&o);
+    assert!(
+        err.contains(expect),
+        "{args:?}: expected `{expect}` in: {err}"
+    );
+    assert_eq!(walk(dir.path()), before, "{args:?} left files behind");
+}
+
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        }
+        out.push(p);
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn bad_input_fails_clearly_without_partial_output() {
+    let none = |_: &Path| {};
+    assert_fails(&["--grid", "0x0", "--out", "t.obj"], none, "grid 0x0");
+    assert_fails(&["--grid", "ten", "--out", "t.obj"], none, "WIDTHxHEIGHT");
+    assert_fails(
+        &["--tile-size", "-1", "--out", "t.obj"],
+        none,
+        "tile_size = -1",
+    );
+    assert_fails(
+        &["--tile-size", "NaN", "--out", "t.obj"],
+        none,
+        "tile_size = NaN",
+    );
+    assert_fails(&["--out", "t.stl"], none, "unknown output format `.stl`");
+    let bad_cfg = |d: &Path| {
+        std::fs::write(
+            d.join("c.ron"),
+            "(\n  grid: (4, 4),\n  tile_size: 2.0,\n  colour: 3,\n)",
+        )
+        .unwrap()
+    };
+    assert_fails(
+        &["--config", "c.ron", "--out", "t.obj"],
+        bad_cfg,
+        "c.ron:4:",
+    );
+    let malformed = |d: &Path| std::fs::write(d.join("c.ron"), "(\n  grid: (4 4),\n)").unwrap();
+    assert_fails(
+        &["--config", "c.ron", "--out", "t.obj"],
+        malformed,
+        "c.ron:2:",
+    );
+    assert_fails(
+        &["--config", "missing.ron", "--out", "t.obj"],
+        none,
+        "cannot read missing.ron",
+    );
+    let empty = |d: &Path| std::fs::create_dir(d.join("tiles")).unwrap();
+    assert_fails(
+        &["--tiles", "tiles", "--out", "t.obj"],
+        empty,
+        "empty tile set",
+    );
+    let unknown_field = |d: &Path| {
+        std::fs::create_dir(d.join("tiles")).unwrap();
+        std::fs::write(
+            d.join("tiles/flat.ron"),
+            "Family(\n  name: \"flat\",\n  heigth: 1,\n  ground: Raster(cells: 1, height: \"0\"),\n)",
+        )
+        .unwrap();
+    };
+    assert_fails(
+        &["--tiles", "tiles", "--out", "t.obj"],
+        unknown_field,
+        "flat.ron:3:",
+    );
+    let bad_expr = |d: &Path| {
+        std::fs::create_dir(d.join("tiles")).unwrap();
+        std::fs::write(
+            d.join("tiles/x.ron"),
+            "Family(name: \"x\", ground: Raster(cells: 2, height: \"h +\"))",
+        )
+        .unwrap();
+    };
+    assert_fails(
+        &["--tiles", "tiles", "--out", "t.obj"],
+        bad_expr,
+        "unknown variable `h`",
+    );
+    // a tile set that cannot tile any grid: a ramp whose high side matches nothing
+    let unsat = |d: &Path| {
+        std::fs::create_dir(d.join("tiles")).unwrap();
+        std::fs::write(
+            d.join("tiles/ramp.ron"),
+            "Family(name: \"ramp\", ground: Planar(pieces: [Piece(footprint: [(0, 0), (1, 0), (1, 1), (0, 1)], height: \"0.5 * u\")]))",
+        )
+        .unwrap();
+        std::fs::write(d.join("c.ron"), "(spawn: None)").unwrap();
+    };
+    assert_fails(
+        &["--tiles", "tiles", "--config", "c.ron", "--out", "t.obj"],
+        unsat,
+        "cannot be satisfied",
+    );
+    let readonly = |d: &Path| std::fs::write(d.join("file"), "x").unwrap();
+    assert_fails(&["--out", "file/t.obj"], readonly, "file");
+    // an existing file is not clobbered by a failing run
+    let keep = |d: &Path| std::fs::write(d.join("t.obj"), "precious").unwrap();
+    assert_fails(&["--grid", "0x3", "--out", "t.obj"], keep, "grid");
+}

@@ -1,0 +1,335 @@
+//! Terrain solids, overhangs and meshes: closed, clean, non-overlapping, where the config says.
+
+use std::collections::HashMap;
+
+use glam::{Vec2, Vec3};
+use parry3d::math::Pose;
+use parry3d::shape::Cuboid;
+use terraingen::config::{KindWeights, OverhangConfig, Passability};
+use terraingen::export::obj::{write_obj, ObjOptions};
+use terraingen::mesh::solid_mesh;
+use terraingen::overhangs::crossable;
+use terraingen::{generate, Config, Shape, Tag, Terrain, TileLibrary};
+
+fn library() -> &'static TileLibrary {
+    static LIB: std::sync::OnceLock<TileLibrary> = std::sync::OnceLock::new();
+    LIB.get_or_init(TileLibrary::default)
+}
+
+fn terrain(seed: u64) -> Terrain {
+    generate(library(), &Config::default(), seed).unwrap()
+}
+
+#[test]
+fn every_solid_is_closed_oriented_and_clean() {
+    for seed in [1, 2, 3] {
+        let t = terrain(seed);
+        assert!(
+            t.overhangs.len() > 10,
+            "a 40 m x 40 m terrain gets overhangs"
+        );
+        for s in &t.solids {
+            let m = solid_mesh(s);
+            let mut edges: HashMap<(u32, u32), u32> = HashMap::new();
+            for tri in &m.triangles {
+                for k in 0..3 {
+                    *edges.entry((tri[k], tri[(k + 1) % 3])).or_default() += 1;
+                }
+            }
+            for (&(a, b), &n) in &edges {
+                assert_eq!(n, 1, "edge used twice in one direction: {s:?}");
+                assert_eq!(edges.get(&(b, a)), Some(&1), "open edge in {s:?}");
+            }
+            assert!(m.vertices.iter().all(|v| v.is_finite()));
+            for k in 0..m.triangles.len() {
+                assert!(m.triangle_area(k) > 1e-6, "degenerate triangle in {s:?}");
+            }
+            let v = m.signed_volume();
+            assert!(v > 0.0, "inward-facing solid");
+            assert!((v - s.shape.volume()).abs() <= 1e-3 * v.max(1.0));
+        }
+    }
+}
+
+/// xy footprint polygon of a ground solid.
+fn footprint(s: &Shape) -> Vec<Vec2> {
+    match s {
+        Shape::Prism { footprint, .. } => footprint.clone(),
+        other => {
+            let b = other.aabb();
+            terraingen::geometry::rect(b.min.truncate(), b.max.truncate()).to_vec()
+        }
+    }
+}
+
+#[test]
+fn solids_do_not_overlap() {
+    let t = terrain(4);
+    // ground: footprints tile the plane without overlap (every ground solid spans the full
+    // height from the common bottom up, so disjoint footprints mean disjoint solids)
+    let ground: Vec<Vec<Vec2>> = t
+        .solids_tagged(Tag::Ground)
+        .map(|s| footprint(&s.shape))
+        .collect();
+    let area: f32 = ground.iter().map(|p| terraingen::geometry::area(p)).sum();
+    let ext = t.extent();
+    assert!(
+        (area - ext.x * ext.y).abs() < 1e-2,
+        "footprints cover the grid once: {area}"
+    );
+    let bounds: Vec<(Vec2, Vec2)> = ground
+        .iter()
+        .map(|p| {
+            p.iter()
+                .fold((Vec2::MAX, Vec2::MIN), |(a, b), q| (a.min(*q), b.max(*q)))
+        })
+        .collect();
+    for (i, a) in ground.iter().enumerate() {
+        for (j, b) in ground.iter().enumerate().skip(i + 1) {
+            let ((alo, ahi), (blo, bhi)) = (bounds[i], bounds[j]);
+            if alo.x >= bhi.x || blo.x >= ahi.x || alo.y >= bhi.y || blo.y >= ahi.y {
+                continue;
+            }
+            let c = terraingen::geometry::clip_convex(a, b);
+            assert!(
+                terraingen::geometry::area(&c) < 1e-6,
+                "ground footprints overlap: {a:?} {b:?} {c:?}"
+            );
+        }
+    }
+    // overhangs: pairwise disjoint cuboids
+    let boxes: Vec<(Pose, Cuboid)> = t
+        .overhangs
+        .iter()
+        .map(|o| {
+            (
+                Pose::from_parts(o.center, o.rotation),
+                Cuboid::new(o.size * 0.5),
+            )
+        })
+        .collect();
+    for (i, (pa, ca)) in boxes.iter().enumerate() {
+        for (pb, cb) in &boxes[i + 1..] {
+            let hit = parry3d::query::intersection_test(pa, ca, pb, cb).unwrap();
+            assert!(!hit.intersecting, "overhangs intersect");
+        }
+    }
+}
+
+/// The lowest point of an overhang box above (x, y), if the vertical line hits it.
+fn box_bottom_at(center: Vec3, half: Vec3, rot: glam::Quat, x: f32, y: f32) -> Option<f32> {
+    let ray = parry3d::query::Ray::new(Vec3::new(x, y, -100.0), Vec3::Z);
+    use parry3d::query::RayCast;
+    let toi = Cuboid::new(half).cast_ray(&Pose::from_parts(center, rot), &ray, 1000.0, true)?;
+    Some(-100.0 + toi)
+}
+
+#[test]
+fn overhangs_hang_at_their_clearance_inside_the_bounds() {
+    let lib = library();
+    let cfg = OverhangConfig::default();
+    for seed in [5, 6] {
+        let t = terrain(seed);
+        let ext = t.extent();
+        for o in &t.overhangs {
+            assert!(
+                o.clearance >= cfg.clearance.0 as f32 - 1e-6
+                    && o.clearance <= cfg.clearance.1 as f32 + 1e-6,
+                "clearance {} out of range",
+                o.clearance
+            );
+            let corners = Shape::cuboid_corners(o.center, o.size * 0.5, o.rotation);
+            let lowest = corners.iter().map(|c| c.z).fold(f32::INFINITY, f32::min);
+            for c in &corners {
+                assert!(c.x >= -1e-4 && c.y >= -1e-4 && c.x <= ext.x + 1e-4 && c.y <= ext.y + 1e-4);
+            }
+            // sample the ground under the box (its top and bottom faces, projected down, cover
+            // its footprint) independently of the placement code, every 2 cm
+            let half = o.size * 0.5;
+            let (nx, ny) = (
+                (o.size.x / 0.02) as usize + 1,
+                (o.size.y / 0.02) as usize + 1,
+            );
+            let mut max_ground = f32::NEG_INFINITY;
+            for face in [-1.0, 1.0] {
+                for j in 0..=ny {
+                    for i in 0..=nx {
+                        let local = Vec3::new(
+                            (i as f32 / nx as f32 * 2.0 - 1.0) * half.x * 0.9999,
+                            (j as f32 / ny as f32 * 2.0 - 1.0) * half.y * 0.9999,
+                            face * half.z,
+                        );
+                        let p = (o.center + o.rotation * local).truncate();
+                        let g = t.ground_height(lib, p.x, p.y).unwrap();
+                        max_ground = max_ground.max(g);
+                        if let Some(bottom) = box_bottom_at(o.center, half, o.rotation, p.x, p.y) {
+                            assert!(
+                                bottom - g >= o.clearance - 1e-3,
+                                "overhang too close to the ground"
+                            );
+                        }
+                    }
+                }
+            }
+            // the clearance is measured from the highest ground under the footprint
+            assert!(
+                (lowest - max_ground - o.clearance).abs() < 0.03
+                    || lowest - max_ground > o.clearance,
+                "lowest {lowest} ground {max_ground} clearance {}",
+                o.clearance
+            );
+            assert!(
+                lowest - max_ground < o.clearance + 0.06,
+                "clearance is not the drawn value: {o:?} lowest {lowest} ground {max_ground}"
+            );
+        }
+        // the spawn tile is free: nothing hangs over it
+        let [s0, s1] = t.spawn;
+        for o in &t.overhangs {
+            for c in Shape::cuboid_corners(o.center, o.size * 0.5, o.rotation) {
+                let inside = c.x > s0.x + 1e-3
+                    && c.x < s1.x - 1e-3
+                    && c.y > s0.y + 1e-3
+                    && c.y < s1.y - 1e-3;
+                assert!(!inside, "overhang over the spawn tile");
+            }
+        }
+    }
+}
+
+#[test]
+fn every_kind_of_overhang_appears() {
+    let t = terrain(7);
+    use terraingen::OverhangKind::*;
+    for kind in [Ceiling, Beam, TiltedPlate, OpeningPair] {
+        assert!(
+            t.overhangs.iter().any(|o| o.kind == kind),
+            "{kind:?} missing"
+        );
+    }
+    for o in &t.overhangs {
+        if o.kind == TiltedPlate {
+            let tilt = o.rpy.x.abs().max(o.rpy.y.abs()).to_degrees();
+            assert!(tilt > 4.9 && tilt <= 30.001, "tilt {tilt}");
+        }
+        if let Some(p) = o.partner {
+            assert_eq!(
+                t.overhangs[p].partner,
+                Some(t.overhangs.iter().position(|x| x == o).unwrap())
+            );
+        }
+    }
+}
+
+#[test]
+fn dense_low_overhangs_keep_the_terrain_crossable() {
+    let lib = library();
+    let robot = Passability {
+        width: 1.0,
+        ..Passability::default()
+    };
+    let low = |passability| OverhangConfig {
+        density: 30.0,
+        clearance: (0.3, 0.33),
+        ceiling_size: (1.5, 3.0),
+        tries: 200,
+        kinds: KindWeights {
+            ceiling: 1.0,
+            beam: 0.0,
+            tilted_plate: 0.0,
+            opening_pair: 0.0,
+        },
+        passability,
+        ..OverhangConfig::default()
+    };
+    let (mut blocked_without, mut checked) = (0, 0);
+    for seed in 0..6 {
+        let mut config = Config {
+            grid: (8, 8),
+            family_weights: [("flat".to_string(), 50.0)].into_iter().collect(),
+            overhangs: Some(low(Some(robot))),
+            ..Config::default()
+        };
+        let with = generate(lib, &config, seed).unwrap();
+        if with.stats.ground_passable != Some(true) {
+            continue;
+        }
+        checked += 1;
+        assert!(
+            crossable(&with, &robot),
+            "seed {seed}: the guarantee failed"
+        );
+        config.overhangs = Some(low(None));
+        let without = generate(lib, &config, seed).unwrap();
+        blocked_without += !crossable(&without, &robot) as u32;
+    }
+    assert!(checked >= 4, "most flat-heavy grounds are crossable");
+    assert!(
+        blocked_without > 0,
+        "the test config is dense enough to block without the check"
+    );
+}
+
+#[test]
+fn same_seed_same_terrain_different_seed_different_terrain() {
+    assert_eq!(terrain(11), terrain(11));
+    assert_ne!(terrain(11).grid.tiles, terrain(12).grid.tiles);
+}
+
+/// One OBJ object as read back: name, vertices, faces (1-based).
+type ObjObject = (String, Vec<[f32; 3]>, Vec<[u64; 3]>);
+
+/// Parses our OBJ output back: per object, vertex and face counts and the coordinates.
+fn parse_obj(text: &str) -> Vec<ObjObject> {
+    let mut out: Vec<ObjObject> = Vec::new();
+    for line in text.lines() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("o") => out.push((it.next().unwrap().to_string(), vec![], vec![])),
+            Some("v") => {
+                let v: Vec<f32> = it.map(|x| x.parse().unwrap()).collect();
+                out.last_mut().unwrap().1.push([v[0], v[1], v[2]]);
+            }
+            Some("f") => {
+                let f: Vec<u64> = it.map(|x| x.parse().unwrap()).collect();
+                out.last_mut().unwrap().2.push([f[0], f[1], f[2]]);
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+#[test]
+fn obj_loads_back_with_the_same_counts() {
+    let t = terrain(8);
+    let mesh = t.to_mesh();
+    let mut buf = Vec::new();
+    write_obj(&mut buf, &mesh, ObjOptions::default(), &["test".into()]).unwrap();
+    let objs = parse_obj(std::str::from_utf8(&buf).unwrap());
+    assert_eq!(objs.len(), 2);
+    let total_v: usize = objs.iter().map(|o| o.1.len()).sum();
+    for ((name, m), (oname, verts, faces)) in mesh.objects().iter().zip(&objs) {
+        assert_eq!(name, oname);
+        assert_eq!(verts.len(), m.vertices.len());
+        assert_eq!(faces.len(), m.triangles.len());
+        for (a, b) in verts.iter().zip(&m.vertices) {
+            assert_eq!(Vec3::from(*a), *b, "round-trip exact");
+        }
+        assert!(faces
+            .iter()
+            .flatten()
+            .all(|&i| i >= 1 && i as usize <= total_v));
+    }
+    // a box solid has its 8 corners welded: 8 vertices, 12 triangles
+    let boxes = t.overhangs.len();
+    assert_eq!(mesh.overhangs.vertices.len(), 8 * boxes);
+    assert_eq!(mesh.overhangs.triangles.len(), 12 * boxes);
+    // Y-up maps (x, y, z) to (x, z, -y)
+    let mut up = Vec::new();
+    write_obj(&mut up, &mesh, ObjOptions { y_up: true }, &[]).unwrap();
+    let yup = parse_obj(std::str::from_utf8(&up).unwrap());
+    for (a, b) in yup[0].1.iter().zip(&mesh.ground.vertices) {
+        assert_eq!(*a, [b.x, b.z, -b.y]);
+    }
+}
