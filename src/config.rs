@@ -216,13 +216,19 @@ impl Config {
         Config::from_ron(&text, &path.display().to_string())
     }
 
-    /// The config as pretty RON (what `terraingen config` prints).
+    /// The config as pretty RON with a short header comment (what `terraingen config`
+    /// prints); [`Config::from_ron`] reads it back unchanged.
     pub fn to_ron(&self) -> String {
         let pretty = ron::ser::PrettyConfig::new()
             .depth_limit(4)
             .struct_names(true)
             .separate_tuple_members(false);
-        ron::ser::to_string_pretty(self, pretty).expect("a config always serialises")
+        let body = ron::ser::to_string_pretty(self, pretty).expect("a config always serialises");
+        format!(
+            "// terraingen config: lengths in metres, angles in degrees. Every field may be left\n\
+             // out to keep its default; optional values may be written bare (`border: 0.0`).\n\
+             // Field meanings: README.md, section Config, and the rustdoc of terraingen::Config.\n{body}"
+        )
     }
 
     /// Checks every value's range, naming the first offending field.
@@ -239,11 +245,11 @@ impl Config {
         if self.tile_size > 1000.0 {
             return Err(Error::config("tile_size", self.tile_size, "at most 1000 m"));
         }
-        if !(self.ground_bottom.is_finite() && self.ground_bottom <= -0.46) {
+        if !self.ground_bottom.is_finite() {
             return Err(Error::config(
                 "ground_bottom",
                 self.ground_bottom,
-                "a finite height of at most -0.46 m (tiles may reach down to -0.45 m)",
+                "a finite height in metres, below the lowest point of every tile",
             ));
         }
         positive("connectivity.spacing", self.connectivity.spacing)?;

@@ -12,6 +12,14 @@ pub fn area(poly: &[Vec2]) -> f32 {
         * 0.5
 }
 
+/// Minimum and maximum corner of a set of points.
+pub fn bounds<'a>(points: impl IntoIterator<Item = &'a Vec2>) -> (Vec2, Vec2) {
+    points.into_iter().fold(
+        (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    )
+}
+
 /// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
 pub fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
     let mut pts: Vec<Vec2> = points.to_vec();

@@ -18,7 +18,7 @@ use parry3d::shape::Cuboid;
 use rand::Rng;
 
 use crate::config::{OverhangConfig, Passability};
-use crate::geometry::{area, clip_convex, contains_convex, convex_hull, rect};
+use crate::geometry::{area, bounds, clip_convex, contains_convex, convex_hull, rect};
 use crate::rng;
 use crate::solid::{Aabb, Shape, Solid, Tag};
 use crate::terrain::{Overhang, OverhangKind, Terrain};
@@ -79,10 +79,7 @@ impl<'a> GroundIndex<'a> {
     /// polygon is clipped against each box, prism footprint and heightfield triangle under it).
     /// `None` if no ground lies under it.
     fn max_under(&self, poly: &[Vec2]) -> Option<f32> {
-        let (lo, hi) = poly.iter().fold(
-            (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
-            |(a, b), p| (a.min(*p), b.max(*p)),
-        );
+        let (lo, hi) = bounds(poly);
         let mut best: Option<f32> = None;
         let mut raise = |z: f32| best = Some(best.map_or(z, |b| b.max(z)));
         for (solid, bb) in self.candidates(lo, hi) {
@@ -117,10 +114,7 @@ impl<'a> GroundIndex<'a> {
                     if area(&clipped) <= 1e-7 {
                         continue;
                     }
-                    let (clo, chi) = clipped.iter().fold(
-                        (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
-                        |(a, b), p| (a.min(*p), b.max(*p)),
-                    );
+                    let (clo, chi) = bounds(&clipped);
                     let idx =
                         |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
                     let (i0, i1) = (
@@ -629,10 +623,7 @@ impl ClearanceGrid {
     /// Cells whose centre lies under the polygon, with the overhang's lowest height.
     fn cells_under(&self, poly: &[Vec2]) -> Vec<usize> {
         let res = self.p.resolution as f32;
-        let (lo, hi) = poly.iter().fold(
-            (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
-            |(a, b), p| (a.min(*p), b.max(*p)),
-        );
+        let (lo, hi) = bounds(poly);
         let i0 = (lo.x / res).floor().max(0.0) as usize;
         let i1 = ((hi.x / res).ceil() as usize).min(self.nx);
         let j0 = (lo.y / res).floor().max(0.0) as usize;

@@ -137,11 +137,7 @@ impl Shape {
                 top,
                 bottom,
             } => {
-                let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-                for p in footprint {
-                    lo = lo.min(*p);
-                    hi = hi.max(*p);
-                }
+                let (lo, hi) = crate::geometry::bounds(footprint);
                 let ztop = top.iter().copied().fold(f32::NEG_INFINITY, f32::max);
                 Aabb {
                     min: lo.extend(*bottom),

@@ -89,7 +89,7 @@ fn options_change_the_output() {
     assert!(text.contains("up axis: +Y"));
     // no overhang vertices: the overhangs object is empty
     let after = text.split("o overhangs\n").nth(1).unwrap();
-    assert!(after.trim().is_empty());
+    assert_eq!(after.trim(), "g overhangs");
     // Y up: x spans 6 * 1.5 m, the former y axis is now -z
     let vs: Vec<Vec<f32>> = text
         .lines()

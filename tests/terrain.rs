@@ -79,10 +79,7 @@ fn solids_do_not_overlap() {
     );
     let bounds: Vec<(Vec2, Vec2)> = ground
         .iter()
-        .map(|p| {
-            p.iter()
-                .fold((Vec2::MAX, Vec2::MIN), |(a, b), q| (a.min(*q), b.max(*q)))
-        })
+        .map(terraingen::geometry::bounds)
         .collect();
     for (i, a) in ground.iter().enumerate() {
         for (j, b) in ground.iter().enumerate().skip(i + 1) {

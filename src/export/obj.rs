@@ -36,7 +36,9 @@ pub fn write_obj(
     )?;
     let mut base = 1u64;
     for (name, m) in mesh.objects() {
+        // `o` names the object; `g` repeats it for readers that split by group
         writeln!(w, "o {name}")?;
+        writeln!(w, "g {name}")?;
         for v in &m.vertices {
             let v = if options.y_up {
                 Vec3::new(v.x, v.z, -v.y)

@@ -41,7 +41,7 @@ impl Default for SolveOptions {
         SolveOptions {
             backtrack_budget: 1000,
             budget_growth: 2.0,
-            max_attempts: 10,
+            max_attempts: 8,
         }
     }
 }
@@ -699,6 +699,49 @@ mod tests {
         )
         .unwrap_err();
         assert!(matches!(e, WfcError::Unsatisfiable(_)), "{e}");
+    }
+
+    #[test]
+    fn an_exhausted_search_proves_unsatisfiable() {
+        // Tiles are the 6 permutations of 3 elements; the right neighbour is `a·g`, the upper
+        // one `a·h`, with g h != h g. Every constraint is a bijection, so propagation alone never
+        // empties a domain, yet every 2 x 2 block is contradictory: only search can tell.
+        let perms: Vec<[usize; 3]> = vec![
+            [0, 1, 2],
+            [0, 2, 1],
+            [1, 0, 2],
+            [1, 2, 0],
+            [2, 0, 1],
+            [2, 1, 0],
+        ];
+        let compose = |a: usize, b: [usize; 3]| {
+            let p = perms[a];
+            let q = [p[b[0]], p[b[1]], p[b[2]]];
+            perms.iter().position(|r| *r == q).unwrap()
+        };
+        let (g, h) = ([1, 0, 2], [1, 2, 0]);
+        let rules = Rules::from_predicate(6, |a, d, b| match d {
+            0 => b == compose(a, g),
+            2 => a == compose(b, g),
+            1 => b == compose(a, h),
+            _ => a == compose(b, h),
+        });
+        let p = Problem {
+            rules: &rules,
+            width: 4,
+            height: 3,
+            weights: vec![1.0; 6],
+            restrictions: vec![],
+        };
+        let e = solve(&p, 9, &SolveOptions::default()).unwrap_err();
+        assert!(
+            matches!(&e, WfcError::Unsatisfiable(m) if m.contains("every alternative")),
+            "{e}"
+        );
+        // one row alone is fine
+        let row = Problem { height: 1, ..p };
+        let s = solve(&row, 9, &SolveOptions::default()).unwrap();
+        check(&rules, &s);
     }
 
     #[test]
