@@ -126,12 +126,22 @@ impl Expr {
     /// assert_eq!(e.eval(&[0.6, 0.5, 0.1, 3.0], 0), 0.6);
     /// ```
     pub fn parse(text: &str, variables: &[&str]) -> Result<Expr, ExprError> {
+        let text_len = text.chars().count();
+        if text_len > MAX_LEN {
+            return Err(ExprError {
+                column: MAX_LEN + 1,
+                message: format!(
+                    "the expression is {text_len} characters long; at most {MAX_LEN} are accepted"
+                ),
+            });
+        }
         let tokens = lex(text)?;
         let mut parser = Parser {
             tokens,
             pos: 0,
             variables,
-            text_len: text.chars().count(),
+            text_len,
+            depth: 0,
         };
         let root = parser.expr()?;
         if let Some(tok) = parser.tokens.get(parser.pos) {
@@ -370,11 +380,17 @@ fn lex(text: &str) -> Result<Vec<Token>, ExprError> {
     Ok(out)
 }
 
+/// Longest accepted expression, in characters (keeps evaluation recursion shallow).
+const MAX_LEN: usize = 4000;
+/// Deepest accepted nesting of parentheses, calls and unary operators.
+const MAX_DEPTH: usize = 100;
+
 struct Parser<'a> {
     tokens: Vec<Token>,
     pos: usize,
     variables: &'a [&'a str],
     text_len: usize,
+    depth: usize,
 }
 
 impl Parser<'_> {
@@ -447,6 +463,23 @@ impl Parser<'_> {
         )
     }
     fn unary(&mut self) -> Result<Node, ExprError> {
+        self.depth += 1;
+        if self.depth > MAX_DEPTH {
+            let column = self
+                .tokens
+                .get(self.pos)
+                .map_or(self.text_len + 1, |t| t.column);
+            return Err(ExprError {
+                column,
+                message: format!("nested more than {MAX_DEPTH} levels deep"),
+            });
+        }
+        let result = self.unary_inner();
+        self.depth -= 1;
+        result
+    }
+
+    fn unary_inner(&mut self) -> Result<Node, ExprError> {
         match self.peek_op() {
             Some("-") => {
                 self.pos += 1;
@@ -610,5 +643,22 @@ mod tests {
         assert_eq!(e.column, 3);
         let e = Expr::parse("1 2", &[]).unwrap_err();
         assert!(e.message.contains("after a complete expression"), "{e}");
+        let deep = format!("{}1{}", "(".repeat(500), ")".repeat(500));
+        let e = Expr::parse(&deep, &[]).unwrap_err();
+        assert!(e.message.contains("nested more than"), "{e}");
+        let long = "1+".repeat(3000) + "1";
+        assert!(Expr::parse(&long, &[])
+            .unwrap_err()
+            .message
+            .contains("at most 4000"));
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_text_never_panics(text in "[-+*/%^()<>=!&|,. a-z0-9]{0,60}") {
+            if let Ok(e) = Expr::parse(&text, &["u", "v"]) {
+                let _ = e.eval(&[0.3, 0.7], 1);
+            }
+        }
     }
 }

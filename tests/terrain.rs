@@ -77,10 +77,7 @@ fn solids_do_not_overlap() {
         (area - ext.x * ext.y).abs() < 1e-2,
         "footprints cover the grid once: {area}"
     );
-    let bounds: Vec<(Vec2, Vec2)> = ground
-        .iter()
-        .map(terraingen::geometry::bounds)
-        .collect();
+    let bounds: Vec<(Vec2, Vec2)> = ground.iter().map(terraingen::geometry::bounds).collect();
     for (i, a) in ground.iter().enumerate() {
         for (j, b) in ground.iter().enumerate().skip(i + 1) {
             let ((alo, ahi), (blo, bhi)) = (bounds[i], bounds[j]);
@@ -94,7 +91,75 @@ fn solids_do_not_overlap() {
             );
         }
     }
-    // overhangs: pairwise disjoint cuboids
+    // overhangs: pairwise disjoint and clear of the ground
+    check_overhangs(&t, OverhangConfig::default().clearance);
+}
+
+/// The lowest point of an overhang box above (x, y), if the vertical line hits it.
+fn box_bottom_at(center: Vec3, half: Vec3, rot: glam::Quat, x: f32, y: f32) -> Option<f32> {
+    let ray = parry3d::query::Ray::new(Vec3::new(x, y, -100.0), Vec3::Z);
+    use parry3d::query::RayCast;
+    let toi = Cuboid::new(half).cast_ray(&Pose::from_parts(center, rot), &ray, 1000.0, true)?;
+    Some(-100.0 + toi)
+}
+
+/// Checks every overhang of `t` against the ground, the bounds, the spawn tile, each other and
+/// the configured clearance range, sampling the ground independently of the placement code.
+fn check_overhangs(t: &Terrain, clearance: (f64, f64)) {
+    let lib = library();
+    let ext = t.extent();
+    let [s0, s1] = t.spawn;
+    for o in &t.overhangs {
+        assert!(
+            o.clearance >= clearance.0 as f32 - 1e-6 && o.clearance <= clearance.1 as f32 + 1e-6,
+            "clearance {} out of range {clearance:?}",
+            o.clearance
+        );
+        let corners = Shape::cuboid_corners(o.center, o.size * 0.5, o.rotation);
+        let lowest = corners.iter().map(|c| c.z).fold(f32::INFINITY, f32::min);
+        for c in &corners {
+            assert!(c.x >= -1e-4 && c.y >= -1e-4 && c.x <= ext.x + 1e-4 && c.y <= ext.y + 1e-4);
+        }
+        // sample the ground under the box (its top and bottom faces, projected down, cover its
+        // footprint) every 2 cm
+        let half = o.size * 0.5;
+        let (nx, ny) = (
+            (o.size.x / 0.02) as usize + 1,
+            (o.size.y / 0.02) as usize + 1,
+        );
+        let mut max_ground = f32::NEG_INFINITY;
+        for face in [-1.0, 1.0] {
+            for j in 0..=ny {
+                for i in 0..=nx {
+                    let local = Vec3::new(
+                        (i as f32 / nx as f32 * 2.0 - 1.0) * half.x * 0.9999,
+                        (j as f32 / ny as f32 * 2.0 - 1.0) * half.y * 0.9999,
+                        face * half.z,
+                    );
+                    let p = (o.center + o.rotation * local).truncate();
+                    let over_spawn = p.x > s0.x + 1e-3
+                        && p.x < s1.x - 1e-3
+                        && p.y > s0.y + 1e-3
+                        && p.y < s1.y - 1e-3;
+                    assert!(!over_spawn, "overhang over the spawn tile: {o:?}");
+                    let g = t.ground_height(lib, p.x, p.y).unwrap();
+                    max_ground = max_ground.max(g);
+                    if let Some(bottom) = box_bottom_at(o.center, half, o.rotation, p.x, p.y) {
+                        assert!(
+                            bottom - g >= o.clearance - 1e-3,
+                            "overhang too close to the ground"
+                        );
+                    }
+                }
+            }
+        }
+        // the clearance is measured from the highest ground under the whole footprint
+        assert!(
+            (lowest - max_ground - o.clearance).abs() < 0.03,
+            "clearance is not the drawn value: {o:?} lowest {lowest} ground {max_ground}"
+        );
+    }
+    // pairwise disjoint
     let boxes: Vec<(Pose, Cuboid)> = t
         .overhangs
         .iter()
@@ -113,83 +178,43 @@ fn solids_do_not_overlap() {
     }
 }
 
-/// The lowest point of an overhang box above (x, y), if the vertical line hits it.
-fn box_bottom_at(center: Vec3, half: Vec3, rot: glam::Quat, x: f32, y: f32) -> Option<f32> {
-    let ray = parry3d::query::Ray::new(Vec3::new(x, y, -100.0), Vec3::Z);
-    use parry3d::query::RayCast;
-    let toi = Cuboid::new(half).cast_ray(&Pose::from_parts(center, rot), &ray, 1000.0, true)?;
-    Some(-100.0 + toi)
-}
-
 #[test]
 fn overhangs_hang_at_their_clearance_inside_the_bounds() {
-    let lib = library();
-    let cfg = OverhangConfig::default();
     for seed in [5, 6] {
         let t = terrain(seed);
-        let ext = t.extent();
+        assert!(!t.overhangs.is_empty());
+        check_overhangs(&t, OverhangConfig::default().clearance);
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 12, ..Default::default() })]
+
+    #[test]
+    fn overhang_invariants_hold_for_any_config(
+        seed in 0u64..1000,
+        lo in 0.2f64..0.8,
+        span in 0.0f64..0.6,
+        density in 0.0f64..8.0,
+        tilt in 0.0f64..40.0,
+        passable in proptest::bool::ANY,
+    ) {
+        let config = Config {
+            grid: (8, 6),
+            overhangs: Some(OverhangConfig {
+                density,
+                clearance: (lo, lo + span),
+                max_tilt_deg: tilt,
+                passability: passable.then(Passability::default),
+                ..OverhangConfig::default()
+            }),
+            ..Config::default()
+        };
+        let t = generate(library(), &config, seed).unwrap();
+        check_overhangs(&t, (lo, lo + span));
         for o in &t.overhangs {
-            assert!(
-                o.clearance >= cfg.clearance.0 as f32 - 1e-6
-                    && o.clearance <= cfg.clearance.1 as f32 + 1e-6,
-                "clearance {} out of range",
-                o.clearance
-            );
-            let corners = Shape::cuboid_corners(o.center, o.size * 0.5, o.rotation);
-            let lowest = corners.iter().map(|c| c.z).fold(f32::INFINITY, f32::min);
-            for c in &corners {
-                assert!(c.x >= -1e-4 && c.y >= -1e-4 && c.x <= ext.x + 1e-4 && c.y <= ext.y + 1e-4);
-            }
-            // sample the ground under the box (its top and bottom faces, projected down, cover
-            // its footprint) independently of the placement code, every 2 cm
-            let half = o.size * 0.5;
-            let (nx, ny) = (
-                (o.size.x / 0.02) as usize + 1,
-                (o.size.y / 0.02) as usize + 1,
-            );
-            let mut max_ground = f32::NEG_INFINITY;
-            for face in [-1.0, 1.0] {
-                for j in 0..=ny {
-                    for i in 0..=nx {
-                        let local = Vec3::new(
-                            (i as f32 / nx as f32 * 2.0 - 1.0) * half.x * 0.9999,
-                            (j as f32 / ny as f32 * 2.0 - 1.0) * half.y * 0.9999,
-                            face * half.z,
-                        );
-                        let p = (o.center + o.rotation * local).truncate();
-                        let g = t.ground_height(lib, p.x, p.y).unwrap();
-                        max_ground = max_ground.max(g);
-                        if let Some(bottom) = box_bottom_at(o.center, half, o.rotation, p.x, p.y) {
-                            assert!(
-                                bottom - g >= o.clearance - 1e-3,
-                                "overhang too close to the ground"
-                            );
-                        }
-                    }
-                }
-            }
-            // the clearance is measured from the highest ground under the footprint
-            assert!(
-                (lowest - max_ground - o.clearance).abs() < 0.03
-                    || lowest - max_ground > o.clearance,
-                "lowest {lowest} ground {max_ground} clearance {}",
-                o.clearance
-            );
-            assert!(
-                lowest - max_ground < o.clearance + 0.06,
-                "clearance is not the drawn value: {o:?} lowest {lowest} ground {max_ground}"
-            );
-        }
-        // the spawn tile is free: nothing hangs over it
-        let [s0, s1] = t.spawn;
-        for o in &t.overhangs {
-            for c in Shape::cuboid_corners(o.center, o.size * 0.5, o.rotation) {
-                let inside = c.x > s0.x + 1e-3
-                    && c.x < s1.x - 1e-3
-                    && c.y > s0.y + 1e-3
-                    && c.y < s1.y - 1e-3;
-                assert!(!inside, "overhang over the spawn tile");
-            }
+            let worst = o.rpy.x.abs().max(o.rpy.y.abs()).to_degrees() as f64;
+            proptest::prop_assert!(worst <= tilt + 1e-3);
         }
     }
 }
