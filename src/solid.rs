@@ -98,11 +98,6 @@ impl Aabb {
             max: self.max.max(o.max),
         }
     }
-
-    /// Whether the boxes' interiors overlap in x and y.
-    pub fn overlaps_xy(&self, o: &Aabb) -> bool {
-        self.min.x < o.max.x && o.min.x < self.max.x && self.min.y < o.max.y && o.min.y < self.max.y
-    }
 }
 
 impl Shape {

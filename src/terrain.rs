@@ -252,11 +252,6 @@ impl Overhang {
     }
 }
 
-/// Tags of all solids, ground first: helper for summaries.
-pub fn count_tagged(solids: &[Solid], tag: Tag) -> usize {
-    solids.iter().filter(|s| s.tag == tag).count()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

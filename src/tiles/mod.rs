@@ -679,6 +679,22 @@ mod tests {
     }
 
     #[test]
+    fn mirrors_are_kept_only_where_they_differ() {
+        // a chiral "L" of raised cells: its mirror image is no rotation of it
+        let chiral = r#"Family(name: "ell", rotations: [0, 90, 180, 270], mirror: true,
+            ground: Raster(cells: 3, height: "0.1 * ((u < 0.34) || (v < 0.34 && u < 0.67))"))"#;
+        let l = lib(chiral).unwrap();
+        assert_eq!(l.len(), 8);
+        assert!(l.index_of("ell_rot90_mirror").is_some());
+        // a symmetric step: mirrors reproduce rotations and are dropped
+        let sym = r#"Family(name: "step", rotations: [0, 90, 180, 270], mirror: true,
+            ground: Raster(cells: 2, height: "0.1 * (u > 0.5)"))"#;
+        let l = lib(sym).unwrap();
+        assert_eq!(l.len(), 4);
+        assert_eq!(l.families[0].duplicates, 4);
+    }
+
+    #[test]
     fn bad_families_name_the_problem() {
         let e = lib("Family(name: \"x\", ground: Raster(cells: 2, height: \"u +\"))").unwrap_err();
         assert!(
