@@ -10,6 +10,9 @@ use crate::connectivity::ConnectivityConfig;
 use crate::error::{Error, Result};
 use crate::wfc::SolveOptions;
 
+/// Most tiles a grid may have.
+pub const MAX_CELLS: usize = 1_000_000;
+
 /// Everything that, with a tile library and a seed, determines a terrain.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -234,11 +237,11 @@ impl Config {
     /// Checks every value's range, naming the first offending field.
     pub fn validate(&self) -> Result<()> {
         let (w, h) = self.grid;
-        if w == 0 || h == 0 || w * h > 4_000_000 {
+        if w == 0 || h == 0 || w.checked_mul(h).is_none_or(|n| n > MAX_CELLS) {
             return Err(Error::config(
                 "grid",
                 format!("{w}x{h}"),
-                "at least 1x1 and at most 4,000,000 tiles",
+                "at least 1x1 and at most 1,000,000 tiles (e.g. 1000x1000)",
             ));
         }
         positive("tile_size", self.tile_size)?;
@@ -254,6 +257,13 @@ impl Config {
         }
         positive("connectivity.spacing", self.connectivity.spacing)?;
         positive("connectivity.quantum", self.connectivity.quantum)?;
+        if self.connectivity.tolerance > 1000 {
+            return Err(Error::config(
+                "connectivity.tolerance",
+                self.connectivity.tolerance,
+                "0 to 1000 quanta",
+            ));
+        }
         if !(self.wfc.budget_growth.is_finite() && self.wfc.budget_growth >= 1.0) {
             return Err(Error::config(
                 "wfc.budget_growth",
@@ -270,6 +280,9 @@ impl Config {
         }
         for (k, v) in self.family_weights.iter().chain(&self.tile_weights) {
             non_negative(&format!("weight of `{k}`"), *v)?;
+            if *v > 1e9 {
+                return Err(Error::config(&format!("weight of `{k}`"), v, "at most 1e9"));
+            }
         }
         for f in &self.fixed {
             if f.x >= w || f.y >= h {
@@ -281,12 +294,26 @@ impl Config {
             }
         }
         if let Some(b) = self.border {
-            if !b.is_finite() {
-                return Err(Error::config("border", b, "a finite height in metres"));
+            if !(b.is_finite() && b.abs() <= 1000.0) {
+                return Err(Error::config(
+                    "border",
+                    b,
+                    "a height in metres between -1000 and 1000",
+                ));
             }
         }
         if let Some(o) = &self.overhangs {
             non_negative("overhangs.density", o.density)?;
+            if o.density > 1000.0 {
+                return Err(Error::config(
+                    "overhangs.density",
+                    o.density,
+                    "at most 1000 per 100 m²",
+                ));
+            }
+            if o.tries == 0 || o.tries > 10_000 {
+                return Err(Error::config("overhangs.tries", o.tries, "1 to 10000"));
+            }
             range("overhangs.clearance", o.clearance, 0.01)?;
             range("overhangs.thickness", o.thickness, 0.01)?;
             range("overhangs.ceiling_size", o.ceiling_size, 0.05)?;
@@ -352,6 +379,16 @@ mod tests {
         let c = Config::from_ron("(grid: (5, 7))", "c.ron").unwrap();
         assert_eq!(c.grid, (5, 7));
         assert_eq!(c.tile_size, 2.0);
+        let e = Config::from_ron("(grid: (9223372036854775808, 2))", "c.ron").unwrap_err();
+        assert!(e.to_string().contains("at most 1,000,000 tiles"), "{e}");
+        let e = Config::from_ron("(border: -1e300)", "c.ron").unwrap_err();
+        assert!(e.to_string().contains("border"), "{e}");
+        let e = Config::from_ron("(connectivity: (tolerance: 2147483648))", "c.ron").unwrap_err();
+        assert!(e.to_string().contains("tolerance"), "{e}");
+        let e = Config::from_ron("(family_weights: {\"flat\": 1e308})", "c.ron").unwrap_err();
+        assert!(e.to_string().contains("at most 1e9"), "{e}");
+        let e = Config::from_ron("(overhangs: (density: 1e9))", "c.ron").unwrap_err();
+        assert!(e.to_string().contains("overhangs.density"), "{e}");
         let e = Config::from_ron("(grid: (0, 0))", "c.ron").unwrap_err();
         assert!(e.to_string().contains("grid = 0x0"), "{e}");
         let e = Config::from_ron("(tile_size: -1.0)", "c.ron").unwrap_err();

@@ -22,8 +22,12 @@ use crate::wfc::{Rules, SIDES};
 /// never splits a tie differently on the two sides of an edge.
 pub fn quantise(h: f64, quantum: f64) -> i32 {
     let r = ((h / quantum) * 1e4).round() / 1e4;
-    (r + 0.5).floor() as i32
+    // heights are bounded (tiles by the library, borders by the config), so this fits an i32
+    (r + 0.5).floor().clamp(-1e9, 1e9) as i32
 }
+
+/// Most samples per tile edge.
+pub const MAX_SAMPLES: usize = 1000;
 
 /// How edge profiles are sampled and compared.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -63,11 +67,17 @@ pub struct Connectivity {
 impl Connectivity {
     /// Computes labels and rules for `library` at the given tile size.
     pub fn new(library: &TileLibrary, cfg: &ConnectivityConfig, tile_size: f64) -> Result<Self> {
-        if !(cfg.spacing.is_finite() && cfg.spacing > 0.0 && cfg.spacing <= tile_size) {
+        if !(cfg.spacing.is_finite()
+            && cfg.spacing <= tile_size
+            && cfg.spacing >= tile_size / MAX_SAMPLES as f64)
+        {
             return Err(Error::config(
                 "connectivity.spacing",
                 cfg.spacing,
-                "a length in metres greater than 0 and at most the tile size",
+                &format!(
+                    "a length in metres from tile_size / {MAX_SAMPLES} to tile_size ({} to {tile_size})",
+                    tile_size / MAX_SAMPLES as f64
+                ),
             ));
         }
         if !(cfg.quantum.is_finite() && cfg.quantum >= 1e-4) {

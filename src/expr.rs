@@ -13,6 +13,9 @@
 //! `smoothstep(e0, e1, x)`, `noise(u, v, frequency)` (value noise in [-1, 1], seeded per tile)
 //! and `border(u, v)` (distance from (u, v) to the nearest tile edge, in tile units).
 //!
+//! Evaluation is deterministic across platforms: trigonometry and non-integer powers use the
+//! pure-Rust `libm`, and everything else is IEEE arithmetic.
+//!
 //! This is hand-written rather than taken from a general expression crate because tile
 //! definitions need exactly these semantics (all-float arithmetic, per-tile seeded noise,
 //! errors that point at a column) and are evaluated on hot paths during library expansion.
@@ -206,7 +209,7 @@ fn eval(node: &Node, vals: &[f64], seed: u64) -> f64 {
                 BinOp::Mul => x * y,
                 BinOp::Div => x / y,
                 BinOp::Rem => x.rem_euclid(y),
-                BinOp::Pow => x.powf(y),
+                BinOp::Pow => pow(x, y),
                 BinOp::Lt => bool_f(x < y - CMP_EPS),
                 BinOp::Le => bool_f(x <= y + CMP_EPS),
                 BinOp::Gt => bool_f(x > y + CMP_EPS),
@@ -224,9 +227,9 @@ fn eval(node: &Node, vals: &[f64], seed: u64) -> f64 {
                 Func::Round => a(0).round(),
                 Func::Abs => a(0).abs(),
                 Func::Sqrt => a(0).sqrt(),
-                Func::Sin => a(0).sin(),
-                Func::Cos => a(0).cos(),
-                Func::Tan => a(0).tan(),
+                Func::Sin => libm::sin(a(0)),
+                Func::Cos => libm::cos(a(0)),
+                Func::Tan => libm::tan(a(0)),
                 Func::Min => args
                     .iter()
                     .map(|n| eval(n, vals, seed))
@@ -255,6 +258,24 @@ fn eval(node: &Node, vals: &[f64], seed: u64) -> f64 {
                 }
             }
         }
+    }
+}
+
+/// `x ^ y`: small integer exponents by repeated multiplication, others through `libm`, so the
+/// result is the same on every platform (the platform's `powf` may differ in the last bit).
+fn pow(x: f64, y: f64) -> f64 {
+    if y.fract() == 0.0 && y.abs() <= 64.0 {
+        let mut r = 1.0;
+        for _ in 0..y.abs() as u32 {
+            r *= x;
+        }
+        if y < 0.0 {
+            1.0 / r
+        } else {
+            r
+        }
+    } else {
+        libm::pow(x, y)
     }
 }
 

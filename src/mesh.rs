@@ -7,7 +7,7 @@
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
-use crate::solid::{Shape, Solid, Tag};
+use crate::solid::{cell_triangles, grid_point, Shape, Solid, Tag};
 use crate::terrain::Terrain;
 
 /// An indexed triangle mesh.
@@ -128,13 +128,14 @@ pub fn solid_mesh(solid: &Solid) -> TriMesh {
             m
         }
         Shape::Heightfield {
-            origin,
-            cell,
+            min,
+            max,
             nx,
             ny,
             heights,
             bottom,
-        } => heightfield_mesh(*origin, *cell, *nx, *ny, heights, *bottom),
+            flipped,
+        } => heightfield_mesh(*min, *max, (*nx, *ny), heights, *bottom, *flipped),
     }
 }
 
@@ -155,27 +156,27 @@ fn box_mesh(corners: [Vec3; 8]) -> TriMesh {
 }
 
 fn heightfield_mesh(
-    origin: Vec2,
-    cell: Vec2,
-    nx: usize,
-    ny: usize,
+    min: Vec2,
+    max: Vec2,
+    (nx, ny): (usize, usize),
     heights: &[f32],
     bottom: f32,
+    flipped: bool,
 ) -> TriMesh {
     let w = nx + 1;
+    let xy = |i: usize, j: usize| grid_point(min, max, nx, ny, i, j);
     let mut m = TriMesh::default();
     for j in 0..=ny {
         for i in 0..=nx {
-            let p = origin + cell * Vec2::new(i as f32, j as f32);
-            m.vertices.push(p.extend(heights[j * w + i]));
+            m.vertices.push(xy(i, j).extend(heights[j * w + i]));
         }
     }
     let top = |i: usize, j: usize| (j * w + i) as u32;
     for j in 0..ny {
         for i in 0..nx {
-            let (a, b, c, d) = (top(i, j), top(i + 1, j), top(i + 1, j + 1), top(i, j + 1));
-            m.triangles.push([a, b, c]);
-            m.triangles.push([a, c, d]);
+            for t in cell_triangles(i, j, flipped) {
+                m.triangles.push(t.map(|(a, b)| top(a, b)));
+            }
         }
     }
     // the boundary of the top grid, counter-clockwise seen from above
@@ -186,12 +187,10 @@ fn heightfield_mesh(
     ring.extend((1..=ny).rev().map(|j| (0, j)));
     let base = m.vertices.len() as u32;
     for &(i, j) in &ring {
-        let p = origin + cell * Vec2::new(i as f32, j as f32);
-        m.vertices.push(p.extend(bottom));
+        m.vertices.push(xy(i, j).extend(bottom));
     }
     let centre = m.vertices.len() as u32;
-    let mid = origin + cell * Vec2::new(nx as f32, ny as f32) * 0.5;
-    m.vertices.push(mid.extend(bottom));
+    m.vertices.push(((min + max) * 0.5).extend(bottom));
     let r = ring.len() as u32;
     for k in 0..r {
         let l = (k + 1) % r;
@@ -245,12 +244,22 @@ mod tests {
                 bottom: -0.5,
             },
             Shape::Heightfield {
-                origin: Vec2::new(2.0, 0.0),
-                cell: Vec2::splat(0.5),
+                min: Vec2::new(2.0, 0.0),
+                max: Vec2::new(4.0, 1.5),
                 nx: 4,
                 ny: 3,
                 heights: (0..20).map(|k| (k % 3) as f32 * 0.05).collect(),
                 bottom: -0.5,
+                flipped: false,
+            },
+            Shape::Heightfield {
+                min: Vec2::new(2.0, 0.0),
+                max: Vec2::new(4.0, 1.5),
+                nx: 4,
+                ny: 3,
+                heights: (0..20).map(|k| (k % 3) as f32 * 0.05).collect(),
+                bottom: -0.5,
+                flipped: true,
             },
         ];
         for shape in shapes {

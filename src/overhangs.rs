@@ -20,7 +20,7 @@ use rand::Rng;
 use crate::config::{OverhangConfig, Passability};
 use crate::geometry::{area, bounds, clip_convex, contains_convex, convex_hull, rect};
 use crate::rng;
-use crate::solid::{Aabb, Shape, Solid, Tag};
+use crate::solid::{cell_triangles, grid_point, Aabb, Shape, Solid, Tag};
 use crate::terrain::{Overhang, OverhangKind, Terrain};
 
 /// Ground solids bucketed by tile, for footprint queries.
@@ -103,11 +103,12 @@ impl<'a> GroundIndex<'a> {
                     }
                 }
                 Shape::Heightfield {
-                    origin,
-                    cell,
+                    min,
+                    max,
                     nx,
                     ny,
                     heights,
+                    flipped,
                     ..
                 } => {
                     let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
@@ -115,31 +116,25 @@ impl<'a> GroundIndex<'a> {
                         continue;
                     }
                     let (clo, chi) = bounds(&clipped);
+                    let cell = (*max - *min) / Vec2::new(*nx as f32, *ny as f32);
                     let idx =
                         |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
                     let (i0, i1) = (
-                        idx(clo.x - origin.x, cell.x, *nx),
-                        idx(chi.x - origin.x, cell.x, *nx),
+                        idx(clo.x - min.x, cell.x, *nx),
+                        idx(chi.x - min.x, cell.x, *nx),
                     );
                     let (j0, j1) = (
-                        idx(clo.y - origin.y, cell.y, *ny),
-                        idx(chi.y - origin.y, cell.y, *ny),
+                        idx(clo.y - min.y, cell.y, *ny),
+                        idx(chi.y - min.y, cell.y, *ny),
                     );
-                    let w = nx + 1;
                     for j in j0..=j1 {
                         for i in i0..=i1 {
-                            let p = |a: usize, b: usize| {
-                                (
-                                    *origin + *cell * Vec2::new(a as f32, b as f32),
-                                    heights[b * w + a],
-                                )
-                            };
-                            let (a, b, c, d) = (p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1));
-                            for tri in [[a, b, c], [a, c, d]] {
-                                let fp = tri.map(|q| q.0);
+                            for tri in cell_triangles(i, j, *flipped) {
+                                let fp = tri.map(|(a, b)| grid_point(*min, *max, *nx, *ny, a, b));
                                 let part = clip_convex(&clipped, &fp);
                                 if area(&part) > 1e-9 {
-                                    let pl = prism_plane(&fp, &tri.map(|q| q.1));
+                                    let z = tri.map(|(a, b)| heights[b * (nx + 1) + a]);
+                                    let pl = prism_plane(&fp, &z);
                                     for q in part {
                                         raise(pl.x * q.x + pl.y * q.y + pl.z);
                                     }

@@ -49,12 +49,13 @@ pub enum Shape {
         bottom: f32,
     },
     /// A block whose top is a triangulated height grid (rough ground): `(nx + 1) × (ny + 1)`
-    /// vertex heights, row-major, each cell split along its (i, j)–(i+1, j+1) diagonal.
+    /// vertex heights, row-major, over the rectangle `[min, max]`; each cell is split along its
+    /// (i, j)–(i+1, j+1) diagonal, or along (i+1, j)–(i, j+1) when `flipped`.
     Heightfield {
         /// Minimum x, y corner.
-        origin: Vec2,
-        /// Cell size along x and y.
-        cell: Vec2,
+        min: Vec2,
+        /// Maximum x, y corner.
+        max: Vec2,
         /// Cells along x.
         nx: usize,
         /// Cells along y.
@@ -63,7 +64,33 @@ pub enum Shape {
         heights: Vec<f32>,
         /// Height of the flat bottom.
         bottom: f32,
+        /// Which diagonal splits the cells.
+        flipped: bool,
     },
+}
+
+/// Position of vertex `(i, j)` of a heightfield over `[min, max]` with `nx × ny` cells. The
+/// boundary vertices are exactly `min` and `max`, so neighbouring solids share their edges.
+pub fn grid_point(min: Vec2, max: Vec2, nx: usize, ny: usize, i: usize, j: usize) -> Vec2 {
+    let at = |lo: f32, hi: f32, k: usize, n: usize| {
+        if k == n {
+            hi
+        } else {
+            lo + (hi - lo) * (k as f32 / n as f32)
+        }
+    };
+    Vec2::new(at(min.x, max.x, i, nx), at(min.y, max.y, j, ny))
+}
+
+/// The two triangles of heightfield cell `(i, j)` as vertex `(i, j)` pairs, counter-clockwise
+/// seen from above.
+pub fn cell_triangles(i: usize, j: usize, flipped: bool) -> [[(usize, usize); 3]; 2] {
+    let (a, b, c, d) = ((i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1));
+    if flipped {
+        [[a, b, d], [b, c, d]]
+    } else {
+        [[a, b, c], [a, c, d]]
+    }
 }
 
 /// A closed solid with its tag.
@@ -140,17 +167,16 @@ impl Shape {
                 }
             }
             Shape::Heightfield {
-                origin,
-                cell,
-                nx,
-                ny,
+                min,
+                max,
                 heights,
                 bottom,
+                ..
             } => {
                 let ztop = heights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
                 Aabb {
-                    min: origin.extend(*bottom),
-                    max: (*origin + *cell * Vec2::new(*nx as f32, *ny as f32)).extend(ztop),
+                    min: min.extend(*bottom),
+                    max: max.extend(ztop),
                 }
             }
         }
@@ -178,21 +204,28 @@ impl Shape {
                     .sum()
             }
             Shape::Heightfield {
-                cell,
+                min,
+                max,
                 nx,
-                heights,
                 ny,
+                heights,
                 bottom,
-                ..
+                flipped,
             } => {
                 let w = nx + 1;
+                let cell = (*max - *min) / Vec2::new(*nx as f32, *ny as f32);
                 let tri = 0.5 * cell.x * cell.y;
                 let mut v = 0.0;
                 for j in 0..*ny {
                     for i in 0..*nx {
-                        let h = |a: usize, b: usize| heights[b * w + a] - bottom;
-                        v += tri * (h(i, j) + h(i + 1, j) + h(i + 1, j + 1)) / 3.0;
-                        v += tri * (h(i, j) + h(i + 1, j + 1) + h(i, j + 1)) / 3.0;
+                        for t in cell_triangles(i, j, *flipped) {
+                            let mean = t
+                                .iter()
+                                .map(|&(a, b)| heights[b * w + a] - bottom)
+                                .sum::<f32>()
+                                / 3.0;
+                            v += tri * mean;
+                        }
                     }
                 }
                 v

@@ -154,15 +154,23 @@ impl Terrain {
     }
 }
 
-/// Ground solids of one tile whose minimum corner is at `origin`.
-pub fn tile_solids(shape: &TileShape, origin: Vec2, size: f32, bottom: f32) -> Vec<Solid> {
+/// Ground solids of tile `(tx, ty)` of a grid of `size`-metre tiles. World coordinates are
+/// computed as `(tile + u) · size` in `f64` for every tile-unit coordinate `u`, so the edge one
+/// tile ends at is bit-identical to the edge its neighbour starts at.
+pub fn tile_solids(shape: &TileShape, tx: usize, ty: usize, size: f64, bottom: f32) -> Vec<Solid> {
+    let world = |u: f64, v: f64| {
+        Vec2::new(
+            ((tx as f64 + u) * size) as f32,
+            ((ty as f64 + v) * size) as f32,
+        )
+    };
     match shape {
         TileShape::Raster { n, heights } => merge_rectangles(*n, heights)
             .into_iter()
             .map(|(i0, j0, i1, j1, h)| {
-                let c = size / *n as f32;
-                let min = origin + Vec2::new(i0 as f32, j0 as f32) * c;
-                let max = origin + Vec2::new(i1 as f32, j1 as f32) * c;
+                let nf = *n as f64;
+                let min = world(i0 as f64 / nf, j0 as f64 / nf);
+                let max = world(i1 as f64 / nf, j1 as f64 / nf);
                 Solid::ground(Shape::AxisBox {
                     min: min.extend(bottom),
                     max: max.extend(h as f32),
@@ -173,23 +181,24 @@ pub fn tile_solids(shape: &TileShape, origin: Vec2, size: f32, bottom: f32) -> V
             .iter()
             .map(|p| {
                 Solid::ground(Shape::Prism {
-                    footprint: p
-                        .footprint
-                        .iter()
-                        .map(|q| origin + Vec2::new(q[0] as f32, q[1] as f32) * size)
-                        .collect(),
+                    footprint: p.footprint.iter().map(|q| world(q[0], q[1])).collect(),
                     top: p.heights.iter().map(|&h| h as f32).collect(),
                     bottom,
                 })
             })
             .collect(),
-        TileShape::Heightfield { n, heights } => vec![Solid::ground(Shape::Heightfield {
-            origin,
-            cell: Vec2::splat(size / *n as f32),
+        TileShape::Heightfield {
+            n,
+            heights,
+            flipped,
+        } => vec![Solid::ground(Shape::Heightfield {
+            min: world(0.0, 0.0),
+            max: world(1.0, 1.0),
             nx: *n,
             ny: *n,
             heights: heights.iter().map(|&h| h as f32).collect(),
             bottom,
+            flipped: *flipped,
         })],
     }
 }
@@ -228,12 +237,12 @@ fn merge_rectangles(n: usize, heights: &[f64]) -> Vec<(usize, usize, usize, usiz
 /// Builds the ground solids of a whole grid (tiles row-major, each tile's solids in order).
 pub fn ground_solids(library: &TileLibrary, grid: &TileGrid, bottom: f32) -> Vec<Solid> {
     use rayon::prelude::*;
-    let s = grid.tile_size;
+    let s = grid.tile_size as f64;
     (0..grid.tiles.len())
         .into_par_iter()
         .map(|k| {
-            let origin = Vec2::new((k % grid.width) as f32, (k / grid.width) as f32) * s;
-            tile_solids(&library.tiles[grid.tiles[k]].shape, origin, s, bottom)
+            let shape = &library.tiles[grid.tiles[k]].shape;
+            tile_solids(shape, k % grid.width, k / grid.width, s, bottom)
         })
         .collect::<Vec<_>>()
         .into_iter()

@@ -12,9 +12,25 @@ fn default_library_has_exactly_1570_distinct_tile_types() {
     assert_eq!(lib.len(), 1570);
     let total: usize = lib.families.iter().map(|f| f.count).sum();
     assert_eq!(total, 1570);
-    // distinct geometry: no two tiles share a top surface
-    let fps: HashSet<Vec<i64>> = lib.tiles.iter().map(|t| t.shape.fingerprint()).collect();
-    assert_eq!(fps.len(), 1570);
+    // distinct geometry, checked independently of the library's own fingerprint: the top
+    // surfaces differ somewhere on a 61 x 61 grid of points offset from every cell centre
+    let n = 61;
+    let surfaces: HashSet<Vec<i64>> = lib
+        .tiles
+        .iter()
+        .map(|t| {
+            (0..n * n)
+                .map(|k| {
+                    let (u, v) = (
+                        (k % n) as f64 / (n - 1) as f64,
+                        (k / n) as f64 / (n - 1) as f64,
+                    );
+                    (t.shape.top(u * 0.998 + 0.001, v * 0.998 + 0.001) * 1e4).round() as i64
+                })
+                .collect()
+        })
+        .collect();
+    assert_eq!(surfaces.len(), 1570, "two tile types have the same surface");
     let names: HashSet<&str> = lib.tiles.iter().map(|t| t.name.as_str()).collect();
     assert_eq!(names.len(), 1570);
     assert!(

@@ -95,6 +95,40 @@ fn solids_do_not_overlap() {
     check_overhangs(&t, OverhangConfig::default().clearance);
 }
 
+#[test]
+fn tile_seams_are_bit_identical_for_any_tile_size() {
+    for size in [0.7, 1.7, 2.0] {
+        let config = Config {
+            grid: (7, 5),
+            tile_size: size,
+            overhangs: None,
+            ..Config::default()
+        };
+        let t = generate(library(), &config, 2).unwrap();
+        // every footprint x or y within 1e-3 of a tile boundary must be exactly that boundary
+        let mut near: HashMap<(usize, i64), std::collections::BTreeSet<u32>> = HashMap::new();
+        for s in t.solids_tagged(Tag::Ground) {
+            for p in footprint(&s.shape) {
+                for (axis, x) in [(0, p.x), (1, p.y)] {
+                    let k = (x as f64 / size).round();
+                    if (x as f64 - k * size).abs() < 1e-3 {
+                        near.entry((axis, k as i64))
+                            .or_default()
+                            .insert(x.to_bits());
+                    }
+                }
+            }
+        }
+        for ((axis, k), values) in near {
+            assert_eq!(
+                values.len(),
+                1,
+                "tile size {size}: boundary {k} on axis {axis} has {values:?}"
+            );
+        }
+    }
+}
+
 /// The lowest point of an overhang box above (x, y), if the vertical line hits it.
 fn box_bottom_at(center: Vec3, half: Vec3, rot: glam::Quat, x: f32, y: f32) -> Option<f32> {
     let ray = parry3d::query::Ray::new(Vec3::new(x, y, -100.0), Vec3::Z);
@@ -243,9 +277,95 @@ fn every_kind_of_overhang_appears() {
     }
 }
 
+/// An independent crossability check for flat ground at height 0: a robot centre may stand
+/// on a 0.1 m cell when no overhang within its half-width comes lower than its clearance
+/// (overhang bottoms found by vertical ray casts); it moves between 4-neighbours from the spawn
+/// tile to the last tile column.
+fn crossable_flat(t: &Terrain, robot: &Passability) -> bool {
+    let res = 0.1f32;
+    let ext = t.extent();
+    let (nx, ny) = (
+        (ext.x / res).round() as usize,
+        (ext.y / res).round() as usize,
+    );
+    let mut low = vec![false; nx * ny];
+    for j in 0..ny {
+        for i in 0..nx {
+            // sample the cell on a 3 x 3 pattern so thin beams are not missed
+            for (di, dj) in [
+                (0.1, 0.1),
+                (0.5, 0.1),
+                (0.9, 0.1),
+                (0.1, 0.5),
+                (0.5, 0.5),
+                (0.9, 0.5),
+                (0.1, 0.9),
+                (0.5, 0.9),
+                (0.9, 0.9),
+            ] {
+                let (x, y) = ((i as f32 + di) * res, (j as f32 + dj) * res);
+                for o in &t.overhangs {
+                    if let Some(b) = box_bottom_at(o.center, o.size * 0.5, o.rotation, x, y) {
+                        low[j * nx + i] |= b < robot.clearance as f32;
+                    }
+                }
+            }
+        }
+    }
+    let r = ((robot.width as f32 * 0.5) / res).ceil() as isize;
+    let fits = |i: usize, j: usize| {
+        (-r..=r).all(|dj| {
+            (-r..=r).all(|di| {
+                let (a, b) = (i as isize + di, j as isize + dj);
+                a < 0
+                    || b < 0
+                    || a >= nx as isize
+                    || b >= ny as isize
+                    || !low[b as usize * nx + a as usize]
+            })
+        })
+    };
+    let tile = (t.grid.tile_size / res).round() as usize;
+    let [s0, s1] = t.spawn;
+    let mut seen = vec![false; nx * ny];
+    let mut stack: Vec<(usize, usize)> = Vec::new();
+    for j in (s0.y / res) as usize..(s1.y / res) as usize {
+        for i in (s0.x / res) as usize..(s1.x / res) as usize {
+            if fits(i, j) {
+                seen[j * nx + i] = true;
+                stack.push((i, j));
+            }
+        }
+    }
+    while let Some((i, j)) = stack.pop() {
+        if i >= nx - tile {
+            return true;
+        }
+        let next = [
+            (i + 1, j),
+            (i.wrapping_sub(1), j),
+            (i, j + 1),
+            (i, j.wrapping_sub(1)),
+        ];
+        for (a, b) in next {
+            if a < nx && b < ny && !seen[b * nx + a] && fits(a, b) {
+                seen[b * nx + a] = true;
+                stack.push((a, b));
+            }
+        }
+    }
+    false
+}
+
 #[test]
 fn dense_low_overhangs_keep_the_terrain_crossable() {
-    let lib = library();
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("flat.ron"),
+        r#"Family(name: "flat", params: {"h": [0.0]}, label: "h{h}", ground: Raster(cells: 1, height: "h"))"#,
+    )
+    .unwrap();
+    let flat = TileLibrary::load(dir.path()).unwrap();
     let robot = Passability {
         width: 1.0,
         ..Passability::default()
@@ -257,35 +377,38 @@ fn dense_low_overhangs_keep_the_terrain_crossable() {
         tries: 200,
         kinds: KindWeights {
             ceiling: 1.0,
-            beam: 0.0,
+            beam: 1.0,
             tilted_plate: 0.0,
             opening_pair: 0.0,
         },
         passability,
         ..OverhangConfig::default()
     };
-    let (mut blocked_without, mut checked) = (0, 0);
+    let mut blocked_without = 0;
     for seed in 0..6 {
         let mut config = Config {
             grid: (8, 8),
-            family_weights: [("flat".to_string(), 50.0)].into_iter().collect(),
             overhangs: Some(low(Some(robot))),
             ..Config::default()
         };
-        let with = generate(lib, &config, seed).unwrap();
-        if with.stats.ground_passable != Some(true) {
-            continue;
-        }
-        checked += 1;
+        let with = generate(&flat, &config, seed).unwrap();
+        assert_eq!(with.stats.ground_passable, Some(true));
+        assert!(with.overhangs.len() > 20);
         assert!(
-            crossable(&with, &robot),
+            crossable_flat(&with, &robot),
             "seed {seed}: the guarantee failed"
         );
+        assert!(crossable(&with, &robot));
         config.overhangs = Some(low(None));
-        let without = generate(lib, &config, seed).unwrap();
-        blocked_without += !crossable(&without, &robot) as u32;
+        let without = generate(&flat, &config, seed).unwrap();
+        let blocked = !crossable_flat(&without, &robot);
+        assert_eq!(
+            blocked,
+            !crossable(&without, &robot),
+            "seed {seed}: the two checks disagree"
+        );
+        blocked_without += blocked as u32;
     }
-    assert!(checked >= 4, "most flat-heavy grounds are crossable");
     assert!(
         blocked_without > 0,
         "the test config is dense enough to block without the check"

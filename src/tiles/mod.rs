@@ -262,6 +262,7 @@ impl TileLibrary {
                 "the families expand to no tile (check their params and `when` filters)".into(),
             ));
         }
+
         let mut by_name = HashMap::new();
         for (i, t) in tiles.iter().enumerate() {
             if by_name.insert(t.name.clone(), i).is_some() {
@@ -318,6 +319,9 @@ impl TileLibrary {
             })
     }
 }
+
+/// Most parameter combinations one family may expand.
+const MAX_COMBINATIONS: usize = 100_000;
 
 fn family_err(file: &str, family: &str, message: String) -> Error {
     Error::Family {
@@ -436,6 +440,16 @@ fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
     };
 
     // cartesian product of parameter values, in name order
+    let product = def
+        .params
+        .values()
+        .try_fold(1usize, |n, v| n.checked_mul(v.len()))
+        .filter(|&n| n <= MAX_COMBINATIONS);
+    if product.is_none() {
+        return Err(err(format!(
+            "the parameter lists make more than {MAX_COMBINATIONS} combinations"
+        )));
+    }
     let mut combos: Vec<Vec<f64>> = vec![vec![]];
     for vals in def.params.values() {
         combos = combos
@@ -485,6 +499,7 @@ fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
                     .collect(),
             },
             Rule::Heightfield(n, e) => TileShape::Heightfield {
+                flipped: false,
                 n: *n,
                 heights: (0..(n + 1) * (n + 1))
                     .map(|k| {

@@ -90,12 +90,15 @@ pub enum TileShape {
         pieces: Vec<Piece>,
     },
     /// `(n + 1) × (n + 1)` vertex heights, row-major; each cell is split into two triangles
-    /// along its (i, j)–(i+1, j+1) diagonal.
+    /// along its (i, j)–(i+1, j+1) diagonal, or along (i+1, j)–(i, j+1) when `flipped` (a
+    /// rotation or mirror of a heightfield flips its diagonals).
     Heightfield {
         /// Cells per side.
         n: usize,
         /// Vertex heights, metres.
         heights: Vec<f64>,
+        /// Which diagonal splits the cells.
+        flipped: bool,
     },
 }
 
@@ -123,7 +126,11 @@ impl TileShape {
                 let [a, b, c] = piece.plane();
                 a * u + b * v + c
             }
-            TileShape::Heightfield { n, heights } => {
+            TileShape::Heightfield {
+                n,
+                heights,
+                flipped,
+            } => {
                 let nf = *n as f64;
                 let (x, y) = (u * nf, v * nf);
                 let i = (x as usize).min(n - 1);
@@ -131,12 +138,14 @@ impl TileShape {
                 let (fx, fy) = (x - i as f64, y - j as f64);
                 let w = n + 1;
                 let h = |i: usize, j: usize| heights[j * w + i];
-                if fx >= fy {
-                    // triangle (i,j) (i+1,j) (i+1,j+1)
-                    h(i, j) + (h(i + 1, j) - h(i, j)) * fx + (h(i + 1, j + 1) - h(i + 1, j)) * fy
-                } else {
-                    // triangle (i,j) (i+1,j+1) (i,j+1)
-                    h(i, j) + (h(i, j + 1) - h(i, j)) * fy + (h(i + 1, j + 1) - h(i, j + 1)) * fx
+                let (h00, h10, h11, h01) = (h(i, j), h(i + 1, j), h(i + 1, j + 1), h(i, j + 1));
+                match (flipped, fx >= fy, fx + fy <= 1.0) {
+                    // diagonal (i,j)-(i+1,j+1): lower-right or upper-left triangle
+                    (false, true, _) => h00 + (h10 - h00) * fx + (h11 - h10) * fy,
+                    (false, false, _) => h00 + (h01 - h00) * fy + (h11 - h01) * fx,
+                    // diagonal (i+1,j)-(i,j+1): lower-left or upper-right triangle
+                    (true, _, true) => h00 + (h10 - h00) * fx + (h01 - h00) * fy,
+                    (true, _, false) => h11 + (h01 - h11) * (1.0 - fx) + (h10 - h11) * (1.0 - fy),
                 }
             }
         }
@@ -171,7 +180,11 @@ impl TileShape {
                     .collect();
                 TileShape::Raster { n, heights }
             }
-            TileShape::Heightfield { n, heights } => {
+            TileShape::Heightfield {
+                n,
+                heights,
+                flipped,
+            } => {
                 let w = n + 1;
                 // new vertex (i, j) shows old vertex (j, n-i)
                 let heights = (0..w * w)
@@ -180,7 +193,11 @@ impl TileShape {
                         heights[(n - i) * w + j]
                     })
                     .collect();
-                TileShape::Heightfield { n: *n, heights }
+                TileShape::Heightfield {
+                    n: *n,
+                    heights,
+                    flipped: !flipped,
+                }
             }
             TileShape::Planar { pieces } => TileShape::Planar {
                 pieces: pieces
@@ -203,13 +220,18 @@ impl TileShape {
                     .map(|k| heights[(k / n) * n + (n - 1 - k % n)])
                     .collect(),
             },
-            TileShape::Heightfield { n, heights } => {
+            TileShape::Heightfield {
+                n,
+                heights,
+                flipped,
+            } => {
                 let w = n + 1;
                 TileShape::Heightfield {
                     n: *n,
                     heights: (0..w * w)
                         .map(|k| heights[(k / w) * w + (n - k % w)])
                         .collect(),
+                    flipped: !flipped,
                 }
             }
             TileShape::Planar { pieces } => TileShape::Planar {
@@ -228,24 +250,59 @@ impl TileShape {
         }
     }
 
-    /// A geometry fingerprint: top heights at a 24 × 24 grid of points, in 0.1 mm. Two tiles
-    /// with equal fingerprints are the same tile type.
+    /// A geometry fingerprint: the shape's own data, heights in 0.1 mm, planar pieces in a
+    /// canonical order. Two tiles with equal fingerprints are the same tile type (e.g. a
+    /// rotation of a symmetric tile); shapes of different kinds or resolutions never compare
+    /// equal, even where their surfaces happen to coincide.
     pub fn fingerprint(&self) -> Vec<i64> {
-        const N: usize = 24;
-        let kind = match self {
-            TileShape::Raster { .. } => 0,
-            TileShape::Planar { .. } => 1,
-            TileShape::Heightfield { .. } => 2,
-        };
-        let mut out = Vec::with_capacity(N * N + 1);
-        out.push(kind);
-        for j in 0..N {
-            for i in 0..N {
-                let (u, v) = ((i as f64 + 0.5) / N as f64, (j as f64 + 0.5) / N as f64);
-                out.push((self.top(u, v) * 1e4).round() as i64);
+        let q = |h: f64| (h * 1e4).round() as i64;
+        match self {
+            TileShape::Raster { n, heights } => {
+                let mut out = vec![0, *n as i64];
+                out.extend(heights.iter().map(|&h| q(h)));
+                out
+            }
+            TileShape::Heightfield {
+                n,
+                heights,
+                flipped,
+            } => {
+                let mut out = vec![2, *n as i64, *flipped as i64];
+                out.extend(heights.iter().map(|&h| q(h)));
+                out
+            }
+            TileShape::Planar { pieces } => {
+                let mut canon: Vec<Vec<i64>> = pieces
+                    .iter()
+                    .map(|p| {
+                        let pts: Vec<[i64; 3]> = p
+                            .footprint
+                            .iter()
+                            .zip(&p.heights)
+                            .map(|(f, &h)| {
+                                [
+                                    (f[0] * 1e6).round() as i64,
+                                    (f[1] * 1e6).round() as i64,
+                                    q(h),
+                                ]
+                            })
+                            .collect();
+                        // start at the smallest vertex, keeping the counter-clockwise order
+                        let start = (0..pts.len()).min_by_key(|&i| pts[i]).unwrap_or(0);
+                        (0..pts.len())
+                            .flat_map(|k| pts[(start + k) % pts.len()])
+                            .collect()
+                    })
+                    .collect();
+                canon.sort();
+                let mut out = vec![1, canon.len() as i64];
+                for c in canon {
+                    out.push(c.len() as i64);
+                    out.extend(c);
+                }
+                out
             }
         }
-        out
     }
 
     /// Top heights sampled just inside side `side` (0 = +x, 1 = +y, 2 = −x, 3 = −y) at `m`
@@ -297,9 +354,11 @@ mod tests {
 
     #[test]
     fn rotation_and_mirror_agree_for_all_kinds() {
+        // a saddle in every cell: the diagonal matters
         let hf = TileShape::Heightfield {
             n: 2,
-            heights: (0..9).map(|k| k as f64 * 0.01).collect(),
+            heights: vec![0.0, 0.3, 0.0, 0.3, 0.0, 0.3, 0.0, 0.3, 0.0],
+            flipped: false,
         };
         let planar = TileShape::Planar {
             pieces: vec![
@@ -316,7 +375,14 @@ mod tests {
         for s in [step(), hf, planar] {
             let r = s.rotated90();
             let m = s.mirrored();
-            for &(u, v) in &[(0.1, 0.2), (0.7, 0.4), (0.33, 0.9)] {
+            for &(u, v) in &[
+                (0.1, 0.2),
+                (0.7, 0.4),
+                (0.33, 0.9),
+                (0.2, 0.1),
+                (0.9, 0.6),
+                (0.6, 0.9),
+            ] {
                 // r(q) = s(R^-1 q), R^-1(u, v) = (v, 1 - u)
                 assert!((r.top(u, v) - s.top(v, 1.0 - u)).abs() < 1e-9);
                 assert!((m.top(u, v) - s.top(1.0 - u, v)).abs() < 1e-9);

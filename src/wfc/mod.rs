@@ -23,7 +23,7 @@ mod rules;
 mod solver;
 
 pub use rules::{opposite, Rules, SIDES};
-pub use solver::{solve, Problem, Solution, SolveOptions, SolveStats};
+pub use solver::{solve, Problem, Solution, SolveOptions, SolveStats, MAX_TILES};
 
 /// Why the solver returned no grid.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

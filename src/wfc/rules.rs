@@ -32,8 +32,11 @@ impl Rules {
         compat: [Vec<Vec<u32>>; SIDES],
     ) -> Result<Rules, WfcError> {
         let n_tiles = label[0].len();
-        if n_tiles == 0 {
-            return Err(WfcError::Invalid("no tiles".into()));
+        if n_tiles == 0 || n_tiles > super::MAX_TILES {
+            return Err(WfcError::Invalid(format!(
+                "{n_tiles} tiles; the solver takes 1 to {}",
+                super::MAX_TILES
+            )));
         }
         for d in 0..SIDES {
             if label[d].len() != n_tiles {
