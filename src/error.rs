@@ -95,10 +95,18 @@ impl Error {
     }
 
     /// Shorthand for [`Error::Config`].
+    /// Very large or small numbers are shown in exponent form (`1e-300`, not 300 digits).
     pub(crate) fn config(field: &str, value: impl std::fmt::Display, expected: &str) -> Error {
+        let value = value.to_string();
+        let value = match value.parse::<f64>() {
+            Ok(x) if x.is_finite() && x != 0.0 && !(1e-4..1e7).contains(&x.abs()) => {
+                format!("{x:e}")
+            }
+            _ => value,
+        };
         Error::Config {
             field: field.to_string(),
-            value: value.to_string(),
+            value,
             expected: expected.to_string(),
         }
     }

@@ -119,16 +119,20 @@ fn print_tiles(json: bool, dir: Option<&Path>) -> Result<()> {
         .unwrap_or(6)
         .max(6);
     println!(
-        "{:<width$}  {:>5}  {:>6}  description",
-        "family", "tiles", "weight"
+        "{:<width$}  {:>5}  {:>6}  {:>7}  description",
+        "family", "tiles", "weight", "dropped"
     );
     for f in &lib.families {
         println!(
-            "{:<width$}  {:>5}  {:>6}  {}",
-            f.name, f.count, f.weight, f.description
+            "{:<width$}  {:>5}  {:>6}  {:>7}  {}",
+            f.name, f.count, f.weight, f.duplicates, f.description
         );
     }
     println!("{:<width$}  {:>5}", "total", lib.len());
+    println!(
+        "(dropped: expanded variants whose geometry repeats an earlier tile, e.g. rotations of a \
+         symmetric tile)"
+    );
     Ok(())
 }
 

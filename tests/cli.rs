@@ -126,12 +126,22 @@ fn tiles_subcommand_lists_families_and_total() {
     assert!(o.status.success());
     let text = String::from_utf8(o.stdout).unwrap();
     assert!(text.lines().any(|l| l.starts_with("stairs ")), "{text}");
-    assert!(text
+    let total = text.lines().find(|l| l.starts_with("total")).unwrap();
+    assert!(total.split_whitespace().eq(["total", "1570"]), "{text}");
+    // the family rows add up to the total
+    let sum: usize = text
         .lines()
-        .last()
-        .unwrap()
-        .split_whitespace()
-        .eq(["total", "1570"]));
+        .skip(1)
+        .take_while(|l| !l.starts_with("total"))
+        .map(|l| {
+            l.split_whitespace()
+                .nth(1)
+                .unwrap()
+                .parse::<usize>()
+                .unwrap()
+        })
+        .sum();
+    assert_eq!(sum, 1570);
     let o = run(&["tiles", "--json"], dir.path());
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["total"], 1570);
