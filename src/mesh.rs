@@ -243,26 +243,17 @@ mod tests {
                 top: vec![0.0, 1.0, 1.0, 0.0],
                 bottom: -0.5,
             },
-            Shape::Heightfield {
-                min: Vec2::new(2.0, 0.0),
-                max: Vec2::new(4.0, 1.5),
-                nx: 4,
-                ny: 3,
-                heights: (0..20).map(|k| (k % 3) as f32 * 0.05).collect(),
-                bottom: -0.5,
-                flipped: false,
-            },
-            Shape::Heightfield {
-                min: Vec2::new(2.0, 0.0),
-                max: Vec2::new(4.0, 1.5),
-                nx: 4,
-                ny: 3,
-                heights: (0..20).map(|k| (k % 3) as f32 * 0.05).collect(),
-                bottom: -0.5,
-                flipped: true,
-            },
         ];
-        for shape in shapes {
+        let heightfields = [false, true].map(|flipped| Shape::Heightfield {
+            min: Vec2::new(2.0, 0.0),
+            max: Vec2::new(4.0, 1.5),
+            nx: 4,
+            ny: 3,
+            heights: (0..20).map(|k| (k % 3) as f32 * 0.05).collect(),
+            bottom: -0.5,
+            flipped,
+        });
+        for shape in shapes.into_iter().chain(heightfields) {
             let m = solid_mesh(&Solid::ground(shape.clone()));
             assert_closed(&m);
             let v = m.signed_volume();

@@ -359,13 +359,11 @@ fn crossable_flat(t: &Terrain, robot: &Passability) -> bool {
 
 #[test]
 fn dense_low_overhangs_keep_the_terrain_crossable() {
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(
-        dir.path().join("flat.ron"),
-        r#"Family(name: "flat", params: {"h": [0.0]}, label: "h{h}", ground: Raster(cells: 1, height: "h"))"#,
-    )
+    let flat = TileLibrary::from_sources(&[(
+        "flat.ron".into(),
+        r#"Family(name: "flat", params: {"h": [0.0]}, label: "h{h}", ground: Raster(cells: 1, height: "h"))"#.into(),
+    )])
     .unwrap();
-    let flat = TileLibrary::load(dir.path()).unwrap();
     let robot = Passability {
         width: 1.0,
         ..Passability::default()
