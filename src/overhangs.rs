@@ -257,11 +257,13 @@ pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) {
                 let inside = fp
                     .iter()
                     .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= extent.x && p.y <= extent.y);
-                let spawn_clip = clip_convex(&fp, &rect(spawn[0], spawn[1]));
-                let Some(g) = index
-                    .max_under(&fp)
-                    .filter(|_| inside && area(&spawn_clip) <= 1e-6)
-                else {
+                let over_spawn = area(&clip_convex(&fp, &rect(spawn[0], spawn[1]))) > 1e-6;
+                let ground = if inside && !over_spawn {
+                    index.max_under(&fp)
+                } else {
+                    None
+                };
+                let Some(g) = ground else {
                     ok = false;
                     break;
                 };

@@ -154,43 +154,55 @@ fn check_overhangs(t: &Terrain, clearance: (f64, f64)) {
         for c in &corners {
             assert!(c.x >= -1e-4 && c.y >= -1e-4 && c.x <= ext.x + 1e-4 && c.y <= ext.y + 1e-4);
         }
-        // sample the ground under the box (its top and bottom faces, projected down, cover its
-        // footprint) every 2 cm
+        // Sample the ground under the box every 2 cm (its top and bottom faces, projected down,
+        // cover its footprint): nowhere may it come closer than its clearance. Then sample a
+        // footprint grown by 2 cm: the clearance is measured from the highest ground under the
+        // whole footprint, which may be a sliver at its edge, so the grown footprint's highest
+        // ground bounds it from the other side.
         let half = o.size * 0.5;
         let (nx, ny) = (
             (o.size.x / 0.02) as usize + 1,
             (o.size.y / 0.02) as usize + 1,
         );
-        let mut max_ground = f32::NEG_INFINITY;
-        for face in [-1.0, 1.0] {
-            for j in 0..=ny {
-                for i in 0..=nx {
-                    let local = Vec3::new(
-                        (i as f32 / nx as f32 * 2.0 - 1.0) * half.x * 0.9999,
-                        (j as f32 / ny as f32 * 2.0 - 1.0) * half.y * 0.9999,
-                        face * half.z,
-                    );
-                    let p = (o.center + o.rotation * local).truncate();
-                    let over_spawn = p.x > s0.x + 1e-3
-                        && p.x < s1.x - 1e-3
-                        && p.y > s0.y + 1e-3
-                        && p.y < s1.y - 1e-3;
-                    assert!(!over_spawn, "overhang over the spawn tile: {o:?}");
-                    let g = t.ground_height(lib, p.x, p.y).unwrap();
-                    max_ground = max_ground.max(g);
-                    if let Some(bottom) = box_bottom_at(o.center, half, o.rotation, p.x, p.y) {
-                        assert!(
-                            bottom - g >= o.clearance - 1e-3,
-                            "overhang too close to the ground"
+        let (mut inner_max, mut outer_max) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
+        for (grow, scale) in [(0.0, 0.9999), (0.02, 1.0)] {
+            for face in [-1.0, 1.0] {
+                for j in 0..=ny {
+                    for i in 0..=nx {
+                        let local = Vec3::new(
+                            (i as f32 / nx as f32 * 2.0 - 1.0) * (half.x * scale + grow),
+                            (j as f32 / ny as f32 * 2.0 - 1.0) * (half.y * scale + grow),
+                            face * half.z,
                         );
+                        let p = (o.center + o.rotation * local).truncate();
+                        let Some(g) = t.ground_height(lib, p.x, p.y) else {
+                            continue;
+                        };
+                        if grow > 0.0 {
+                            outer_max = outer_max.max(g);
+                            continue;
+                        }
+                        let over_spawn = p.x > s0.x + 1e-3
+                            && p.x < s1.x - 1e-3
+                            && p.y > s0.y + 1e-3
+                            && p.y < s1.y - 1e-3;
+                        assert!(!over_spawn, "overhang over the spawn tile: {o:?}");
+                        inner_max = inner_max.max(g);
+                        if let Some(bottom) = box_bottom_at(o.center, half, o.rotation, p.x, p.y) {
+                            assert!(
+                                bottom - g >= o.clearance - 1e-3,
+                                "overhang too close to the ground"
+                            );
+                        }
                     }
                 }
             }
         }
-        // the clearance is measured from the highest ground under the whole footprint
+        // (2 cm samples miss the exact maximum of a sloped surface by up to a centimetre)
+        let outer_max = outer_max.max(inner_max);
         assert!(
-            (lowest - max_ground - o.clearance).abs() < 0.03,
-            "clearance is not the drawn value: {o:?} lowest {lowest} ground {max_ground}"
+            lowest - inner_max >= o.clearance - 1e-3 && lowest - outer_max <= o.clearance + 0.01,
+            "clearance is not the drawn value: {o:?} lowest {lowest} ground {inner_max}..{outer_max}"
         );
     }
     // pairwise disjoint
