@@ -53,6 +53,7 @@ pub fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
 /// Clips `subject` by the convex counter-clockwise polygon `clip` (Sutherland–Hodgman).
 pub fn clip_convex(subject: &[Vec2], clip: &[Vec2]) -> Vec<Vec2> {
     let mut out = subject.to_vec();
+    let mut input = Vec::with_capacity(subject.len() + clip.len());
     let n = clip.len();
     for i in 0..n {
         if out.is_empty() {
@@ -60,7 +61,8 @@ pub fn clip_convex(subject: &[Vec2], clip: &[Vec2]) -> Vec<Vec2> {
         }
         let (a, b) = (clip[i], clip[(i + 1) % n]);
         let inside = |p: Vec2| (b - a).perp_dot(p - a) >= 0.0;
-        let input = std::mem::take(&mut out);
+        std::mem::swap(&mut out, &mut input);
+        out.clear();
         let m = input.len();
         for k in 0..m {
             let (p, q) = (input[k], input[(k + 1) % m]);

@@ -131,9 +131,14 @@ impl<'a> GroundIndex<'a> {
                         for i in i0..=i1 {
                             for tri in cell_triangles(i, j, *flipped) {
                                 let fp = tri.map(|(a, b)| grid_point(*min, *max, *nx, *ny, a, b));
+                                let z = tri.map(|(a, b)| heights[b * (nx + 1) + a]);
+                                if fp.iter().all(|&q| contains_convex(poly, q)) {
+                                    // wholly under the footprint: its highest point is a vertex
+                                    z.iter().for_each(|&h| raise(h));
+                                    continue;
+                                }
                                 let part = clip_convex(&clipped, &fp);
                                 if area(&part) > 1e-9 {
-                                    let z = tri.map(|(a, b)| heights[b * (nx + 1) + a]);
                                     let pl = prism_plane(&fp, &z);
                                     for q in part {
                                         raise(pl.x * q.x + pl.y * q.y + pl.z);
@@ -480,15 +485,17 @@ impl ClearanceGrid {
                     let cell = rect(cmin, cmin + Vec2::splat(res));
                     let z = match &solid.shape {
                         Shape::Prism { footprint, top, .. } => {
-                            let clipped = clip_convex(&cell, footprint);
-                            if area(&clipped) <= 1e-9 {
-                                continue;
-                            }
                             let pl = prism_plane(footprint, top);
-                            clipped
-                                .iter()
-                                .map(|q| pl.x * q.x + pl.y * q.y + pl.z)
-                                .fold(f32::NEG_INFINITY, f32::max)
+                            let plane = |q: &Vec2| pl.x * q.x + pl.y * q.y + pl.z;
+                            if cell.iter().all(|&q| contains_convex(footprint, q)) {
+                                cell.iter().map(plane).fold(f32::NEG_INFINITY, f32::max)
+                            } else {
+                                let clipped = clip_convex(&cell, footprint);
+                                if area(&clipped) <= 1e-9 {
+                                    continue;
+                                }
+                                clipped.iter().map(plane).fold(f32::NEG_INFINITY, f32::max)
+                            }
                         }
                         Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
                             let ov = cmin.x < bb.max.x - 1e-6
@@ -500,7 +507,35 @@ impl ClearanceGrid {
                             }
                             bb.max.z
                         }
-                        Shape::Heightfield { .. } => index.max_under(&cell).unwrap_or(bb.max.z),
+                        Shape::Heightfield {
+                            min,
+                            max,
+                            nx: hx,
+                            ny: hy,
+                            heights,
+                            ..
+                        } => {
+                            // highest vertex of the heightfield cells overlapping this cell:
+                            // exact when the grids align, an upper bound otherwise
+                            let size = (*max - *min) / Vec2::new(*hx as f32, *hy as f32);
+                            let lo = ((cmin - *min) / size + Vec2::splat(1e-4))
+                                .floor()
+                                .max(Vec2::ZERO);
+                            let hi = ((cmin + Vec2::splat(res) - *min) / size - Vec2::splat(1e-4))
+                                .ceil();
+                            let (i0, j0) = ((lo.x as usize).min(*hx), (lo.y as usize).min(*hy));
+                            let (i1, j1) = (
+                                (hi.x.max(0.0) as usize).min(*hx),
+                                (hi.y.max(0.0) as usize).min(*hy),
+                            );
+                            let mut z = f32::NEG_INFINITY;
+                            for vj in j0..=j1 {
+                                for vi in i0..=i1 {
+                                    z = z.max(heights[vj * (hx + 1) + vi]);
+                                }
+                            }
+                            z
+                        }
                     };
                     let g = &mut ground[j * nx + i];
                     *g = g.max(z);
