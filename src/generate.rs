@@ -23,7 +23,11 @@ pub struct Generator<'a> {
     connectivity: Connectivity,
     weights: Vec<f64>,
     restrictions: Vec<(usize, Vec<usize>)>,
-    spawn_cell: Option<(usize, usize)>,
+}
+
+/// The spawn cell of a grid `height` tiles tall: the middle of the west (x = 0) column.
+fn spawn_cell(height: usize) -> (usize, usize) {
+    (0, height / 2)
 }
 
 impl<'a> Generator<'a> {
@@ -79,15 +83,13 @@ impl<'a> Generator<'a> {
             ));
         }
         let mut restrictions: Vec<(usize, Vec<usize>)> = Vec::new();
-        let mut spawn_cell = None;
         if let Some(name) = &config.spawn {
             let t = find(
                 name,
                 "spawn (name one of your tiles, or set `spawn: None` in the config)",
             )?;
-            let cell = (0, h / 2);
-            spawn_cell = Some(cell);
-            restrictions.push((cell.1 * w + cell.0, vec![t]));
+            let (x, y) = spawn_cell(h);
+            restrictions.push((y * w + x, vec![t]));
         }
         for f in &config.fixed {
             let t = find(&f.tile, &format!("fixed cell ({}, {})", f.x, f.y))?;
@@ -116,7 +118,6 @@ impl<'a> Generator<'a> {
             connectivity,
             weights,
             restrictions,
-            spawn_cell,
         })
     }
 
@@ -160,8 +161,8 @@ impl<'a> Generator<'a> {
         };
         let bottom = self.config.ground_bottom as f32;
         let solids = ground_solids(self.library, &grid, bottom);
-        // spawn area: the spawn tile, or the west column's middle tile when there is none
-        let (sx, sy) = self.spawn_cell.unwrap_or((0, grid.height / 2));
+        // spawn area: the spawn cell, whether or not a spawn tile is forced there
+        let (sx, sy) = spawn_cell(grid.height);
         let spawn_min = Vec2::new(sx as f32, sy as f32) * s;
         let mut terrain = Terrain {
             seed,

@@ -205,16 +205,25 @@ struct Placed {
     boxes: Vec<(Pose, Cuboid, Aabb)>,
 }
 
+/// A box grown by half the gap on every side, as a parry pose and cuboid plus its bounding box.
+fn inflated(center: Vec3, half: Vec3, rotation: Quat, gap: f32) -> (Pose, Cuboid, Aabb) {
+    let half_extents = half + Vec3::splat(gap * 0.5);
+    let bb = Shape::Cuboid {
+        center,
+        half_extents,
+        rotation,
+    }
+    .aabb();
+    (
+        Pose::from_parts(center, rotation),
+        Cuboid::new(half_extents),
+        bb,
+    )
+}
+
 impl Placed {
     fn collides(&self, center: Vec3, half: Vec3, rotation: Quat, gap: f32) -> bool {
-        let me = Cuboid::new(half + Vec3::splat(gap * 0.5));
-        let pose = Pose::from_parts(center, rotation);
-        let bb = Shape::Cuboid {
-            center,
-            half_extents: half + Vec3::splat(gap * 0.5),
-            rotation,
-        }
-        .aabb();
+        let (pose, me, bb) = inflated(center, half, rotation, gap);
         self.boxes.iter().any(|(p, c, b)| {
             let overlap = bb.min.cmple(b.max).all() && b.min.cmple(bb.max).all();
             overlap
@@ -223,15 +232,7 @@ impl Placed {
         })
     }
     fn add(&mut self, center: Vec3, half: Vec3, rotation: Quat, gap: f32) {
-        let h = half + Vec3::splat(gap * 0.5);
-        let bb = Shape::Cuboid {
-            center,
-            half_extents: h,
-            rotation,
-        }
-        .aabb();
-        self.boxes
-            .push((Pose::from_parts(center, rotation), Cuboid::new(h), bb));
+        self.boxes.push(inflated(center, half, rotation, gap));
     }
 }
 
