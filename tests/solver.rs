@@ -19,24 +19,20 @@ fn assert_seams_match(lib: &TileLibrary, w: usize, h: usize, tiles: &[usize]) {
     for y in 0..h {
         for x in 0..w {
             let a = &lib.tiles[tiles[y * w + x]].shape;
-            for k in 0..m {
-                let t = (k as f64 + 0.5) / m as f64;
-                if x + 1 < w {
-                    let b = &lib.tiles[tiles[y * w + x + 1]].shape;
-                    let (ha, hb) = (a.top(1.0 - 1e-7, t), b.top(1e-7, t));
+            // the +x and the +y neighbour; `at(s, t)` is the point s across, t along the seam
+            let right =
+                (x + 1 < w).then(|| (x + 1, y, (|s, t| (s, t)) as fn(f64, f64) -> (f64, f64)));
+            let up = (y + 1 < h).then(|| (x, y + 1, (|s, t| (t, s)) as fn(f64, f64) -> (f64, f64)));
+            for (nx, ny, at) in [right, up].into_iter().flatten() {
+                let b = &lib.tiles[tiles[ny * w + nx]].shape;
+                for k in 0..m {
+                    let t = (k as f64 + 0.5) / m as f64;
+                    let (ua, va) = at(1.0 - 1e-7, t);
+                    let (ub, vb) = at(1e-7, t);
+                    let (ha, hb) = (a.top(ua, va), b.top(ub, vb));
                     assert!(
                         (ha - hb).abs() <= 0.01,
-                        "seam between ({x},{y}) and ({},{y}) at {t}: {ha} vs {hb}",
-                        x + 1
-                    );
-                }
-                if y + 1 < h {
-                    let b = &lib.tiles[tiles[(y + 1) * w + x]].shape;
-                    let (ha, hb) = (a.top(t, 1.0 - 1e-7), b.top(t, 1e-7));
-                    assert!(
-                        (ha - hb).abs() <= 0.01,
-                        "seam between ({x},{y}) and ({x},{}) at {t}: {ha} vs {hb}",
-                        y + 1
+                        "seam between ({x},{y}) and ({nx},{ny}) at {t}: {ha} vs {hb}"
                     );
                 }
             }
