@@ -2,7 +2,13 @@
 //! output goes to a temporary file beside the target, which is renamed over the target only
 //! once it is complete, so a failed run never leaves a partial file.
 
+pub mod glb;
+pub mod mjcf;
 pub mod obj;
+pub mod ply;
+pub mod stl;
+pub mod urdf;
+pub mod usda;
 
 use std::io::{BufWriter, Write};
 use std::path::Path;

@@ -1,0 +1,11 @@
+//! TODO(stl): being written.
+
+use std::io::Write;
+
+use crate::mesh::TerrainMesh;
+
+/// Writes `mesh` to `w`.
+pub fn write_stl(w: &mut dyn Write, mesh: &TerrainMesh) -> std::io::Result<()> {
+    let _ = (w, mesh);
+    Err(std::io::Error::other("stl export is not written yet"))
+}

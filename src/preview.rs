@@ -1,0 +1,40 @@
+//! TODO(preview): being written.
+
+use image::RgbImage;
+
+use crate::maps::ElevationMap;
+use crate::sites::Sites;
+use crate::terrain::Terrain;
+use crate::tiles::TileLibrary;
+
+/// Preview options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PreviewOptions {
+    /// Pixels per metre.
+    pub pixels_per_metre: f32,
+}
+
+impl Default for PreviewOptions {
+    fn default() -> Self {
+        PreviewOptions {
+            pixels_per_metre: 20.0,
+        }
+    }
+}
+
+/// Renders a top-down picture of `terrain`.
+pub fn render(
+    terrain: &Terrain,
+    maps: &ElevationMap,
+    sites: &Sites,
+    options: &PreviewOptions,
+) -> RgbImage {
+    let _ = (terrain, maps, sites, options);
+    RgbImage::new(1, 1)
+}
+
+/// Renders the tiles of family `family` on one sheet.
+pub fn tile_sheet(library: &TileLibrary, family: &str) -> Option<RgbImage> {
+    let _ = (library, family);
+    None
+}
