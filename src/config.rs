@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::connectivity::ConnectivityConfig;
 use crate::error::{Error, Result};
+use crate::sites::SiteConfig;
 use crate::wfc::SolveOptions;
 
 /// Most tiles a grid may have.
@@ -37,8 +38,13 @@ pub struct Config {
     pub border: Option<f64>,
     /// Spawn tile: forced at the middle of the west (x = 0) column; the robot starts there.
     pub spawn: Option<String>,
+    /// If set, only tiles whose largest internal height jump ([`crate::tiles::TileShape::max_riser`])
+    /// is at most this many metres are used (difficulty levels lower it).
+    pub max_riser: Option<f64>,
     /// Overhangs; `None` for ground only.
     pub overhangs: Option<OverhangConfig>,
+    /// What counts as a place to stand, for the spawn and goal points in the metadata.
+    pub sites: SiteConfig,
 }
 
 /// A cell forced to a tile.
@@ -168,7 +174,9 @@ impl Default for Config {
             fixed: Vec::new(),
             border: None,
             spawn: Some("flat_h0".into()),
+            max_riser: None,
             overhangs: Some(OverhangConfig::default()),
+            sites: SiteConfig::default(),
         }
     }
 }
@@ -301,6 +309,22 @@ impl Config {
                     "a height in metres between -1000 and 1000",
                 ));
             }
+        }
+        if let Some(r) = self.max_riser {
+            non_negative("max_riser", r)?;
+        }
+        positive("sites.radius", self.sites.radius)?;
+        if self.sites.radius > 100.0 {
+            return Err(Error::config(
+                "sites.radius",
+                self.sites.radius,
+                "at most 100 m",
+            ));
+        }
+        non_negative("sites.flatness", self.sites.flatness)?;
+        non_negative("sites.standing_clearance", self.sites.standing_clearance)?;
+        if self.sites.count > 10_000 {
+            return Err(Error::config("sites.count", self.sites.count, "0 to 10000"));
         }
         if let Some(o) = &self.overhangs {
             non_negative("overhangs.density", o.density)?;

@@ -64,6 +64,22 @@ pub enum Error {
         /// The cause.
         cause: std::io::Error,
     },
+    /// An output format name or file extension is not one terraingen writes.
+    #[error("unknown output format {given} (accepted: {accepted})")]
+    UnknownFormat {
+        /// What was given (a name or a path).
+        given: String,
+        /// What would be accepted.
+        accepted: String,
+    },
+    /// A batch folder's manifest or parameters do not fit the requested run.
+    #[error("batch folder {path}: {message}")]
+    Batch {
+        /// The folder or manifest file.
+        path: PathBuf,
+        /// What is wrong and how to proceed.
+        message: String,
+    },
     /// Writing an output file failed; no partial file was left behind.
     #[error("cannot write {path}: {cause}")]
     Write {

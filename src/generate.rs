@@ -23,6 +23,7 @@ pub struct Generator<'a> {
     connectivity: Connectivity,
     weights: Vec<f64>,
     restrictions: Vec<(usize, Vec<usize>)>,
+    excluded: Vec<usize>,
 }
 
 /// The spawn cell of a grid `height` tiles tall: the middle of the west (x = 0) column.
@@ -77,6 +78,21 @@ impl<'a> Generator<'a> {
         for (name, wt) in &config.tile_weights {
             weights[find(name, "tile_weights")?] = *wt;
         }
+        let mut excluded = Vec::new();
+        if let Some(limit) = config.max_riser {
+            use rayon::prelude::*;
+            let risers: Vec<f64> = library
+                .tiles
+                .par_iter()
+                .map(|t| t.shape.max_riser())
+                .collect();
+            for (t, r) in risers.into_iter().enumerate() {
+                if r > limit + 1e-9 {
+                    weights[t] = 0.0;
+                    excluded.push(t);
+                }
+            }
+        }
         if weights.iter().all(|&w| w == 0.0) {
             return Err(Error::EmptyTileSet(
                 "every tile has weight 0 (family_weights / tile_weights)".into(),
@@ -118,6 +134,7 @@ impl<'a> Generator<'a> {
             connectivity,
             weights,
             restrictions,
+            excluded,
         })
     }
 
@@ -140,6 +157,7 @@ impl<'a> Generator<'a> {
             height: h,
             weights: self.weights.clone(),
             restrictions: self.restrictions.clone(),
+            excluded: self.excluded.clone(),
         };
         Ok(wfc::solve(&problem, seed, &self.config.wfc)?)
     }

@@ -32,6 +32,7 @@
 
 #![warn(missing_docs)]
 
+pub mod batch;
 pub mod config;
 pub mod connectivity;
 pub mod error;
@@ -39,6 +40,7 @@ pub mod export;
 pub mod expr;
 pub mod generate;
 pub mod geometry;
+pub mod levels;
 pub mod maps;
 pub mod mesh;
 pub mod overhangs;

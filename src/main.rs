@@ -1,12 +1,15 @@
-//! The `terraingen` command-line tool: generate a terrain, list the tile library, print the
-//! default config.
+//! The `terraingen` command-line tool: generate a terrain in any export format (or several at
+//! once), batches of terrains, previews, the tile library listing and the default config.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
-use terraingen::export::obj::{save_obj, ObjOptions};
+use indicatif::{ProgressBar, ProgressStyle};
+use terraingen::batch::{merge_manifests, Batch, BatchSpec, Shard};
+use terraingen::export::bundle::{save, Artifact, ExportOptions, Exporter, Format};
+use terraingen::preview::{self, save_tile_sheets, PreviewOptions};
 use terraingen::{Config, Generator, TileLibrary};
 
 /// Procedural terrains with overhangs for legged robots in confined spaces.
@@ -29,20 +32,25 @@ enum Command {
         /// Load the families from this folder of *.ron files instead of the built-in library.
         #[arg(long, value_name = "DIR")]
         tiles: Option<PathBuf>,
+        /// Also render one picture per family, DIR/<family>.png, with all its tiles.
+        #[arg(long, value_name = "DIR")]
+        preview: Option<PathBuf>,
     },
     /// Print the full default config as RON, ready to edit and pass to --config.
     Config,
+    /// Generate many terrains in parallel into a folder, with a resumable manifest.
+    Batch(BatchArgs),
+    /// Join the shard manifests of a finished sharded batch into manifest.jsonl.
+    Merge {
+        /// The batch folder.
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+    },
 }
 
-/// Options of the default command, which generates one terrain.
+/// How terrains are generated (shared by the single-terrain command and batch).
 #[derive(Args, Debug)]
-struct GenerateArgs {
-    /// Seed; the same seed and config always give the same file.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Output file; the format follows the extension (.obj).
-    #[arg(long, short, default_value = "out/terrain.obj", value_name = "FILE")]
-    out: PathBuf,
+struct GenOptions {
     /// Grid size in tiles, WIDTHxHEIGHT (default 20x20).
     #[arg(long, value_name = "WxH", value_parser = parse_grid)]
     grid: Option<(usize, usize)>,
@@ -58,9 +66,88 @@ struct GenerateArgs {
     /// Load the tile families from this folder of *.ron files instead of the built-in library.
     #[arg(long, value_name = "DIR")]
     tiles: Option<PathBuf>,
-    /// Write Y-up coordinates (x, z, -y) instead of Z-up.
+}
+
+/// How files are written (shared by the single-terrain command and batch).
+#[derive(Args, Debug)]
+struct ExportArgs {
+    /// Formats to write into the --out folder, comma-separated: obj, stl, ply, glb, usda,
+    /// mjcf, urdf, heightmap, clearance, voxels, meta, or all.
+    #[arg(long, value_name = "LIST")]
+    formats: Option<String>,
+    /// Heightmap and clearance map cell size, metres.
+    #[arg(
+        long,
+        value_name = "METRES",
+        default_value_t = 0.05,
+        allow_negative_numbers = true
+    )]
+    resolution: f32,
+    /// Voxel edge length, metres.
+    #[arg(
+        long,
+        value_name = "METRES",
+        default_value_t = 0.1,
+        allow_negative_numbers = true
+    )]
+    voxel_size: f32,
+    /// Write the OBJ with Y up (x, z, -y) instead of Z up.
     #[arg(long)]
     y_up: bool,
+}
+
+/// Options of the default command, which generates one terrain.
+#[derive(Args, Debug)]
+struct GenerateArgs {
+    /// Seed; the same seed and config always give the same files.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output file, format by extension (.obj .stl .ply .glb .usda .xml .urdf .npy .png
+    /// .json), or a folder (ending in / or existing) for --formats.
+    #[arg(
+        long,
+        short,
+        default_value = "out/terrain.obj",
+        value_name = "FILE|DIR/"
+    )]
+    out: PathBuf,
+    /// File name stem inside an --out folder.
+    #[arg(long, default_value = "terrain", value_name = "STEM")]
+    name: String,
+    /// Also write a top-down picture (PNG): relief, overhangs by clearance, spawn and goals.
+    #[arg(long, value_name = "FILE.png")]
+    preview: Option<PathBuf>,
+    #[command(flatten)]
+    gen: GenOptions,
+    #[command(flatten)]
+    export: ExportArgs,
+}
+
+/// Options of `terraingen batch`.
+#[derive(Args, Debug)]
+struct BatchArgs {
+    /// Number of terrains.
+    #[arg(long)]
+    count: usize,
+    /// Batch seed; terrain k gets a seed derived from (seed, k).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output folder.
+    #[arg(long, short, value_name = "DIR")]
+    out: PathBuf,
+    /// Make only terrains k with k mod n = i (e.g. a job array index: 0/4 .. 3/4).
+    #[arg(long, value_name = "i/n")]
+    shard: Option<String>,
+    /// Threads (default: all cores).
+    #[arg(long, short, value_name = "J")]
+    jobs: Option<usize>,
+    /// Difficulty levels: terrain k is level k mod L, from easy (0) to the full ranges (L-1).
+    #[arg(long, value_name = "L", default_value_t = 1)]
+    levels: usize,
+    #[command(flatten)]
+    gen: GenOptions,
+    #[command(flatten)]
+    export: ExportArgs,
 }
 
 fn parse_grid(s: &str) -> std::result::Result<(usize, usize), String> {
@@ -86,11 +173,21 @@ fn load_library(dir: Option<&Path>) -> Result<TileLibrary> {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
-        Some(Command::Tiles { json, tiles }) => print_tiles(json, tiles.as_deref()),
+        Some(Command::Tiles {
+            json,
+            tiles,
+            preview,
+        }) => print_tiles(json, tiles.as_deref(), preview.as_deref()),
         Some(Command::Config) => {
             println!("{}", Config::default().to_ron());
             Ok(())
         }
+        Some(Command::Batch(args)) => run_batch(&args),
+        Some(Command::Merge { dir }) => merge_manifests(&dir)
+            .map(|p| {
+                println!("{}", p.display());
+            })
+            .map_err(Into::into),
         None => run_generate(&cli.generate),
     };
     if let Err(e) = result {
@@ -99,8 +196,12 @@ fn main() {
     }
 }
 
-fn print_tiles(json: bool, dir: Option<&Path>) -> Result<()> {
+fn print_tiles(json: bool, dir: Option<&Path>, preview: Option<&Path>) -> Result<()> {
     let lib = load_library(dir)?;
+    if let Some(out) = preview {
+        let paths = save_tile_sheets(&lib, out)?;
+        eprintln!("wrote {} tile sheets to {}", paths.len(), out.display());
+    }
     if json {
         let families: serde_json::Map<String, serde_json::Value> = lib
             .families
@@ -136,58 +237,168 @@ fn print_tiles(json: bool, dir: Option<&Path>) -> Result<()> {
     Ok(())
 }
 
-fn run_generate(args: &GenerateArgs) -> Result<()> {
-    let start = Instant::now();
-    let ext = args
-        .out
-        .extension()
-        .map(|e| e.to_string_lossy().to_lowercase());
-    if ext.as_deref() != Some("obj") {
-        bail!(
-            "cannot write {}: unknown output format `{}` (supported: .obj)",
-            args.out.display(),
-            ext.map(|e| format!(".{e}"))
-                .unwrap_or_else(|| "no extension".into())
-        );
+impl GenOptions {
+    fn config(&self) -> Result<Config> {
+        let mut config = match &self.config {
+            Some(p) => Config::load(p)?,
+            None => Config::default(),
+        };
+        if let Some(g) = self.grid {
+            config.grid = g;
+        }
+        if let Some(s) = self.tile_size {
+            config.tile_size = s;
+        }
+        if self.no_overhangs {
+            config.overhangs = None;
+        }
+        config.validate()?;
+        Ok(config)
     }
-    let mut config = match &args.config {
-        Some(p) => Config::load(p)?,
-        None => Config::default(),
-    };
-    if let Some(g) = args.grid {
-        config.grid = g;
+}
+
+impl ExportArgs {
+    fn options(&self) -> ExportOptions {
+        ExportOptions {
+            resolution: self.resolution,
+            voxel_size: self.voxel_size,
+            y_up: self.y_up,
+        }
     }
-    if let Some(s) = args.tile_size {
-        config.tile_size = s;
+
+    fn artifacts(&self, default: &str) -> Result<Vec<Artifact>> {
+        let formats = Format::parse_list(self.formats.as_deref().unwrap_or(default))?;
+        Ok(formats
+            .iter()
+            .flat_map(|f| f.artifacts())
+            .copied()
+            .collect())
     }
-    if args.no_overhangs {
-        config.overhangs = None;
-    }
-    let library = load_library(args.tiles.as_deref())?;
-    let generator = Generator::new(&library, &config)?;
-    let terrain = generator.generate(args.seed)?;
-    let mesh = terrain.to_mesh();
-    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+}
+
+fn create_dir(dir: &Path) -> Result<()> {
+    if !dir.as_os_str().is_empty() {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
     }
-    let header = vec![
-        format!("terraingen {}", env!("CARGO_PKG_VERSION")),
-        format!(
-            "seed {} grid {}x{} tile_size {}",
-            args.seed, config.grid.0, config.grid.1, config.tile_size
-        ),
-    ];
-    save_obj(&args.out, &mesh, ObjOptions { y_up: args.y_up }, &header)?;
+    Ok(())
+}
+
+fn run_generate(args: &GenerateArgs) -> Result<()> {
+    let start = Instant::now();
+    let as_dir = args.export.formats.is_some()
+        || args.out.is_dir()
+        || args
+            .out
+            .as_os_str()
+            .to_string_lossy()
+            .ends_with(['/', std::path::MAIN_SEPARATOR]);
+    if !as_dir {
+        // fail on an unknown extension before doing any work
+        Artifact::from_path(&args.out)?;
+    } else if args.out.extension().is_some() && !args.out.is_dir() {
+        bail!(
+            "--formats writes several files into a folder, but --out {} looks like a file; \
+             give a folder such as out/",
+            args.out.display()
+        );
+    }
+    if let Some(p) = &args.preview {
+        if p.extension().map(|e| e.to_string_lossy().to_lowercase()) != Some("png".into()) {
+            bail!("--preview {} must name a .png file", p.display());
+        }
+    }
+    let config = args.gen.config()?;
+    let library = load_library(args.gen.tiles.as_deref())?;
+    let generator = Generator::new(&library, &config)?;
+    let terrain = generator.generate(args.seed)?;
+    let exporter = Exporter::new(&terrain, &config, args.export.options())?;
+    let files = if as_dir {
+        create_dir(&args.out)?;
+        exporter.write(&args.export.artifacts("all")?, &args.out, &args.name)?
+    } else {
+        create_dir(args.out.parent().unwrap_or(Path::new("")))?;
+        save(&exporter, &args.out)?
+    };
+    if let Some(p) = &args.preview {
+        create_dir(p.parent().unwrap_or(Path::new("")))?;
+        let image = preview::render(
+            &terrain,
+            exporter.maps()?,
+            exporter.sites()?,
+            &PreviewOptions::default(),
+        );
+        preview::save_png(p, &image)?;
+    }
+    let base = if as_dir {
+        args.out.clone()
+    } else {
+        args.out.parent().map(Path::to_path_buf).unwrap_or_default()
+    };
     println!(
-        "{}: grid {}x{}, {} distinct tiles, {} overhangs, {} triangles, {:.2} s",
-        args.out.display(),
+        "grid {}x{}, {} distinct tiles, {} overhangs, {} triangles, {:.2} s",
         terrain.grid.width,
         terrain.grid.height,
         terrain.grid.distinct(),
         terrain.overhangs.len(),
-        mesh.triangle_count(),
+        exporter.mesh().triangle_count(),
         start.elapsed().as_secs_f64()
+    );
+    for f in &files {
+        println!("  {} ({} bytes)", base.join(&f.path).display(), f.bytes);
+    }
+    if let Some(p) = &args.preview {
+        println!("  {} (preview)", p.display());
+    }
+    Ok(())
+}
+
+fn run_batch(args: &BatchArgs) -> Result<()> {
+    let start = Instant::now();
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s)?,
+        None => Shard::ALL,
+    };
+    let config = args.gen.config()?;
+    let library = load_library(args.gen.tiles.as_deref())?;
+    let spec = BatchSpec {
+        count: args.count,
+        seed: args.seed,
+        levels: args.levels,
+        artifacts: args.export.artifacts("obj,meta")?,
+        options: args.export.options(),
+        config,
+    };
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = args.jobs {
+        if j == 0 {
+            bail!("--jobs 0: give at least 1 thread");
+        }
+        pool = pool.num_threads(j);
+    }
+    let pool = pool.build().context("cannot start the worker threads")?;
+    let batch = Batch::new(&library, spec, shard, &args.out)?;
+    let total = batch.indices().len();
+    let done_before = batch.completed()?.len();
+    let bar = ProgressBar::new(total as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} terrains  {per_sec}  elapsed {elapsed}  ETA {eta}",
+        )
+        .context("progress bar template")?,
+    );
+    bar.set_position(done_before as u64);
+    bar.reset_eta();
+    let entries = pool.install(|| batch.run(|_| bar.inc(1)))?;
+    bar.finish_and_clear();
+    println!(
+        "{}: {} terrains ({} made now, {} already there), {:.1} s; manifest {}",
+        args.out.display(),
+        entries.len(),
+        total - done_before,
+        done_before,
+        start.elapsed().as_secs_f64(),
+        batch.manifest_path().display()
     );
     Ok(())
 }

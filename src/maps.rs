@@ -131,6 +131,8 @@ pub struct SolidIndex<'a> {
     nx: usize,
     ny: usize,
     buckets: Vec<Vec<u32>>,
+    // x, y bounds per solid, for a cheap rejection before the exact test
+    bounds: Vec<[f32; 4]>,
 }
 
 impl<'a> SolidIndex<'a> {
@@ -139,9 +141,11 @@ impl<'a> SolidIndex<'a> {
         let cell = terrain.grid.tile_size;
         let (nx, ny) = (terrain.grid.width.max(1), terrain.grid.height.max(1));
         let mut buckets = vec![Vec::new(); nx * ny];
+        let mut bounds = Vec::with_capacity(terrain.solids.len());
         let clampi = |v: f32, n: usize| ((v / cell).floor().max(0.0) as usize).min(n - 1);
         for (k, s) in terrain.solids.iter().enumerate() {
             let b = s.shape.aabb();
+            bounds.push([b.min.x, b.min.y, b.max.x, b.max.y]);
             for j in clampi(b.min.y, ny)..=clampi(b.max.y, ny) {
                 for i in clampi(b.min.x, nx)..=clampi(b.max.x, nx) {
                     buckets[j * nx + i].push(k as u32);
@@ -154,6 +158,7 @@ impl<'a> SolidIndex<'a> {
             nx,
             ny,
             buckets,
+            bounds,
         }
     }
 
@@ -162,6 +167,10 @@ impl<'a> SolidIndex<'a> {
         let clampi = |v: f32, n: usize| ((v / self.cell).floor().max(0.0) as usize).min(n - 1);
         let (i, j) = (clampi(p.x, self.nx), clampi(p.y, self.ny));
         for &k in &self.buckets[j * self.nx + i] {
+            let [x0, y0, x1, y1] = self.bounds[k as usize];
+            if p.x < x0 || p.x > x1 || p.y < y0 || p.y > y1 {
+                continue;
+            }
             let s = &self.solids[k as usize];
             if let Some((lo, hi)) = vertical_extent(&s.shape, p) {
                 f(s.tag, lo, hi);

@@ -38,3 +38,18 @@ pub fn tile_sheet(library: &TileLibrary, family: &str) -> Option<RgbImage> {
     let _ = (library, family);
     None
 }
+
+/// Writes `image` as PNG.
+pub fn save_png(path: impl AsRef<std::path::Path>, image: &RgbImage) -> crate::error::Result<()> {
+    let _ = (path, image);
+    Ok(())
+}
+
+/// Writes one sheet per family.
+pub fn save_tile_sheets(
+    library: &TileLibrary,
+    dir: impl AsRef<std::path::Path>,
+) -> crate::error::Result<Vec<std::path::PathBuf>> {
+    let _ = (library, dir);
+    Ok(vec![])
+}

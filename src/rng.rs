@@ -46,4 +46,6 @@ pub mod tag {
     pub const WFC: u64 = 0x5746_4300;
     /// Overhang placement.
     pub const OVERHANGS: u64 = 0x4f56_4800;
+    /// Terrain seeds of a batch.
+    pub const BATCH: u64 = 0x4241_5400;
 }

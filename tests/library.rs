@@ -101,6 +101,7 @@ fn no_dead_tiles() {
             height: 3,
             weights: weights.clone(),
             restrictions: vec![(4, vec![t])],
+            excluded: vec![],
         };
         match solve(&problem, t as u64, &SolveOptions::default()) {
             Ok(s) => {

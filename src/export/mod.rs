@@ -1,11 +1,17 @@
-//! File exports derived from a terrain's meshes and solids, and the atomic write they all use:
-//! output goes to a temporary file beside the target, which is renamed over the target only
-//! once it is complete, so a failed run never leaves a partial file.
+//! File exports derived from a terrain's meshes, solids and maps, and the atomic writes they
+//! all use: output goes to a temporary file beside the target, which is renamed over the target
+//! only once it is complete (and, for several files, once all are complete), so a failed run
+//! never leaves a partial file. [`bundle`] picks formats by name or extension and writes
+//! several at once; the other modules are one format each.
 
+pub mod bundle;
 pub mod glb;
+pub mod meta;
 pub mod mjcf;
+pub mod npy;
 pub mod obj;
 pub mod ply;
+pub mod raster;
 pub mod stl;
 pub mod urdf;
 pub mod usda;
@@ -15,21 +21,34 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
-/// Writes a file atomically: `write` fills a buffered temporary file in the same folder,
-/// which then replaces `path`. On any error the temporary file is removed and `path` is left
-/// as it was.
-pub fn write_atomic(
-    path: impl AsRef<Path>,
-    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<()> {
-    let path = path.as_ref();
-    let fail = |cause| Error::Write {
-        path: path.to_path_buf(),
-        cause,
-    };
+/// Several files written all-or-nothing: each is staged in a temporary file beside its target
+/// and all are renamed into place by [`Staging::commit`]. Dropping an uncommitted staging
+/// removes its temporary files, so a failure leaves no output at all.
+#[derive(Debug, Default)]
+pub struct Staging {
+    pending: Vec<(std::path::PathBuf, std::path::PathBuf)>,
+}
+
+fn temp_path(path: &Path) -> std::path::PathBuf {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
+    };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+    dir.join(format!(
+        ".{}.tmp-{}",
+        name.unwrap_or_else(|| "out".into()),
+        std::process::id()
+    ))
+}
+
+fn write_temp(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<std::path::PathBuf> {
+    let fail = |cause| Error::Write {
+        path: path.to_path_buf(),
+        cause,
     };
     if path.is_dir() {
         return Err(fail(std::io::Error::new(
@@ -37,25 +56,69 @@ pub fn write_atomic(
             "the output path is a folder; give a file name",
         )));
     }
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        name.unwrap_or_else(|| "out".into()),
-        std::process::id()
-    ));
+    let tmp = temp_path(path);
     let result = (|| {
         let file = std::fs::File::create(&tmp)?;
-        let mut w = BufWriter::new(file);
+        let mut w = BufWriter::with_capacity(1 << 20, file);
         write(&mut w)?;
-        w.flush()?;
-        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        std::fs::rename(&tmp, path)
+        // no fsync: the rename makes the file appear whole or not at all if the process dies;
+        // a machine crash can still lose recent files, which batch resumption detects by size
+        w.flush()
     })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(fail(e));
+    match result {
+        Ok(()) => Ok(tmp),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(fail(e))
+        }
     }
-    Ok(())
+}
+
+impl Staging {
+    /// Writes `path`'s content to its temporary file; returns the size in bytes.
+    pub fn stage(
+        &mut self,
+        path: impl AsRef<Path>,
+        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    ) -> Result<u64> {
+        let path = path.as_ref();
+        let tmp = write_temp(path, write)?;
+        self.pending.push((tmp.clone(), path.to_path_buf()));
+        std::fs::metadata(&tmp)
+            .map(|m| m.len())
+            .map_err(|cause| Error::Write {
+                path: path.to_path_buf(),
+                cause,
+            })
+    }
+
+    /// Moves every staged file into place.
+    pub fn commit(mut self) -> Result<()> {
+        for (tmp, path) in std::mem::take(&mut self.pending) {
+            std::fs::rename(&tmp, &path).map_err(|cause| Error::Write { path, cause })?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        for (tmp, _) in &self.pending {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+/// Writes a file atomically: `write` fills a buffered temporary file in the same folder,
+/// which then replaces `path`. On any error the temporary file is removed and `path` is left
+/// as it was.
+pub fn write_atomic(
+    path: impl AsRef<Path>,
+    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<()> {
+    let mut staging = Staging::default();
+    staging.stage(path, write)?;
+    staging.commit()
 }
 
 #[cfg(test)]

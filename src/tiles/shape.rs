@@ -166,6 +166,32 @@ impl TileShape {
         })
     }
 
+    /// The largest height jump of the top surface inside the tile, metres: the biggest
+    /// difference between neighbouring samples on a 32×32 lattice of cell centres (a step's
+    /// riser, a pit's wall, a rough patch's bumps; ramps count their rise per 1/32 tile).
+    pub fn max_riser(&self) -> f64 {
+        const N: usize = 32;
+        let h: Vec<f64> = (0..N * N)
+            .map(|k| {
+                let (i, j) = (k % N, k / N);
+                self.top((i as f64 + 0.5) / N as f64, (j as f64 + 0.5) / N as f64)
+            })
+            .collect();
+        let mut m: f64 = 0.0;
+        for j in 0..N {
+            for i in 0..N {
+                let a = h[j * N + i];
+                if i + 1 < N {
+                    m = m.max((a - h[j * N + i + 1]).abs());
+                }
+                if j + 1 < N {
+                    m = m.max((a - h[(j + 1) * N + i]).abs());
+                }
+            }
+        }
+        m
+    }
+
     /// This shape rotated 90° counter-clockwise about the tile centre.
     pub fn rotated90(&self) -> TileShape {
         match self {

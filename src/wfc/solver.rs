@@ -22,6 +22,8 @@ pub struct Problem<'r> {
     pub weights: Vec<f64>,
     /// `(cell index y * width + x, allowed tiles)`: each listed cell may only take those tiles.
     pub restrictions: Vec<(usize, Vec<usize>)>,
+    /// Tiles no cell may take (for example those above a difficulty limit).
+    pub excluded: Vec<usize>,
 }
 
 /// Search limits.
@@ -77,7 +79,7 @@ pub struct Solution {
 /// // tiles 0..3 along a line: neighbours differ by at most one
 /// let rules = Rules::from_predicate(3, |a, _, b| a.abs_diff(b) <= 1);
 /// let problem = Problem { rules: &rules, width: 8, height: 8, weights: vec![1.0; 3],
-///                         restrictions: vec![(0, vec![0]), (63, vec![2])] };
+///                         restrictions: vec![(0, vec![0]), (63, vec![2])], excluded: vec![] };
 /// let s = solve(&problem, 42, &SolveOptions::default()).unwrap();
 /// assert_eq!((s.tiles[0], s.tiles[63]), (0, 2));
 /// ```
@@ -464,6 +466,24 @@ impl<'r> State<'r> {
                 }
             }
         }
+        if !problem.excluded.is_empty() {
+            let mut mask = vec![0u64; words];
+            for &t in &problem.excluded {
+                if t >= self.rules.n_tiles {
+                    return Err(WfcError::Invalid(format!("tile {t} does not exist")));
+                }
+                mask[t / 64] |= 1 << (t % 64);
+            }
+            for c in 0..self.cells {
+                self.ban(c, &mask).map_err(|_| {
+                    WfcError::Unsatisfiable(format!(
+                        "excluding {} tiles leaves {} no tile",
+                        problem.excluded.len(),
+                        self.describe(c)
+                    ))
+                })?;
+            }
+        }
         for (cell, allowed) in &problem.restrictions {
             if *cell >= self.cells {
                 return Err(WfcError::Invalid(format!(
@@ -663,6 +683,7 @@ mod tests {
             height: 20,
             weights: vec![1.0; 6],
             restrictions: vec![(0, vec![0]), (599, vec![5])],
+            excluded: vec![],
         };
         let s = solve(&p, 1, &SolveOptions::default()).unwrap();
         check(&rules, &s);
@@ -684,6 +705,7 @@ mod tests {
             height: 2,
             weights: vec![],
             restrictions: vec![],
+            excluded: vec![],
         };
         assert!(matches!(
             solve(&p, 1, &SolveOptions::default()),
@@ -704,6 +726,7 @@ mod tests {
             height: 1,
             weights: vec![f64::MAX; 2],
             restrictions: vec![],
+            excluded: vec![],
         };
         assert!(matches!(
             solve(&p, 1, &SolveOptions::default()),
@@ -720,6 +743,7 @@ mod tests {
             height: 5,
             weights: vec![1.0; 3],
             restrictions: vec![(0, vec![0]), (1, vec![2])],
+            excluded: vec![],
         };
         let e = solve(&p, 1, &SolveOptions::default()).unwrap_err();
         assert!(matches!(e, WfcError::Unsatisfiable(_)), "{e}");
@@ -736,6 +760,7 @@ mod tests {
             height: 4,
             weights: vec![1.0; 2],
             restrictions: vec![(0, vec![0]), (10, vec![1])],
+            excluded: vec![],
         };
         let e = solve(
             &p,
@@ -780,6 +805,7 @@ mod tests {
             height: 3,
             weights: vec![1.0; 6],
             restrictions: vec![],
+            excluded: vec![],
         };
         let e = solve(&p, 9, &SolveOptions::default()).unwrap_err();
         assert!(
@@ -806,6 +832,7 @@ mod tests {
             height: 12,
             weights: vec![1.0; 4],
             restrictions: vec![],
+            excluded: vec![],
         };
         for seed in 0..5 {
             let s = solve(&p, seed, &SolveOptions::default()).unwrap();

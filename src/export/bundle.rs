@@ -1,0 +1,497 @@
+//! Writing a terrain in one or several formats at once.
+//!
+//! [`Format`] names what users ask for on the command line (`obj`, `stl`, ..., `meta`);
+//! [`Artifact`] is one file (the `heightmap` format is two files: `.npy` and 16-bit `.png`).
+//! [`Exporter`] derives the mesh, maps, voxel grid and spawn/goal points from a terrain once,
+//! on first use, and writes any set of artifacts all-or-nothing through [`Staging`].
+//!
+//! File names for a folder export with stem `S`: `S.obj`, `S.stl`, `S.ply`, `S.glb`, `S.usda`,
+//! `S.xml` (MJCF), `S.urdf` (with `S.obj` beside it), `S_heightmap.npy`, `S_heightmap.png`,
+//! `S_clearance.npy`, `S_voxels.npy`, `S.json` (metadata, written last, listing the others).
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{glb, meta, mjcf, obj, ply, raster, stl, urdf, usda, Staging};
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::maps::{ElevationMap, VoxelGrid};
+use crate::mesh::TerrainMesh;
+use crate::sites::{find_sites, Sites};
+use crate::terrain::Terrain;
+
+/// An output format as users name it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    /// Wavefront OBJ, objects `ground` and `overhangs`.
+    Obj,
+    /// Binary STL.
+    Stl,
+    /// Binary PLY.
+    Ply,
+    /// glTF 2.0 binary, meshes `ground` and `overhangs`.
+    Glb,
+    /// Text USD with collision APIs.
+    Usda,
+    /// MuJoCo MJCF with native boxes, convex meshes and height fields.
+    Mjcf,
+    /// URDF with one fixed link referencing the OBJ.
+    Urdf,
+    /// Ground heightmap, `float32` `.npy` and 16-bit `.png`.
+    Heightmap,
+    /// Free height under overhangs, `float32` `.npy`.
+    Clearance,
+    /// Occupancy voxel grid, `uint8` `.npy`.
+    Voxels,
+    /// Metadata JSON.
+    Meta,
+}
+
+impl Format {
+    /// Every format, in writing order.
+    pub const ALL: [Format; 11] = [
+        Format::Obj,
+        Format::Stl,
+        Format::Ply,
+        Format::Glb,
+        Format::Usda,
+        Format::Mjcf,
+        Format::Urdf,
+        Format::Heightmap,
+        Format::Clearance,
+        Format::Voxels,
+        Format::Meta,
+    ];
+
+    /// The name used in `--formats`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Obj => "obj",
+            Format::Stl => "stl",
+            Format::Ply => "ply",
+            Format::Glb => "glb",
+            Format::Usda => "usda",
+            Format::Mjcf => "mjcf",
+            Format::Urdf => "urdf",
+            Format::Heightmap => "heightmap",
+            Format::Clearance => "clearance",
+            Format::Voxels => "voxels",
+            Format::Meta => "meta",
+        }
+    }
+
+    fn accepted() -> String {
+        let mut names: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
+        names.push("all");
+        names.join(", ")
+    }
+
+    /// Parses a comma-separated list such as `obj,stl,meta` (or `all`); the result is sorted,
+    /// without repeats.
+    pub fn parse_list(list: &str) -> Result<Vec<Format>> {
+        let mut out = Vec::new();
+        for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            if name.eq_ignore_ascii_case("all") {
+                out.extend(Format::ALL);
+                continue;
+            }
+            let f = Format::ALL
+                .into_iter()
+                .find(|f| f.name().eq_ignore_ascii_case(name))
+                .ok_or_else(|| Error::UnknownFormat {
+                    given: format!("`{name}`"),
+                    accepted: Format::accepted(),
+                })?;
+            out.push(f);
+        }
+        if out.is_empty() {
+            return Err(Error::UnknownFormat {
+                given: format!("list `{list}` (empty)"),
+                accepted: Format::accepted(),
+            });
+        }
+        out.sort();
+        out.dedup();
+        Ok(out)
+    }
+
+    /// The files this format consists of.
+    pub fn artifacts(self) -> &'static [Artifact] {
+        match self {
+            Format::Obj => &[Artifact::Obj],
+            Format::Stl => &[Artifact::Stl],
+            Format::Ply => &[Artifact::Ply],
+            Format::Glb => &[Artifact::Glb],
+            Format::Usda => &[Artifact::Usda],
+            Format::Mjcf => &[Artifact::Mjcf],
+            Format::Urdf => &[Artifact::Urdf],
+            Format::Heightmap => &[Artifact::HeightmapNpy, Artifact::HeightmapPng],
+            Format::Clearance => &[Artifact::ClearanceNpy],
+            Format::Voxels => &[Artifact::VoxelsNpy],
+            Format::Meta => &[Artifact::Meta],
+        }
+    }
+}
+
+/// One output file kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Artifact {
+    /// `.obj`
+    Obj,
+    /// `.stl`
+    Stl,
+    /// `.ply`
+    Ply,
+    /// `.glb`
+    Glb,
+    /// `.usda`
+    Usda,
+    /// `.xml` (MJCF)
+    Mjcf,
+    /// `.urdf`
+    Urdf,
+    /// `_heightmap.npy`
+    HeightmapNpy,
+    /// `_heightmap.png` (16-bit)
+    HeightmapPng,
+    /// `_clearance.npy`
+    ClearanceNpy,
+    /// `_voxels.npy`
+    VoxelsNpy,
+    /// `.json`
+    Meta,
+}
+
+/// File extensions accepted by [`Artifact::from_path`], for error messages.
+const EXTENSIONS: &str = ".obj, .stl, .ply, .glb, .usda, .xml or .mjcf (MJCF), .urdf, .npy \
+    (heightmap; names ending in `clearance.npy` or `voxels.npy` give those maps), .png (16-bit \
+    heightmap), .json (metadata)";
+
+impl Artifact {
+    /// The artifact a file name asks for, by its extension.
+    pub fn from_path(path: &Path) -> Result<Artifact> {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
+        let stem = name.strip_suffix(".npy").unwrap_or(&name);
+        Ok(match ext.as_deref() {
+            Some("obj") => Artifact::Obj,
+            Some("stl") => Artifact::Stl,
+            Some("ply") => Artifact::Ply,
+            Some("glb") => Artifact::Glb,
+            Some("usda") => Artifact::Usda,
+            Some("xml") | Some("mjcf") => Artifact::Mjcf,
+            Some("urdf") => Artifact::Urdf,
+            Some("json") => Artifact::Meta,
+            Some("png") => Artifact::HeightmapPng,
+            Some("npy") if stem.ends_with("clearance") => Artifact::ClearanceNpy,
+            Some("npy") if stem.ends_with("voxels") => Artifact::VoxelsNpy,
+            Some("npy") => Artifact::HeightmapNpy,
+            other => {
+                return Err(Error::UnknownFormat {
+                    given: format!(
+                        "for {} ({})",
+                        path.display(),
+                        other
+                            .map(|e| format!("extension .{e}"))
+                            .unwrap_or_else(|| "no extension".into())
+                    ),
+                    accepted: EXTENSIONS.into(),
+                })
+            }
+        })
+    }
+
+    /// The file name for stem `stem` in a folder export.
+    pub fn file_name(self, stem: &str) -> String {
+        match self {
+            Artifact::Obj => format!("{stem}.obj"),
+            Artifact::Stl => format!("{stem}.stl"),
+            Artifact::Ply => format!("{stem}.ply"),
+            Artifact::Glb => format!("{stem}.glb"),
+            Artifact::Usda => format!("{stem}.usda"),
+            Artifact::Mjcf => format!("{stem}.xml"),
+            Artifact::Urdf => format!("{stem}.urdf"),
+            Artifact::HeightmapNpy => format!("{stem}_heightmap.npy"),
+            Artifact::HeightmapPng => format!("{stem}_heightmap.png"),
+            Artifact::ClearanceNpy => format!("{stem}_clearance.npy"),
+            Artifact::VoxelsNpy => format!("{stem}_voxels.npy"),
+            Artifact::Meta => format!("{stem}.json"),
+        }
+    }
+}
+
+/// Resolutions and options of the exports.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExportOptions {
+    /// Cell size of the heightmap and clearance map, metres.
+    pub resolution: f32,
+    /// Voxel edge length, metres.
+    pub voxel_size: f32,
+    /// Write the OBJ Y up (x, z, −y) instead of Z up.
+    pub y_up: bool,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions {
+            resolution: 0.05,
+            voxel_size: 0.1,
+            y_up: false,
+        }
+    }
+}
+
+/// One file written, as listed in the metadata and the batch manifest.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WrittenFile {
+    /// What it is.
+    pub artifact: Artifact,
+    /// File name (relative to the folder it was written to).
+    pub path: String,
+    /// Size in bytes.
+    pub bytes: u64,
+}
+
+/// A terrain with everything derived from it, computed once on first use.
+#[derive(Debug)]
+pub struct Exporter<'a> {
+    terrain: &'a Terrain,
+    config: &'a Config,
+    options: ExportOptions,
+    mesh: OnceLock<TerrainMesh>,
+    maps: OnceLock<ElevationMap>,
+    voxels: OnceLock<VoxelGrid>,
+    sites: OnceLock<Sites>,
+}
+
+impl<'a> Exporter<'a> {
+    /// Prepares exports of `terrain`, generated with `config`.
+    pub fn new(terrain: &'a Terrain, config: &'a Config, options: ExportOptions) -> Result<Self> {
+        for (field, v) in [
+            ("resolution", options.resolution),
+            ("voxel_size", options.voxel_size),
+        ] {
+            if !(v.is_finite() && v >= 0.001) {
+                return Err(Error::config(
+                    field,
+                    v,
+                    "a finite length of at least 0.001 m",
+                ));
+            }
+        }
+        Ok(Exporter {
+            terrain,
+            config,
+            options,
+            mesh: OnceLock::new(),
+            maps: OnceLock::new(),
+            voxels: OnceLock::new(),
+            sites: OnceLock::new(),
+        })
+    }
+
+    /// The terrain.
+    pub fn terrain(&self) -> &Terrain {
+        self.terrain
+    }
+
+    /// The export options.
+    pub fn options(&self) -> &ExportOptions {
+        &self.options
+    }
+
+    /// The terrain's meshes.
+    pub fn mesh(&self) -> &TerrainMesh {
+        self.mesh.get_or_init(|| self.terrain.to_mesh())
+    }
+
+    /// The heightmap and ceiling at the configured resolution.
+    pub fn maps(&self) -> Result<&ElevationMap> {
+        if let Some(m) = self.maps.get() {
+            return Ok(m);
+        }
+        let m = ElevationMap::new(self.terrain, self.options.resolution)?;
+        Ok(self.maps.get_or_init(|| m))
+    }
+
+    /// The occupancy voxel grid at the configured voxel size.
+    pub fn voxels(&self) -> Result<&VoxelGrid> {
+        if let Some(v) = self.voxels.get() {
+            return Ok(v);
+        }
+        let v = VoxelGrid::new(self.terrain, self.options.voxel_size)?;
+        Ok(self.voxels.get_or_init(|| v))
+    }
+
+    /// Spawn and goal points.
+    pub fn sites(&self) -> Result<&Sites> {
+        if let Some(s) = self.sites.get() {
+            return Ok(s);
+        }
+        let s = find_sites(self.terrain, self.maps()?, &self.config.sites);
+        Ok(self.sites.get_or_init(|| s))
+    }
+
+    /// Writes `artifacts` into `dir` with file stem `stem`, all or nothing, and returns what
+    /// was written in artifact order. A URDF brings its OBJ along; the metadata, if asked for,
+    /// is written last and lists the other files.
+    pub fn write(
+        &self,
+        artifacts: &[Artifact],
+        dir: &Path,
+        stem: &str,
+    ) -> Result<Vec<WrittenFile>> {
+        let mut want: Vec<Artifact> = artifacts.to_vec();
+        if want.contains(&Artifact::Urdf) {
+            if self.options.y_up {
+                return Err(Error::config(
+                    "y_up",
+                    true,
+                    "false when writing URDF (URDF is Z up, and its OBJ must be too)",
+                ));
+            }
+            want.push(Artifact::Obj);
+        }
+        want.sort();
+        want.dedup();
+        let with_meta = want.contains(&Artifact::Meta);
+        want.retain(|a| *a != Artifact::Meta);
+        let staged: Vec<Result<(Artifact, String, Staging, u64)>> = want
+            .par_iter()
+            .map(|&a| {
+                let name = a.file_name(stem);
+                let mut staging = Staging::default();
+                let bytes = staging.stage(dir.join(&name), |w| self.write_one(a, stem, w))?;
+                Ok((a, name, staging, bytes))
+            })
+            .collect();
+        let mut stagings = Vec::new();
+        let mut files = Vec::new();
+        for s in staged {
+            let (artifact, path, staging, bytes) = s?;
+            stagings.push(staging);
+            files.push(WrittenFile {
+                artifact,
+                path,
+                bytes,
+            });
+        }
+        if with_meta {
+            let name = Artifact::Meta.file_name(stem);
+            let doc = meta::Metadata::new(self, stem, &files)?;
+            let mut staging = Staging::default();
+            let bytes = staging.stage(dir.join(&name), |w| {
+                serde_json::to_writer_pretty(&mut *w, &doc)?;
+                w.write_all(b"\n")
+            })?;
+            stagings.push(staging);
+            files.push(WrittenFile {
+                artifact: Artifact::Meta,
+                path: name,
+                bytes,
+            });
+        }
+        for s in stagings {
+            s.commit()?;
+        }
+        Ok(files)
+    }
+
+    /// Writes one artifact to `w` (`stem` names the URDF's OBJ and the MJCF model).
+    pub fn write_one(
+        &self,
+        a: Artifact,
+        stem: &str,
+        w: &mut dyn std::io::Write,
+    ) -> std::io::Result<()> {
+        let err = |e: Error| std::io::Error::other(e.to_string());
+        match a {
+            Artifact::Obj => {
+                let header = vec![
+                    format!("terraingen {}", env!("CARGO_PKG_VERSION")),
+                    format!(
+                        "seed {} grid {}x{} tile_size {}",
+                        self.terrain.seed,
+                        self.terrain.grid.width,
+                        self.terrain.grid.height,
+                        self.terrain.grid.tile_size
+                    ),
+                ];
+                let options = obj::ObjOptions {
+                    y_up: self.options.y_up,
+                };
+                obj::write_obj(w, self.mesh(), options, &header)
+            }
+            Artifact::Stl => stl::write_stl(w, self.mesh()),
+            Artifact::Ply => ply::write_ply(w, self.mesh()),
+            Artifact::Glb => glb::write_glb(w, self.mesh()),
+            Artifact::Usda => usda::write_usda(w, self.mesh()),
+            Artifact::Mjcf => mjcf::write_mjcf(w, self.terrain, stem),
+            Artifact::Urdf => urdf::write_urdf(w, stem, &Artifact::Obj.file_name(stem)),
+            Artifact::HeightmapNpy => raster::write_map_npy(w, &self.maps().map_err(err)?.floor),
+            Artifact::HeightmapPng => raster::write_map_png(w, &self.maps().map_err(err)?.floor),
+            Artifact::ClearanceNpy => {
+                raster::write_map_npy(w, &self.maps().map_err(err)?.clearance())
+            }
+            Artifact::VoxelsNpy => raster::write_voxels_npy(w, self.voxels().map_err(err)?),
+            Artifact::Meta => {
+                let doc = meta::Metadata::new(self, stem, &[]).map_err(err)?;
+                serde_json::to_writer_pretty(&mut *w, &doc)?;
+                w.write_all(b"\n")
+            }
+        }
+    }
+
+    /// The config the terrain was generated with.
+    pub fn config(&self) -> &Config {
+        self.config
+    }
+}
+
+/// Writes one file whose format follows its extension ([`Artifact::from_path`]); a URDF brings
+/// its OBJ along. Returns the files written.
+pub fn save(exporter: &Exporter, path: &Path) -> Result<Vec<WrittenFile>> {
+    let artifact = Artifact::from_path(path)?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    // the stem that makes Artifact::file_name give back this exact name
+    let stem = match artifact {
+        Artifact::HeightmapNpy
+        | Artifact::HeightmapPng
+        | Artifact::ClearanceNpy
+        | Artifact::VoxelsNpy => None,
+        _ => path.file_stem().map(|s| s.to_string_lossy().into_owned()),
+    };
+    match stem {
+        Some(stem) if artifact.file_name(&stem) == name => exporter.write(&[artifact], dir, &stem),
+        _ => {
+            let mut staging = Staging::default();
+            let stem = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let bytes = staging.stage(path, |w| exporter.write_one(artifact, &stem, w))?;
+            staging.commit()?;
+            Ok(vec![WrittenFile {
+                artifact,
+                path: name,
+                bytes,
+            }])
+        }
+    }
+}
