@@ -284,6 +284,18 @@ fn create_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Runs `write` after creating `dir` if needed; if it fails, a folder it created is removed
+/// again (it is empty: writes are all-or-nothing).
+fn in_new_dir<T>(dir: &Path, write: impl FnOnce() -> Result<T>) -> Result<T> {
+    let existed = dir.as_os_str().is_empty() || dir.exists();
+    create_dir(dir)?;
+    let result = write();
+    if result.is_err() && !existed {
+        let _ = std::fs::remove_dir(dir);
+    }
+    result
+}
+
 fn run_generate(args: &GenerateArgs) -> Result<()> {
     let start = Instant::now();
     let as_dir = args.export.formats.is_some()
@@ -308,18 +320,24 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
             bail!("--preview {} must name a .png file", p.display());
         }
     }
+    let artifacts = args.export.artifacts("all")?;
     let config = args.gen.config()?;
     let library = load_library(args.gen.tiles.as_deref())?;
     let generator = Generator::new(&library, &config)?;
     let terrain = generator.generate(args.seed)?;
     let exporter = Exporter::new(&terrain, &config, args.export.options())?;
-    let files = if as_dir {
-        create_dir(&args.out)?;
-        exporter.write(&args.export.artifacts("all")?, &args.out, &args.name)?
+    let target = if as_dir {
+        args.out.as_path()
     } else {
-        create_dir(args.out.parent().unwrap_or(Path::new("")))?;
-        save(&exporter, &args.out)?
+        args.out.parent().unwrap_or(Path::new(""))
     };
+    let files = in_new_dir(target, || {
+        Ok(if as_dir {
+            exporter.write(&artifacts, &args.out, &args.name)?
+        } else {
+            save(&exporter, &args.out)?
+        })
+    })?;
     if let Some(p) = &args.preview {
         create_dir(p.parent().unwrap_or(Path::new("")))?;
         let image = preview::render(

@@ -197,7 +197,43 @@ fn bad_input_fails_clearly_without_partial_output() {
         none,
         "tile_size = NaN",
     );
-    assert_fails(&["--out", "t.stl"], none, "unknown output format `.stl`");
+    assert_fails(
+        &["--out", "t.fbx"],
+        none,
+        "unknown output format for t.fbx (extension .fbx)",
+    );
+    assert_fails(
+        &["--formats", "obj,fbx", "--out", "o/"],
+        none,
+        "unknown output format `fbx`",
+    );
+    assert_fails(
+        &["--formats", "obj", "--out", "t.obj"],
+        none,
+        "looks like a file",
+    );
+    assert_fails(
+        &["--out", "t.obj", "--preview", "p.jpg"],
+        none,
+        "must name a .png",
+    );
+    assert_fails(
+        &["--out", "t.npy", "--resolution", "0"],
+        none,
+        "resolution = 0",
+    );
+    assert_fails(
+        &["batch", "--count", "2", "--out", "b", "--shard", "4/4"],
+        none,
+        "shard = 4/4",
+    );
+    assert_fails(&["batch", "--count", "0", "--out", "b"], none, "count = 0");
+    let file = |d: &Path| std::fs::write(d.join("f"), "x").unwrap();
+    assert_fails(
+        &["--formats", "obj", "--out", "f/sub/"],
+        file,
+        "cannot create the output folder f/sub/",
+    );
     let bad_cfg = |d: &Path| {
         std::fs::write(
             d.join("c.ron"),
