@@ -1,0 +1,201 @@
+//! Our files loaded by the tools users use: trimesh (OBJ, STL, PLY, GLB), usd-core (USDA),
+//! MuJoCo (MJCF: compiles, and spheres dropped on the ground and on an overhang rest where our
+//! heightmap and solids say), numpy and Pillow (rasters).
+//!
+//! The checks are Python scripts in `tests/consumers/`, given a JSON spec of what they must
+//! find. `.ci/run` installs the pinned packages (`tests/consumers/requirements.txt`). Without
+//! them the tests skip with a loud message, unless `CI` or `TERRAINGEN_REQUIRE_CONSUMERS` is
+//! set, where they fail.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use glam::Vec2;
+use serde_json::json;
+use terraingen::maps::ElevationMap;
+use terraingen::{generate, Config, Terrain, TileLibrary};
+
+const SEED: u64 = 4;
+const GRID: (usize, usize) = (8, 8);
+
+fn python() -> Option<&'static str> {
+    static FOUND: OnceLock<bool> = OnceLock::new();
+    let found = *FOUND.get_or_init(|| {
+        Command::new("python3")
+            .args(["-c", "import numpy, PIL, trimesh, mujoco, pxr"])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    });
+    if found {
+        return Some("python3");
+    }
+    if std::env::var_os("CI").is_some() || std::env::var_os("TERRAINGEN_REQUIRE_CONSUMERS").is_some() {
+        panic!(
+            "python3 with numpy, pillow, trimesh, mujoco and usd-core is required here; install \
+             them with `pip install -r tests/consumers/requirements.txt`"
+        );
+    }
+    eprintln!(
+        "\n#### SKIPPED: consumer checks need python3 with numpy, pillow, trimesh, mujoco, \
+         usd-core (pip install -r tests/consumers/requirements.txt) ####\n"
+    );
+    None
+}
+
+/// The terrain, written in every format by the CLI into a fresh folder.
+struct Fixture {
+    _tmp: tempfile::TempDir,
+    dir: PathBuf,
+    terrain: Terrain,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("out");
+        let o = Command::new(env!("CARGO_BIN_EXE_terraingen"))
+            .args(["--seed", &SEED.to_string(), "--grid", &format!("{}x{}", GRID.0, GRID.1)])
+            .args(["--formats", "all", "--out"])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let config = Config {
+            grid: GRID,
+            ..Config::default()
+        };
+        let terrain = generate(&TileLibrary::default(), &config, SEED).unwrap();
+        Fixture {
+            _tmp: tmp,
+            dir,
+            terrain,
+        }
+    })
+}
+
+fn check(script: &str, spec: serde_json::Value) {
+    let Some(py) = python() else { return };
+    let f = fixture();
+    let spec_path = f.dir.join(format!("{script}.spec.json"));
+    std::fs::write(&spec_path, serde_json::to_string_pretty(&spec).unwrap()).unwrap();
+    let script_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/consumers").join(format!("{script}.py"));
+    let o = Command::new(py).arg(&script_path).arg(&spec_path).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    let err = String::from_utf8_lossy(&o.stderr);
+    eprintln!("{script}:\n{out}{err}");
+    assert!(o.status.success(), "{script} failed:\n{out}\n{err}");
+}
+
+fn path(name: &str) -> String {
+    fixture().dir.join(name).display().to_string()
+}
+
+fn counts() -> serde_json::Value {
+    let m = fixture().terrain.to_mesh();
+    let b = fixture().terrain.bounds();
+    json!({
+        "ground": {"vertices": m.ground.vertices.len(), "triangles": m.ground.triangles.len()},
+        "overhangs": {"vertices": m.overhangs.vertices.len(), "triangles": m.overhangs.triangles.len()},
+        "bounds": [b.min, b.max],
+    })
+}
+
+#[test]
+fn trimesh_loads_obj_stl_ply_glb_with_our_counts() {
+    let mut spec = counts();
+    spec["files"] = json!({
+        "obj": path("terrain.obj"), "stl": path("terrain.stl"),
+        "ply": path("terrain.ply"), "glb": path("terrain.glb"),
+    });
+    check("check_meshes", spec);
+}
+
+#[test]
+fn usd_core_opens_the_stage_with_collision_meshes() {
+    let mut spec = counts();
+    spec["usda"] = json!(path("terrain.usda"));
+    check("check_usd", spec);
+}
+
+#[test]
+fn numpy_and_pillow_read_the_rasters_as_documented() {
+    let f = fixture();
+    let maps = ElevationMap::new(&f.terrain, 0.05).unwrap();
+    let clearance = maps.clearance();
+    // a few cells, with their values from the library (the files must hold the same)
+    let cells: Vec<serde_json::Value> = [(0, 0), (17, 230), (200, 3), (319, 319), (150, 151)]
+        .iter()
+        .map(|&(ix, iy)| {
+            let c = clearance.get(ix, iy);
+            json!({"ix": ix, "iy": iy, "floor": maps.floor.get(ix, iy),
+                   "clearance": if c.is_finite() { json!(c) } else { json!("inf") }})
+        })
+        .collect();
+    check(
+        "check_rasters",
+        json!({"meta": path("terrain.json"), "dir": f.dir.display().to_string(), "cells": cells}),
+    );
+}
+
+/// Flat open spots for the MuJoCo drops: every 2 m, the floor flat within 2 mm over a 0.15 m
+/// radius and nothing above, at several heights.
+fn drop_points(t: &Terrain) -> Vec<serde_json::Value> {
+    let maps = ElevationMap::new(t, 0.02).unwrap();
+    let m = &maps.floor;
+    let mut out = Vec::new();
+    let mut heights: Vec<i32> = Vec::new();
+    let ext = t.extent();
+    let mut y = 0.5;
+    while y < ext.y - 0.5 {
+        let mut x = 0.5;
+        while x < ext.x - 0.5 {
+            let p = Vec2::new(x, y);
+            let z = m.sample(p).unwrap();
+            let flat = (0..24).all(|k| {
+                let q = p + Vec2::from_angle(k as f32 * 0.2618) * (0.15 * ((k % 3 + 1) as f32 / 3.0));
+                (m.sample(q).unwrap() - z).abs() < 2e-3 && maps.ceiling.sample(q).unwrap().is_infinite()
+            });
+            let key = (z * 20.0).round() as i32;
+            if flat && heights.iter().filter(|&&h| h == key).count() < 2 {
+                heights.push(key);
+                out.push(json!({"label": format!("ground z={z:.2}"), "x": x, "y": y, "z_expected": z, "tol": 0.005}));
+            }
+            x += 1.37;
+        }
+        y += 1.61;
+    }
+    out
+}
+
+#[test]
+fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
+    let t = &fixture().terrain;
+    let mut drops = drop_points(t);
+    let distinct: std::collections::BTreeSet<i64> =
+        drops.iter().map(|d| (d["z_expected"].as_f64().unwrap() * 100.0).round() as i64).collect();
+    assert!(drops.len() >= 6 && distinct.len() >= 3, "weak test: {drops:?}");
+    // on top of level overhangs with nothing above them
+    let mut on_overhangs = 0;
+    for o in &t.overhangs {
+        if o.rpy.x.abs() > 1e-6 || o.rpy.y.abs() > 1e-6 {
+            continue;
+        }
+        let top = o.center.z + o.size.z * 0.5;
+        let p = Vec2::new(o.center.x, o.center.y);
+        let covered = t.overhangs.iter().any(|q| {
+            let b = q.shape().aabb();
+            q.solid != o.solid && b.min.x <= p.x + 0.1 && b.max.x >= p.x - 0.1 && b.min.y <= p.y + 0.1 && b.max.y >= p.y - 0.1 && b.max.z > top
+        });
+        if !covered {
+            drops.push(json!({"label": format!("{:?} top z={top:.2}", o.kind), "x": p.x, "y": p.y, "z_expected": top, "tol": 0.005}));
+            on_overhangs += 1;
+        }
+    }
+    assert!(on_overhangs >= 1, "no level overhang to drop on");
+    check(
+        "check_mujoco",
+        json!({"mjcf": path("terrain.xml"), "radius": 0.05, "drops": drops, "geoms": t.solids.len()}),
+    );
+}
