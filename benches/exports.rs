@@ -30,7 +30,11 @@ fn main() {
 
     let mut gen_times = Vec::new();
     let mut rows: Vec<(String, Vec<f64>)> = Vec::new();
-    let all: Vec<Artifact> = Format::ALL.iter().flat_map(|f| f.artifacts()).copied().collect();
+    let all: Vec<Artifact> = Format::ALL
+        .iter()
+        .flat_map(|f| f.artifacts())
+        .copied()
+        .collect();
     let mut total_bytes = 0;
     for seed in 0..seeds {
         let t = Instant::now();
@@ -56,17 +60,29 @@ fn main() {
         total_bytes += files.iter().map(|f| f.bytes).sum::<u64>();
     }
     let base = median(&mut gen_times);
-    println!("20x20 terrain generation median {:.1} ms (baseline)", base * 1e3);
+    println!(
+        "20x20 terrain generation median {:.1} ms (baseline)",
+        base * 1e3
+    );
     println!();
-    println!("| {:<24} | {:>9} | {:>9} | {:>10} |", "export (20x20)", "median s", "max s", "x baseline");
+    println!(
+        "| {:<24} | {:>9} | {:>9} | {:>10} |",
+        "export (20x20)", "median s", "max s", "x baseline"
+    );
     println!("|{}|", [26, 11, 11, 12].map(|n| "-".repeat(n)).join("|"));
     for (name, mut t) in rows {
         let max = t.iter().copied().fold(0.0, f64::max);
         let med = median(&mut t);
-        println!("| {name:<24} | {med:>9.3} | {max:>9.3} | {:>10.1} |", med / base);
+        println!(
+            "| {name:<24} | {med:>9.3} | {max:>9.3} | {:>10.1} |",
+            med / base
+        );
     }
     println!();
-    println!("all formats: {:.1} MB per terrain", total_bytes as f64 / seeds as f64 / 1e6);
+    println!(
+        "all formats: {:.1} MB per terrain",
+        total_bytes as f64 / seeds as f64 / 1e6
+    );
     println!();
 
     let count = if quick { 16 } else { 64 };
@@ -90,10 +106,17 @@ fn main() {
         pool.install(|| batch.run(|_| {})).expect("batch runs");
         times.push(t.elapsed().as_secs_f64());
     }
-    println!("| {:<24} | {:>9} | {:>12} |", "batch (20x20, obj+meta)", "wall s", "terrains/s");
+    println!(
+        "| {:<24} | {:>9} | {:>12} |",
+        "batch (20x20, obj+meta)", "wall s", "terrains/s"
+    );
     println!("|{}|", [26, 11, 14].map(|n| "-".repeat(n)).join("|"));
     for (threads, t) in [1, 2].iter().zip(&times) {
-        println!("| {:<24} | {t:>9.2} | {:>12.1} |", format!("{count} terrains, {threads} thread(s)"), count as f64 / t);
+        println!(
+            "| {:<24} | {t:>9.2} | {:>12.1} |",
+            format!("{count} terrains, {threads} thread(s)"),
+            count as f64 / t
+        );
     }
     println!();
     println!("speed-up 2 threads vs 1: {:.2}x", times[0] / times[1]);

@@ -30,7 +30,9 @@ fn python() -> Option<&'static str> {
     if found {
         return Some("python3");
     }
-    if std::env::var_os("CI").is_some() || std::env::var_os("TERRAINGEN_REQUIRE_CONSUMERS").is_some() {
+    if std::env::var_os("CI").is_some()
+        || std::env::var_os("TERRAINGEN_REQUIRE_CONSUMERS").is_some()
+    {
         panic!(
             "python3 with numpy, pillow, trimesh, mujoco and usd-core is required here; install \
              them with `pip install -r tests/consumers/requirements.txt`"
@@ -56,7 +58,12 @@ fn fixture() -> &'static Fixture {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path().join("out");
         let o = Command::new(env!("CARGO_BIN_EXE_terraingen"))
-            .args(["--seed", &SEED.to_string(), "--grid", &format!("{}x{}", GRID.0, GRID.1)])
+            .args([
+                "--seed",
+                &SEED.to_string(),
+                "--grid",
+                &format!("{}x{}", GRID.0, GRID.1),
+            ])
             .args(["--formats", "all", "--out"])
             .arg(&dir)
             .output()
@@ -80,8 +87,14 @@ fn check(script: &str, spec: serde_json::Value) {
     let f = fixture();
     let spec_path = f.dir.join(format!("{script}.spec.json"));
     std::fs::write(&spec_path, serde_json::to_string_pretty(&spec).unwrap()).unwrap();
-    let script_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/consumers").join(format!("{script}.py"));
-    let o = Command::new(py).arg(&script_path).arg(&spec_path).output().unwrap();
+    let script_path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/consumers")
+        .join(format!("{script}.py"));
+    let o = Command::new(py)
+        .arg(&script_path)
+        .arg(&spec_path)
+        .output()
+        .unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
     let err = String::from_utf8_lossy(&o.stderr);
     eprintln!("{script}:\n{out}{err}");
@@ -154,8 +167,10 @@ fn drop_points(t: &Terrain) -> Vec<serde_json::Value> {
             let p = Vec2::new(x, y);
             let z = m.sample(p).unwrap();
             let flat = (0..24).all(|k| {
-                let q = p + Vec2::from_angle(k as f32 * 0.2618) * (0.15 * ((k % 3 + 1) as f32 / 3.0));
-                (m.sample(q).unwrap() - z).abs() < 2e-3 && maps.ceiling.sample(q).unwrap().is_infinite()
+                let q =
+                    p + Vec2::from_angle(k as f32 * 0.2618) * (0.15 * ((k % 3 + 1) as f32 / 3.0));
+                (m.sample(q).unwrap() - z).abs() < 2e-3
+                    && maps.ceiling.sample(q).unwrap().is_infinite()
             });
             let key = (z * 20.0).round() as i32;
             if flat && heights.iter().filter(|&&h| h == key).count() < 2 {
@@ -173,9 +188,14 @@ fn drop_points(t: &Terrain) -> Vec<serde_json::Value> {
 fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
     let t = &fixture().terrain;
     let mut drops = drop_points(t);
-    let distinct: std::collections::BTreeSet<i64> =
-        drops.iter().map(|d| (d["z_expected"].as_f64().unwrap() * 100.0).round() as i64).collect();
-    assert!(drops.len() >= 6 && distinct.len() >= 3, "weak test: {drops:?}");
+    let distinct: std::collections::BTreeSet<i64> = drops
+        .iter()
+        .map(|d| (d["z_expected"].as_f64().unwrap() * 100.0).round() as i64)
+        .collect();
+    assert!(
+        drops.len() >= 6 && distinct.len() >= 3,
+        "weak test: {drops:?}"
+    );
     // on top of level overhangs with nothing above them
     let mut on_overhangs = 0;
     for o in &t.overhangs {
@@ -186,7 +206,12 @@ fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
         let p = Vec2::new(o.center.x, o.center.y);
         let covered = t.overhangs.iter().any(|q| {
             let b = q.shape().aabb();
-            q.solid != o.solid && b.min.x <= p.x + 0.1 && b.max.x >= p.x - 0.1 && b.min.y <= p.y + 0.1 && b.max.y >= p.y - 0.1 && b.max.z > top
+            q.solid != o.solid
+                && b.min.x <= p.x + 0.1
+                && b.max.x >= p.x - 0.1
+                && b.min.y <= p.y + 0.1
+                && b.max.y >= p.y - 0.1
+                && b.max.z > top
         });
         if !covered {
             drops.push(json!({"label": format!("{:?} top z={top:.2}", o.kind), "x": p.x, "y": p.y, "z_expected": top, "tol": 0.005}));

@@ -21,6 +21,19 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+/// Fails with `InvalidInput` naming the mesh if any vertex coordinate is NaN or infinite.
+pub(crate) fn check_finite(mesh: &crate::mesh::TerrainMesh) -> std::io::Result<()> {
+    for (name, m) in mesh.objects() {
+        if m.vertices.iter().any(|v| !v.is_finite()) {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!("the {name} mesh has a vertex coordinate that is not finite"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Several files written all-or-nothing: each is staged in a temporary file beside its target
 /// and all are renamed into place by [`Staging::commit`]. Dropping an uncommitted staging
 /// removes its temporary files, so a failure leaves no output at all.

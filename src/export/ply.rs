@@ -56,14 +56,9 @@ pub fn write_ply(w: &mut dyn Write, mesh: &TerrainMesh) -> std::io::Result<()> {
     );
     let mut out = Vec::with_capacity(header.len() + 12 * vertices + 13 * faces);
     out.extend_from_slice(header.as_bytes());
-    for (name, m) in mesh.objects() {
+    super::check_finite(mesh)?;
+    for (_, m) in mesh.objects() {
         for v in &m.vertices {
-            if !v.is_finite() {
-                return Err(std::io::Error::new(
-                    std::io::ErrorKind::InvalidInput,
-                    format!("the {name} mesh has a vertex coordinate that is not finite"),
-                ));
-            }
             for x in v.to_array() {
                 out.extend_from_slice(&x.to_le_bytes());
             }

@@ -36,13 +36,8 @@ pub fn write_stl(w: &mut dyn Write, mesh: &TerrainMesh) -> std::io::Result<()> {
     header[..STL_HEADER.len()].copy_from_slice(STL_HEADER.as_bytes());
     out.extend_from_slice(&header);
     out.extend_from_slice(&count.to_le_bytes());
-    for (name, m) in mesh.objects() {
-        if m.vertices.iter().any(|v| !v.is_finite()) {
-            return Err(std::io::Error::new(
-                std::io::ErrorKind::InvalidInput,
-                format!("the {name} mesh has a vertex coordinate that is not finite"),
-            ));
-        }
+    super::check_finite(mesh)?;
+    for (_, m) in mesh.objects() {
         for t in &m.triangles {
             let [a, b, c] = t.map(|i| m.vertices[i as usize]);
             for v in [normal(a, b, c), a, b, c] {

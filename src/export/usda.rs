@@ -21,6 +21,7 @@ use crate::mesh::{TerrainMesh, TriMesh};
 /// index can address or a vertex coordinate that is not finite.
 pub fn write_usda(w: &mut dyn Write, mesh: &TerrainMesh) -> std::io::Result<()> {
     let invalid = |msg: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, msg);
+    super::check_finite(mesh)?;
     let capacity: usize = mesh
         .objects()
         .iter()
@@ -48,11 +49,6 @@ pub fn write_usda(w: &mut dyn Write, mesh: &TerrainMesh) -> std::io::Result<()> 
         if i32::try_from(m.vertices.len()).is_err() {
             return Err(invalid(format!(
                 "the {name} mesh has too many vertices for USD int indices"
-            )));
-        }
-        if m.vertices.iter().any(|v| !v.is_finite()) {
-            return Err(invalid(format!(
-                "the {name} mesh has a vertex coordinate that is not finite"
             )));
         }
         write_mesh(&mut out, name, m)?;
