@@ -13,11 +13,11 @@ use std::sync::OnceLock;
 
 use glam::Vec2;
 use serde_json::json;
-use terraingen::maps::ElevationMap;
+use terraingen::maps::{vertical_extent, ElevationMap};
 use terraingen::{generate, Config, Terrain, TileLibrary};
 
 const SEED: u64 = 4;
-const GRID: (usize, usize) = (8, 8);
+const GRID: (usize, usize) = (10, 10);
 
 fn python() -> Option<&'static str> {
     static FOUND: OnceLock<bool> = OnceLock::new();
@@ -138,14 +138,21 @@ fn numpy_and_pillow_read_the_rasters_as_documented() {
     let maps = ElevationMap::new(&f.terrain, 0.05).unwrap();
     let clearance = maps.clearance();
     // a few cells, with their values from the library (the files must hold the same)
-    let cells: Vec<serde_json::Value> = [(0, 0), (17, 230), (200, 3), (319, 319), (150, 151)]
-        .iter()
-        .map(|&(ix, iy)| {
-            let c = clearance.get(ix, iy);
-            json!({"ix": ix, "iy": iy, "floor": maps.floor.get(ix, iy),
+    let cells: Vec<serde_json::Value> = [
+        (0, 0),
+        (17, 230),
+        (200, 3),
+        (399, 399),
+        (150, 151),
+        (390, 7),
+    ]
+    .iter()
+    .map(|&(ix, iy)| {
+        let c = clearance.get(ix, iy);
+        json!({"ix": ix, "iy": iy, "floor": maps.floor.get(ix, iy),
                    "clearance": if c.is_finite() { json!(c) } else { json!("inf") }})
-        })
-        .collect();
+    })
+    .collect();
     check(
         "check_rasters",
         json!({"meta": path("terrain.json"), "dir": f.dir.display().to_string(), "cells": cells}),
@@ -204,14 +211,13 @@ fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
         }
         let top = o.center.z + o.size.z * 0.5;
         let p = Vec2::new(o.center.x, o.center.y);
-        let covered = t.overhangs.iter().any(|q| {
-            let b = q.shape().aabb();
-            q.solid != o.solid
-                && b.min.x <= p.x + 0.1
-                && b.max.x >= p.x - 0.1
-                && b.min.y <= p.y + 0.1
-                && b.max.y >= p.y - 0.1
-                && b.max.z > top
+        // nothing above the drop point within the sphere's radius
+        let covered = (0..9).any(|k| {
+            let r = if k == 8 { 0.0 } else { 0.06 };
+            let q = p + Vec2::from_angle(k as f32 * 0.785) * r;
+            t.overhangs.iter().any(|other| {
+                vertical_extent(&other.shape(), q).is_some_and(|(lo, _)| lo > top - 1e-3)
+            })
         });
         if !covered {
             drops.push(json!({"label": format!("{:?} top z={top:.2}", o.kind), "x": p.x, "y": p.y, "z_expected": top, "tol": 0.005}));
