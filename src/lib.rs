@@ -7,9 +7,12 @@
 //!
 //! Data flows one way:
 //! [`tiles`] (RON families → [`TileLibrary`]) → [`connectivity`] (edge profiles → rules) →
-//! [`wfc`] (solved grid) → [`terrain`] (ground [`solid`]s) → [`overhangs`] → [`mesh`] →
-//! [`export`]. A [`Terrain`] is a list of closed, non-overlapping solids; meshes and every file
-//! format are derived from them.
+//! [`wfc`] (solved grid) → [`terrain`] (ground [`solid`]s) → [`overhangs`] → derived products
+//! ([`mesh`], [`maps`]: heightmap, clearance and voxels; [`sites`]: spawn and goal points) →
+//! [`export`] (OBJ, STL, PLY, GLB, USDA, MJCF, URDF, `.npy`, PNG, metadata JSON) and
+//! [`preview`] pictures; [`levels`] grades a config by difficulty and [`batch`] runs many
+//! terrains. A [`Terrain`] is a list of closed, non-overlapping solids; meshes, maps and every
+//! file format are derived from them.
 //!
 //! ```
 //! use terraingen::{generate, Config, TileLibrary};
@@ -23,6 +26,17 @@
 //! let mut obj = Vec::new();
 //! write_obj(&mut obj, &mesh, ObjOptions::default(), &[])?;
 //! assert!(String::from_utf8(obj).unwrap().contains("o overhangs"));
+//!
+//! // several formats at once, all-or-nothing, with a metadata JSON listing them
+//! use terraingen::export::bundle::{Exporter, ExportOptions, Format};
+//! let dir = tempfile::tempdir()?;
+//! let exporter = Exporter::new(&terrain, &config, ExportOptions::default())?;
+//! let artifacts: Vec<_> = [Format::Mjcf, Format::Heightmap, Format::Meta]
+//!     .iter().flat_map(|f| f.artifacts()).copied().collect();
+//! let files = exporter.write(&artifacts, dir.path(), "terrain")?;
+//! assert_eq!(files.last().unwrap().path, "terrain.json");
+//! let floor = &exporter.maps()?.floor; // the heightmap, exact from the solids
+//! assert_eq!((floor.nx, floor.ny), (240, 240));
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
