@@ -165,7 +165,7 @@ fn pad(bytes: &mut Vec<u8>, fill: u8) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{generate, Config, TileLibrary};
+    use crate::export::test_support::{small_mesh, written};
     use glam::{Quat, Vec3};
 
     struct Glb {
@@ -200,20 +200,8 @@ mod tests {
         Glb { json, bin }
     }
 
-    fn small_mesh() -> TerrainMesh {
-        let config = Config {
-            grid: (3, 3),
-            ..Config::default()
-        };
-        generate(&TileLibrary::default(), &config, 1)
-            .unwrap()
-            .to_mesh()
-    }
-
     fn write(mesh: &TerrainMesh) -> Vec<u8> {
-        let mut out = Vec::new();
-        write_glb(&mut out, mesh).unwrap();
-        out
+        written(write_glb, mesh)
     }
 
     /// The bytes an accessor covers, checked against its buffer view.

@@ -487,7 +487,7 @@ pub(crate) mod xml {
 mod tests {
     use super::xml::{parse, Element};
     use super::*;
-    use crate::{generate, Config, TileLibrary};
+    use crate::export::test_support::terrain;
     use glam::{Quat, Vec2};
 
     fn nums(s: &str) -> Vec<f64> {
@@ -506,14 +506,6 @@ mod tests {
         let mut out = Vec::new();
         write_mjcf(&mut out, t, "test").unwrap();
         String::from_utf8(out).unwrap()
-    }
-
-    fn terrain(w: usize, seed: u64) -> Terrain {
-        let config = Config {
-            grid: (w, w),
-            ..Config::default()
-        };
-        generate(&TileLibrary::default(), &config, seed).unwrap()
     }
 
     /// A terrain holding one solid of each kind (two heightfields, one flipped), for exact

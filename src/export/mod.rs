@@ -134,6 +134,37 @@ pub fn write_atomic(
     staging.commit()
 }
 
+/// Fixtures shared by the format modules' tests.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use crate::mesh::TerrainMesh;
+    use crate::{generate, Config, Terrain, TileLibrary};
+
+    /// A default-config terrain of `w × w` tiles.
+    pub fn terrain(w: usize, seed: u64) -> Terrain {
+        let config = Config {
+            grid: (w, w),
+            ..Config::default()
+        };
+        generate(&TileLibrary::default(), &config, seed).unwrap()
+    }
+
+    /// The mesh of a 3 × 3 terrain with ground and overhangs.
+    pub fn small_mesh() -> TerrainMesh {
+        terrain(3, 1).to_mesh()
+    }
+
+    /// What `write` puts out for `mesh`.
+    pub fn written(
+        write: fn(&mut dyn std::io::Write, &TerrainMesh) -> std::io::Result<()>,
+        mesh: &TerrainMesh,
+    ) -> Vec<u8> {
+        let mut out = Vec::new();
+        write(&mut out, mesh).unwrap();
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

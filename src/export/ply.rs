@@ -81,8 +81,8 @@ pub fn write_ply(w: &mut dyn Write, mesh: &TerrainMesh) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::export::test_support::{small_mesh, written};
     use crate::mesh::TriMesh;
-    use crate::{generate, Config, TileLibrary};
     use glam::Vec3;
 
     struct Ply {
@@ -155,20 +155,8 @@ mod tests {
         }
     }
 
-    fn small_mesh() -> TerrainMesh {
-        let config = Config {
-            grid: (3, 3),
-            ..Config::default()
-        };
-        generate(&TileLibrary::default(), &config, 1)
-            .unwrap()
-            .to_mesh()
-    }
-
     fn write(mesh: &TerrainMesh) -> Vec<u8> {
-        let mut out = Vec::new();
-        write_ply(&mut out, mesh).unwrap();
-        out
+        written(write_ply, mesh)
     }
 
     #[test]

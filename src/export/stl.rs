@@ -61,8 +61,8 @@ fn normal(a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::export::test_support::{small_mesh, written};
     use crate::mesh::TriMesh;
-    use crate::{generate, Config, TileLibrary};
 
     /// A parsed STL triangle: normal, then three vertices.
     type Record = [Vec3; 4];
@@ -90,20 +90,8 @@ mod tests {
         (header, records)
     }
 
-    fn small_mesh() -> TerrainMesh {
-        let config = Config {
-            grid: (3, 3),
-            ..Config::default()
-        };
-        generate(&TileLibrary::default(), &config, 1)
-            .unwrap()
-            .to_mesh()
-    }
-
     fn write(mesh: &TerrainMesh) -> Vec<u8> {
-        let mut out = Vec::new();
-        write_stl(&mut out, mesh).unwrap();
-        out
+        written(write_stl, mesh)
     }
 
     #[test]

@@ -162,7 +162,7 @@ fn extent(m: &TriMesh) -> Option<([f32; 3], [f32; 3])> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{generate, Config, TileLibrary};
+    use crate::export::test_support::{small_mesh, written};
     use glam::Vec3;
 
     /// What the test reader collects for one mesh prim.
@@ -267,20 +267,8 @@ mod tests {
         (metadata, prims)
     }
 
-    fn small_mesh() -> TerrainMesh {
-        let config = Config {
-            grid: (3, 3),
-            ..Config::default()
-        };
-        generate(&TileLibrary::default(), &config, 1)
-            .unwrap()
-            .to_mesh()
-    }
-
     fn write(mesh: &TerrainMesh) -> String {
-        let mut out = Vec::new();
-        write_usda(&mut out, mesh).unwrap();
-        String::from_utf8(out).unwrap()
+        String::from_utf8(written(write_usda, mesh)).unwrap()
     }
 
     #[test]
