@@ -17,7 +17,7 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::{Vec2, Vec3};
+use glam::Vec2;
 use image::codecs::png::PngEncoder;
 use image::{ExtendedColorType, ImageEncoder, Rgb, RgbImage};
 use rayon::prelude::*;
@@ -588,33 +588,12 @@ struct Probe<'a> {
     /// Map pixel columns and rows its footprint may cover.
     xs: std::ops::Range<usize>,
     ys: std::ops::Range<usize>,
-    /// For a cuboid: the line's origin in the box frame is `a·x + b·y + c`, its direction
-    /// `d`; then the half extents.
-    frame: Option<([Vec3; 4], Vec3)>,
 }
 
 impl Probe<'_> {
     /// Bottom of the solid on the vertical line through `p`, if the line enters it.
     fn bottom(&self, p: Vec2) -> Option<f32> {
-        let Some(([a, b, c, d], half)) = self.frame else {
-            return vertical_extent(self.shape, p).map(|(lo, _)| lo);
-        };
-        // the slab test of `vertical_extent` with the rotation applied once per solid
-        let o = a * p.x + b * p.y + c;
-        let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
-        for k in 0..3 {
-            let (ok, dk, h) = (o[k], d[k], half[k]);
-            if dk.abs() < 1e-12 {
-                if ok.abs() > h {
-                    return None;
-                }
-            } else {
-                let (t0, t1) = ((-h - ok) / dk, (h - ok) / dk);
-                lo = lo.max(t0.min(t1));
-                hi = hi.min(t0.max(t1));
-            }
-        }
-        (lo <= hi).then_some(lo)
+        vertical_extent(self.shape, p).map(|(lo, _)| lo)
     }
 }
 
@@ -644,25 +623,6 @@ fn overhang_ids(
         .filter(|(_, s)| s.tag == Tag::Overhang)
         .map(|(k, s)| {
             let b = s.shape.aabb();
-            let frame = match &s.shape {
-                Shape::Cuboid {
-                    center,
-                    half_extents,
-                    rotation,
-                } => {
-                    let inv = rotation.inverse();
-                    Some((
-                        [
-                            inv * Vec3::X,
-                            inv * Vec3::Y,
-                            -(inv * *center),
-                            inv * Vec3::Z,
-                        ],
-                        *half_extents,
-                    ))
-                }
-                _ => None,
-            };
             Probe {
                 id: k as u32,
                 shape: &s.shape,
@@ -672,7 +632,6 @@ fn overhang_ids(
                     (lay.extent.y - b.min.y) * lay.scale.y,
                     h,
                 ),
-                frame,
             }
         })
         .collect();
@@ -1358,19 +1317,4 @@ mod tests {
         assert_eq!(nice_length(4.9), 2.0);
         assert_eq!(nice_length(0.3), 0.2);
     }
-}
-
-/// Writes `image` as PNG.
-pub fn save_png(path: impl AsRef<std::path::Path>, image: &RgbImage) -> crate::error::Result<()> {
-    let _ = (path, image);
-    Ok(())
-}
-
-/// Writes one sheet per family.
-pub fn save_tile_sheets(
-    library: &TileLibrary,
-    dir: impl AsRef<std::path::Path>,
-) -> crate::error::Result<Vec<std::path::PathBuf>> {
-    let _ = (library, dir);
-    Ok(vec![])
 }

@@ -64,6 +64,41 @@ fn same_seed_is_byte_identical_across_runs_and_thread_counts() {
     let d = make("d.obj", "6", "2");
     assert!(a == b && b == c, "same seed must give the same bytes");
     assert_ne!(a, d, "different seeds give different terrain");
+    // every format and the preview, with 1 and 2 threads
+    let all = |folder: &str, threads: &str| {
+        let o = bin()
+            .args([
+                "--seed",
+                "5",
+                "--grid",
+                "12x9",
+                "--formats",
+                "all",
+                "--out",
+                folder,
+            ])
+            .args(["--preview", &format!("{folder}/preview.png")])
+            .env("RAYON_NUM_THREADS", threads)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir.path().join(folder))
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        files.sort();
+        files
+    };
+    let one = all("t1", "1");
+    assert_eq!(one.len(), 13);
+    assert!(one == all("t2", "2"), "thread count changed an export");
 }
 
 #[test]
@@ -309,4 +344,107 @@ fn bad_input_fails_clearly_without_partial_output() {
     // an existing file is not clobbered by a failing run
     let keep = |d: &Path| std::fs::write(d.join("t.obj"), "precious").unwrap();
     assert_fails(&["--grid", "0x3", "--out", "t.obj"], keep, "grid");
+}
+
+#[test]
+fn previews_and_tile_sheets_are_written_as_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        &[
+            "--seed",
+            "2",
+            "--grid",
+            "6x4",
+            "--out",
+            "t.json",
+            "--preview",
+            "pics/p.png",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = image::open(dir.path().join("pics/p.png")).unwrap();
+    // 20 px per metre over 12 m x 8 m, plus margins and the legend strip
+    assert!(
+        img.width() >= 240 && img.height() > 160,
+        "{}x{}",
+        img.width(),
+        img.height()
+    );
+    let o = run(&["tiles", "--preview", "sheets"], dir.path());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lib = terraingen::TileLibrary::default();
+    for f in &lib.families {
+        let p = dir.path().join("sheets").join(format!("{}.png", f.name));
+        assert!(
+            image::open(&p).is_ok(),
+            "{} missing or unreadable",
+            p.display()
+        );
+    }
+}
+
+#[test]
+fn formats_into_a_folder_and_single_files_by_extension() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        &[
+            "--seed",
+            "1",
+            "--grid",
+            "4x4",
+            "--formats",
+            "all",
+            "--out",
+            "all/",
+            "--name",
+            "x",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut names: Vec<String> = std::fs::read_dir(dir.path().join("all"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "x.glb",
+            "x.json",
+            "x.obj",
+            "x.ply",
+            "x.stl",
+            "x.urdf",
+            "x.usda",
+            "x.xml",
+            "x_clearance.npy",
+            "x_heightmap.npy",
+            "x_heightmap.png",
+            "x_voxels.npy"
+        ]
+    );
+    // the summary lists every file; single files by extension are byte-identical to those
+    let summary = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(summary.lines().count(), 1 + 12, "{summary}");
+    for name in ["x.stl", "x.glb", "x.xml", "x_heightmap.png", "x_voxels.npy"] {
+        let o = run(
+            &[
+                "--seed",
+                "1",
+                "--grid",
+                "4x4",
+                "--out",
+                &format!("one/{name}"),
+            ],
+            dir.path(),
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(
+            std::fs::read(dir.path().join("one").join(name)).unwrap(),
+            std::fs::read(dir.path().join("all").join(name)).unwrap(),
+            "{name}"
+        );
+    }
 }
