@@ -309,6 +309,7 @@ impl<'a> Batch<'a> {
             .into_iter()
             .filter(|k| !done.contains_key(k))
             .collect();
+        self.remove_stale_temporaries(&todo);
         let journal_path = self.journal_path();
         let journal = std::fs::OpenOptions::new()
             .create(true)
@@ -339,6 +340,28 @@ impl<'a> Batch<'a> {
         write_manifest(&self.manifest_path(), done.values())?;
         let _ = std::fs::remove_file(&journal_path);
         Ok(done.into_values().collect())
+    }
+
+    /// Removes temporary files that a killed run left for terrains in `todo` (only this shard
+    /// writes those, so a shard running beside it is not disturbed).
+    fn remove_stale_temporaries(&self, todo: &[usize]) {
+        let Ok(listing) = std::fs::read_dir(&self.dir) else {
+            return;
+        };
+        let todo: std::collections::BTreeSet<usize> = todo.iter().copied().collect();
+        for item in listing.flatten() {
+            let name = item.file_name().to_string_lossy().into_owned();
+            let index = name
+                .strip_prefix(".terrain_")
+                .filter(|rest| rest.contains(".tmp-"))
+                .and_then(|rest| {
+                    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+                    digits.parse::<usize>().ok()
+                });
+            if index.is_some_and(|k| todo.contains(&k)) {
+                let _ = std::fs::remove_file(item.path());
+            }
+        }
     }
 
     /// The batch's parameters.

@@ -894,16 +894,19 @@ fn draw_legend(img: &mut RgbImage, lay: &Layout) {
 
 /// Writes `image` as a PNG file (atomically: a failed write leaves no partial file).
 pub fn save_png(path: impl AsRef<Path>, image: &RgbImage) -> Result<()> {
-    write_atomic(path, |w| {
-        PngEncoder::new(w)
-            .write_image(
-                image.as_raw(),
-                image.width(),
-                image.height(),
-                ExtendedColorType::Rgb8,
-            )
-            .map_err(std::io::Error::other)
-    })
+    write_atomic(path, |w| write_png(w, image))
+}
+
+/// Encodes `image` as PNG into `w`.
+pub fn write_png(w: &mut dyn std::io::Write, image: &RgbImage) -> std::io::Result<()> {
+    PngEncoder::new(w)
+        .write_image(
+            image.as_raw(),
+            image.width(),
+            image.height(),
+            ExtendedColorType::Rgb8,
+        )
+        .map_err(std::io::Error::other)
 }
 
 // ---------------------------------------------------------------------------------------------

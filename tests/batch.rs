@@ -134,6 +134,8 @@ fn an_interrupted_batch_resumes_and_ends_with_the_same_files() {
         }
     }
     std::fs::remove_file(cut.join("terrain_000001_heightmap.png")).unwrap();
+    // a temporary file the killed run was writing, which the resumed run clears away
+    std::fs::write(cut.join(".terrain_000004.obj.tmp-12345"), "partial").unwrap();
     let out = batch(d, "cut", &[]);
     assert!(out.contains("4 made now, 2 already there"), "{out}");
     assert_eq!(contents(&cut), reference);

@@ -97,7 +97,7 @@ fn same_seed_is_byte_identical_across_runs_and_thread_counts() {
         files
     };
     let one = all("t1", "1");
-    assert_eq!(one.len(), 13);
+    assert_eq!(one.len(), 14);
     assert!(one == all("t2", "2"), "thread count changed an export");
 }
 
@@ -422,13 +422,21 @@ fn formats_into_a_folder_and_single_files_by_extension() {
             "x_clearance.npy",
             "x_heightmap.npy",
             "x_heightmap.png",
+            "x_preview.png",
             "x_voxels.npy"
         ]
     );
     // the summary lists every file; single files by extension are byte-identical to those
     let summary = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(summary.lines().count(), 1 + 12, "{summary}");
-    for name in ["x.stl", "x.glb", "x.xml", "x_heightmap.png", "x_voxels.npy"] {
+    assert_eq!(summary.lines().count(), 1 + 13, "{summary}");
+    for name in [
+        "x.stl",
+        "x.glb",
+        "x.xml",
+        "x_heightmap.png",
+        "x_voxels.npy",
+        "x_preview.png",
+    ] {
         let o = run(
             &[
                 "--seed",

@@ -282,6 +282,7 @@ fn formats_follow_names_and_extensions() {
         ("a_clearance.npy", Artifact::ClearanceNpy),
         ("a.voxels.npy", Artifact::VoxelsNpy),
         ("a.png", Artifact::HeightmapPng),
+        ("a_preview.png", Artifact::Preview),
         ("a.json", Artifact::Meta),
     ] {
         assert_eq!(Artifact::from_path(Path::new(name)).unwrap(), a, "{name}");

@@ -7,7 +7,8 @@
 //!
 //! File names for a folder export with stem `S`: `S.obj`, `S.stl`, `S.ply`, `S.glb`, `S.usda`,
 //! `S.xml` (MJCF), `S.urdf` (with `S.obj` beside it), `S_heightmap.npy`, `S_heightmap.png`,
-//! `S_clearance.npy`, `S_voxels.npy`, `S.json` (metadata, written last, listing the others).
+//! `S_clearance.npy`, `S_voxels.npy`, `S_preview.png`, `S.json` (metadata, written last,
+//! listing the others).
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -20,6 +21,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::maps::{ElevationMap, VoxelGrid};
 use crate::mesh::TerrainMesh;
+use crate::preview;
 use crate::sites::{find_sites, Sites};
 use crate::terrain::Terrain;
 
@@ -47,13 +49,15 @@ pub enum Format {
     Clearance,
     /// Occupancy voxel grid, `uint8` `.npy`.
     Voxels,
+    /// Top-down picture (RGB PNG) of relief, overhangs by clearance, spawn and goals.
+    Preview,
     /// Metadata JSON.
     Meta,
 }
 
 impl Format {
     /// Every format, in writing order.
-    pub const ALL: [Format; 11] = [
+    pub const ALL: [Format; 12] = [
         Format::Obj,
         Format::Stl,
         Format::Ply,
@@ -64,6 +68,7 @@ impl Format {
         Format::Heightmap,
         Format::Clearance,
         Format::Voxels,
+        Format::Preview,
         Format::Meta,
     ];
 
@@ -80,6 +85,7 @@ impl Format {
             Format::Heightmap => "heightmap",
             Format::Clearance => "clearance",
             Format::Voxels => "voxels",
+            Format::Preview => "preview",
             Format::Meta => "meta",
         }
     }
@@ -132,6 +138,7 @@ impl Format {
             Format::Heightmap => &[Artifact::HeightmapNpy, Artifact::HeightmapPng],
             Format::Clearance => &[Artifact::ClearanceNpy],
             Format::Voxels => &[Artifact::VoxelsNpy],
+            Format::Preview => &[Artifact::Preview],
             Format::Meta => &[Artifact::Meta],
         }
     }
@@ -163,6 +170,8 @@ pub enum Artifact {
     ClearanceNpy,
     /// `_voxels.npy`
     VoxelsNpy,
+    /// `_preview.png`
+    Preview,
     /// `.json`
     Meta,
 }
@@ -170,7 +179,7 @@ pub enum Artifact {
 /// File extensions accepted by [`Artifact::from_path`], for error messages.
 const EXTENSIONS: &str = ".obj, .stl, .ply, .glb, .usda, .xml or .mjcf (MJCF), .urdf, .npy \
     (heightmap; names ending in `clearance.npy` or `voxels.npy` give those maps), .png (16-bit \
-    heightmap), .json (metadata)";
+    heightmap; a name ending in `preview.png` gives the picture), .json (metadata)";
 
 impl Artifact {
     /// The artifact a file name asks for, by its extension.
@@ -190,6 +199,7 @@ impl Artifact {
             Some("xml") | Some("mjcf") => Artifact::Mjcf,
             Some("urdf") => Artifact::Urdf,
             Some("json") => Artifact::Meta,
+            Some("png") if stem.ends_with("preview.png") => Artifact::Preview,
             Some("png") => Artifact::HeightmapPng,
             Some("npy") if stem.ends_with("clearance") => Artifact::ClearanceNpy,
             Some("npy") if stem.ends_with("voxels") => Artifact::VoxelsNpy,
@@ -223,6 +233,7 @@ impl Artifact {
             Artifact::HeightmapPng => format!("{stem}_heightmap.png"),
             Artifact::ClearanceNpy => format!("{stem}_clearance.npy"),
             Artifact::VoxelsNpy => format!("{stem}_voxels.npy"),
+            Artifact::Preview => format!("{stem}_preview.png"),
             Artifact::Meta => format!("{stem}.json"),
         }
     }
@@ -352,13 +363,7 @@ impl<'a> Exporter<'a> {
     ) -> Result<Vec<WrittenFile>> {
         let mut want: Vec<Artifact> = artifacts.to_vec();
         if want.contains(&Artifact::Urdf) {
-            if self.options.y_up {
-                return Err(Error::config(
-                    "y_up",
-                    true,
-                    "false when writing URDF (URDF is Z up, and its OBJ must be too)",
-                ));
-            }
+            self.check_urdf()?;
             want.push(Artifact::Obj);
         }
         want.sort();
@@ -443,12 +448,33 @@ impl<'a> Exporter<'a> {
                 raster::write_map_npy(w, &self.maps().map_err(err)?.clearance())
             }
             Artifact::VoxelsNpy => raster::write_voxels_npy(w, self.voxels().map_err(err)?),
+            Artifact::Preview => {
+                let image = preview::render(
+                    self.terrain,
+                    self.maps().map_err(err)?,
+                    self.sites().map_err(err)?,
+                    &preview::PreviewOptions::default(),
+                );
+                preview::write_png(w, &image)
+            }
             Artifact::Meta => {
                 let doc = meta::Metadata::new(self, stem, &[]).map_err(err)?;
                 serde_json::to_writer_pretty(&mut *w, &doc)?;
                 w.write_all(b"\n")
             }
         }
+    }
+
+    /// A URDF's OBJ must be Z up, like the URDF.
+    fn check_urdf(&self) -> Result<()> {
+        if self.options.y_up {
+            return Err(Error::config(
+                "y_up",
+                true,
+                "false when writing URDF (URDF is Z up, and its OBJ must be too)",
+            ));
+        }
+        Ok(())
     }
 
     /// The config the terrain was generated with.
@@ -458,40 +484,37 @@ impl<'a> Exporter<'a> {
 }
 
 /// Writes one file whose format follows its extension ([`Artifact::from_path`]); a URDF brings
-/// its OBJ along. Returns the files written.
+/// its OBJ along (same stem, same folder). Returns the files written.
 pub fn save(exporter: &Exporter, path: &Path) -> Result<Vec<WrittenFile>> {
     let artifact = Artifact::from_path(path)?;
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    // the stem that makes Artifact::file_name give back this exact name
-    let stem = match artifact {
-        Artifact::HeightmapNpy
-        | Artifact::HeightmapPng
-        | Artifact::ClearanceNpy
-        | Artifact::VoxelsNpy => None,
-        _ => path.file_stem().map(|s| s.to_string_lossy().into_owned()),
+    let file_name = |p: &Path| {
+        p.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default()
     };
-    match stem {
-        Some(stem) if artifact.file_name(&stem) == name => exporter.write(&[artifact], dir, &stem),
-        _ => {
-            let mut staging = Staging::default();
-            let stem = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let bytes = staging.stage(path, |w| exporter.write_one(artifact, &stem, w))?;
-            staging.commit()?;
-            Ok(vec![WrittenFile {
-                artifact,
-                path: name,
-                bytes,
-            }])
-        }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut targets = vec![(artifact, path.to_path_buf())];
+    if artifact == Artifact::Urdf {
+        exporter.check_urdf()?;
+        targets.insert(0, (Artifact::Obj, dir.join(Artifact::Obj.file_name(&stem))));
     }
+    let mut staging = Staging::default();
+    let mut files = Vec::new();
+    for (a, target) in targets {
+        let bytes = staging.stage(&target, |w| exporter.write_one(a, &stem, w))?;
+        files.push(WrittenFile {
+            artifact: a,
+            path: file_name(&target),
+            bytes,
+        });
+    }
+    staging.commit()?;
+    Ok(files)
 }
