@@ -47,9 +47,16 @@ fn temp_path(path: &Path) -> std::path::PathBuf {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
+    // unique per process, call and moment, so that processes on several machines writing
+    // into one shared folder (batch shards) never share a temporary file
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let count = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
     dir.join(format!(
-        ".{}.tmp-{}",
+        ".{}.tmp-{}-{count}-{nanos}",
         name.unwrap_or_else(|| "out".into()),
         std::process::id()
     ))
