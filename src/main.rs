@@ -9,7 +9,8 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use terraingen::batch::{merge_manifests, Batch, BatchSpec, Shard};
 use terraingen::export::bundle::{save, Artifact, ExportOptions, Exporter, Format};
-use terraingen::preview::{self, save_tile_sheets, PreviewOptions};
+use terraingen::export::Staging;
+use terraingen::preview::save_tile_sheets;
 use terraingen::{Config, Generator, TileLibrary};
 
 /// Procedural terrains with overhangs for legged robots in confined spaces.
@@ -331,23 +332,26 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
     } else {
         args.out.parent().unwrap_or(Path::new(""))
     };
-    let files = in_new_dir(target, || {
-        Ok(if as_dir {
-            exporter.write(&artifacts, &args.out, &args.name)?
-        } else {
-            save(&exporter, &args.out)?
-        })
+    // the preview is staged first and moved into place only once every other file is written
+    let preview_dir = args
+        .preview
+        .as_ref()
+        .map(|p| p.parent().unwrap_or(Path::new("")));
+    let files = in_new_dir(preview_dir.unwrap_or(Path::new("")), || {
+        let mut staged = Staging::default();
+        if let Some(p) = &args.preview {
+            staged.stage(p, |w| exporter.write_one(Artifact::Preview, &args.name, w))?;
+        }
+        let files = in_new_dir(target, || {
+            Ok(if as_dir {
+                exporter.write(&artifacts, &args.out, &args.name)?
+            } else {
+                save(&exporter, &args.out)?
+            })
+        })?;
+        staged.commit()?;
+        Ok(files)
     })?;
-    if let Some(p) = &args.preview {
-        create_dir(p.parent().unwrap_or(Path::new("")))?;
-        let image = preview::render(
-            &terrain,
-            exporter.maps()?,
-            exporter.sites()?,
-            &PreviewOptions::default(),
-        );
-        preview::save_png(p, &image)?;
-    }
     let base = if as_dir {
         args.out.clone()
     } else {

@@ -269,6 +269,18 @@ fn bad_input_fails_clearly_without_partial_output() {
         file,
         "cannot create the output folder f/sub/",
     );
+    assert_fails(
+        &[
+            "--formats",
+            "obj",
+            "--out",
+            "f/sub/",
+            "--preview",
+            "pics/p.png",
+        ],
+        file,
+        "cannot create the output folder f/sub/",
+    );
     let bad_cfg = |d: &Path| {
         std::fs::write(
             d.join("c.ron"),
