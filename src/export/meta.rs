@@ -63,6 +63,8 @@ pub struct Frame {
     pub up: &'static str,
     /// Where (0, 0, 0) is.
     pub origin: &'static str,
+    /// How rotations are written.
+    pub rotations: &'static str,
 }
 
 /// The tile grid in the metadata.
@@ -202,6 +204,7 @@ impl<'a> Metadata<'a> {
                 units: "metres",
                 up: "+z (x east, y north)",
                 origin: "the terrain's minimum x, y corner at height 0",
+                rotations: "quaternions [x, y, z, w]; rpy = [roll, pitch, yaw] radians, rotation = yaw * pitch * roll",
             },
             bounds: [b.min, b.max],
             config: exporter.config(),
