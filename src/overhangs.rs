@@ -24,7 +24,7 @@ use crate::solid::{cell_triangles, grid_point, Aabb, Shape, Solid, Tag};
 use crate::terrain::{Overhang, OverhangKind, Terrain};
 
 /// Ground solids bucketed by tile, for footprint queries.
-struct GroundIndex<'a> {
+pub(crate) struct GroundIndex<'a> {
     solids: Vec<(&'a Solid, Aabb)>,
     /// per tile: indices into `solids`
     buckets: Vec<Vec<u32>>,
@@ -34,7 +34,7 @@ struct GroundIndex<'a> {
 }
 
 impl<'a> GroundIndex<'a> {
-    fn new(terrain: &'a Terrain) -> Self {
+    pub(crate) fn new(terrain: &'a Terrain) -> Self {
         let (width, height, tile) = (
             terrain.grid.width,
             terrain.grid.height,
@@ -75,13 +75,19 @@ impl<'a> GroundIndex<'a> {
         })
     }
 
-    /// Highest ground top over the convex polygon `poly`, exact for every solid kind (the
-    /// polygon is clipped against each box, prism footprint and heightfield triangle under it).
-    /// `None` if no ground lies under it.
+    /// Highest ground top over the convex polygon `poly` (see [`GroundIndex::range_under`]).
     fn max_under(&self, poly: &[Vec2]) -> Option<f32> {
+        self.range_under(poly).map(|r| r.1)
+    }
+
+    /// Lowest and highest ground top over the convex polygon `poly`, exact for every solid
+    /// kind (the polygon is clipped against each box, prism footprint and heightfield triangle
+    /// under it; a planar piece takes its extremes at the clipped vertices). `None` if no
+    /// ground lies under it.
+    pub(crate) fn range_under(&self, poly: &[Vec2]) -> Option<(f32, f32)> {
         let (lo, hi) = bounds(poly);
-        let mut best: Option<f32> = None;
-        let mut raise = |z: f32| best = Some(best.map_or(z, |b| b.max(z)));
+        let mut best: Option<(f32, f32)> = None;
+        let mut raise = |z: f32| best = Some(best.map_or((z, z), |(a, b)| (a.min(z), b.max(z))));
         for (solid, bb) in self.candidates(lo, hi) {
             if bb.max.x <= lo.x || bb.min.x >= hi.x || bb.max.y <= lo.y || bb.min.y >= hi.y {
                 continue;

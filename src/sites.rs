@@ -1,10 +1,15 @@
-//! Spawn and goal points: places on flat, free ground where the robot can stand, found from a
-//! terrain's [`ElevationMap`].
+//! Spawn and goal points: places on flat, free ground where the robot can stand, found exactly
+//! from a terrain's solids (independent of any raster resolution).
 
-use glam::{Vec2, Vec3};
+use glam::{Quat, Vec2, Vec3};
+use parry3d::math::Pose;
+use parry3d::shape::{Cuboid, Cylinder};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::maps::ElevationMap;
+use crate::maps::SolidIndex;
+use crate::overhangs::GroundIndex;
+use crate::solid::{Aabb, Shape, Tag};
 use crate::terrain::Terrain;
 
 /// What makes a point a valid place to stand.
@@ -38,141 +43,170 @@ impl Default for SiteConfig {
 pub struct Sites {
     /// Where a robot may start; the first is nearest the spawn area's centre.
     pub spawns: Vec<Vec3>,
-    /// Where a robot may be sent.
+    /// Where a robot may be sent; the first is nearest the middle of the east column.
     pub goals: Vec<Vec3>,
 }
 
-/// Finds spawn and goal points on `terrain` from its elevation map.
+/// Spacing of the candidate lattice, metres.
+pub const LATTICE: f32 = 0.25;
+
+/// Finds spawn and goal points on `terrain`.
 ///
-/// A candidate is a point of a lattice (spacing half the radius, at least one map cell) whose
-/// disc of `radius` lies on the terrain, where the floor varies by at most `flatness` and the
-/// clearance is at least `standing_clearance` everywhere in the disc. Spawn candidates lie in
-/// the terrain's spawn area, goal candidates in the east column of tiles. From each set up to
-/// `count` points are picked by farthest-point sampling, starting with the candidate nearest
-/// the area's centre, so the points spread out; the result is deterministic.
-pub fn find_sites(terrain: &Terrain, maps: &ElevationMap, cfg: &SiteConfig) -> Sites {
+/// A candidate is a point of a [`LATTICE`]-spaced grid whose disc of `radius` lies inside its
+/// area (the spawn area, or the east column of tiles; an area smaller than the disc gives its
+/// centre as the only candidate). It passes when, exactly:
+/// - the ground under the disc (a 16-gon around it, clipped against every ground solid) varies
+///   by at most `flatness`, and
+/// - no overhang intersects the upright cylinder of `radius` from the highest ground under the
+///   disc up `standing_clearance` (parry3d cuboid–cylinder tests).
+///
+/// From each set up to `count` points are picked by farthest-point sampling, starting with
+/// the candidate nearest the area's centre, so the points spread out. Each point's z is the
+/// ground height there. The result is deterministic.
+pub fn find_sites(terrain: &Terrain, cfg: &SiteConfig) -> Sites {
     let ext = terrain.extent();
     let s = terrain.grid.tile_size;
     let spawn = (terrain.spawn[0], terrain.spawn[1]);
-    let goal = (
-        Vec2::new((ext.x - s).max(0.0), 0.0),
-        Vec2::new(ext.x, ext.y),
-    );
+    let goal = (Vec2::new((ext.x - s).max(0.0), 0.0), ext);
+    let test = StandTest::new(terrain, cfg);
+    let points = |(lo, hi): (Vec2, Vec2)| {
+        let cands: Vec<Vec2> = lattice(lo, hi, cfg.radius as f32)
+            .into_par_iter()
+            .filter(|&p| test.stands(p))
+            .collect();
+        pick(&cands, (lo + hi) * 0.5, cfg.count)
+            .into_iter()
+            .map(|p| p.extend(test.floor.floor(p).unwrap_or(terrain.bottom)))
+            .collect()
+    };
     Sites {
-        spawns: pick(
-            maps,
-            cfg,
-            candidates(maps, cfg, spawn, ext),
-            (spawn.0 + spawn.1) * 0.5,
-        ),
-        goals: pick(
-            maps,
-            cfg,
-            candidates(maps, cfg, goal, ext),
-            Vec2::new(ext.x - s * 0.5, ext.y * 0.5),
-        ),
+        spawns: points(spawn),
+        goals: points(goal),
     }
 }
 
-/// Lattice points of the area `[lo, hi]` that pass the standing test.
-fn candidates(
-    maps: &ElevationMap,
-    cfg: &SiteConfig,
-    (lo, hi): (Vec2, Vec2),
-    ext: Vec2,
-) -> Vec<Vec2> {
-    let res = maps.floor.resolution;
-    let r = cfg.radius as f32;
-    let step = (r * 0.5).max(res);
-    let lo = lo.max(Vec2::splat(r));
-    let hi = hi.min(ext - r);
-    let mut out = Vec::new();
-    if lo.x > hi.x || lo.y > hi.y {
-        return out;
-    }
-    let (nx, ny) = (
-        ((hi.x - lo.x) / step).floor() as usize + 1,
-        ((hi.y - lo.y) / step).floor() as usize + 1,
-    );
-    for j in 0..ny {
-        for i in 0..nx {
-            let p = lo + Vec2::new(i as f32, j as f32) * step;
-            if stands(maps, cfg, p) {
-                out.push(p);
-            }
+/// Lattice points of `[lo, hi]` whose disc of radius `r` stays inside it.
+fn lattice(lo: Vec2, hi: Vec2, r: f32) -> Vec<Vec2> {
+    let axis = |a: f32, b: f32| -> Vec<f32> {
+        let (a, b) = (a + r, b - r);
+        if a > b {
+            return vec![(a + b) * 0.5];
         }
-    }
-    out
+        let n = ((b - a) / LATTICE + 1e-4).floor() as usize + 1;
+        // centred in the range, so the margins on both sides are equal
+        let start = (a + b) * 0.5 - (n - 1) as f32 * LATTICE * 0.5;
+        (0..n).map(|k| start + k as f32 * LATTICE).collect()
+    };
+    let (xs, ys) = (axis(lo.x, hi.x), axis(lo.y, hi.y));
+    ys.iter()
+        .flat_map(|&y| xs.iter().map(move |&x| Vec2::new(x, y)))
+        .collect()
 }
 
-/// Whether the robot can stand at `p`: flat, free ground over its whole disc.
-fn stands(maps: &ElevationMap, cfg: &SiteConfig, p: Vec2) -> bool {
-    let m = &maps.floor;
-    let res = m.resolution;
-    let r = cfg.radius as f32;
-    let cell = |v: f32, n: usize| (((v / res).floor()).max(0.0) as usize).min(n - 1);
-    let (x0, x1) = (
-        cell(p.x - r - m.origin.x, m.nx),
-        cell(p.x + r - m.origin.x, m.nx),
-    );
-    let (y0, y1) = (
-        cell(p.y - r - m.origin.y, m.ny),
-        cell(p.y + r - m.origin.y, m.ny),
-    );
-    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-    for iy in y0..=y1 {
-        for ix in x0..=x1 {
-            // every cell the disc touches
-            let gap = ((m.cell_center(ix, iy) - p).abs() - 0.5 * res).max(Vec2::ZERO);
-            if gap.length() > r {
-                continue;
-            }
-            let f = m.get(ix, iy);
-            lo = lo.min(f);
-            hi = hi.max(f);
-            if (maps.ceiling.get(ix, iy) - f) < cfg.standing_clearance as f32 {
-                return false;
-            }
+/// The exact standing test.
+struct StandTest<'a> {
+    ground: GroundIndex<'a>,
+    floor: SolidIndex<'a>,
+    overhangs: Vec<(Pose, Cuboid, Aabb)>,
+    cfg: SiteConfig,
+    extent: Vec2,
+}
+
+impl<'a> StandTest<'a> {
+    fn new(terrain: &'a Terrain, cfg: &SiteConfig) -> Self {
+        let overhangs = terrain
+            .solids_tagged(Tag::Overhang)
+            .filter_map(|s| match &s.shape {
+                Shape::Cuboid {
+                    center,
+                    half_extents,
+                    rotation,
+                } => Some((
+                    Pose::from_parts(*center, *rotation),
+                    Cuboid::new(*half_extents),
+                    s.shape.aabb(),
+                )),
+                _ => None,
+            })
+            .collect();
+        StandTest {
+            ground: GroundIndex::new(terrain),
+            floor: SolidIndex::new(terrain),
+            overhangs,
+            cfg: *cfg,
+            extent: terrain.extent(),
         }
     }
-    hi - lo <= cfg.flatness as f32 + 1e-5
+
+    fn stands(&self, p: Vec2) -> bool {
+        let r = self.cfg.radius as f32;
+        if p.x < r || p.y < r || p.x > self.extent.x - r || p.y > self.extent.y - r {
+            return false;
+        }
+        // a 16-gon around the disc
+        let out = r / (std::f32::consts::PI / 16.0).cos();
+        let poly: Vec<Vec2> = (0..16)
+            .map(|k| p + Vec2::from_angle(k as f32 * std::f32::consts::TAU / 16.0) * out)
+            .collect();
+        let Some((lo, hi)) = self.ground.range_under(&poly) else {
+            return false;
+        };
+        if hi - lo > self.cfg.flatness as f32 + 1e-5 {
+            return false;
+        }
+        let h = self.cfg.standing_clearance as f32;
+        if h <= 0.0 {
+            return true;
+        }
+        // parry's cylinder stands along its y axis: turn it upright
+        let pose = Pose::from_parts(
+            p.extend(hi + h * 0.5),
+            Quat::from_rotation_x(std::f32::consts::FRAC_PI_2),
+        );
+        let cylinder = Cylinder::new(h * 0.5, r);
+        let (bmin, bmax) = ((p - r).extend(hi), (p + r).extend(hi + h));
+        !self.overhangs.iter().any(|(q, c, b)| {
+            b.min.cmple(bmax).all()
+                && bmin.cmple(b.max).all()
+                && parry3d::query::intersection_test(&pose, &cylinder, q, c)
+                    .map_or(true, |i| i.intersecting)
+        })
+    }
 }
 
 /// Farthest-point sampling of up to `count` candidates, starting nearest `centre`.
-fn pick(maps: &ElevationMap, cfg: &SiteConfig, cands: Vec<Vec2>, centre: Vec2) -> Vec<Vec3> {
+fn pick(cands: &[Vec2], centre: Vec2, count: usize) -> Vec<Vec2> {
     let mut chosen: Vec<Vec2> = Vec::new();
-    let mut dist: Vec<f32> = cands.iter().map(|c| c.distance_squared(centre)).collect();
-    // first: nearest the centre; then: farthest from everything chosen (ties: lowest index)
-    let mut first = true;
-    while chosen.len() < cfg.count && chosen.len() < cands.len() {
-        let best = (0..cands.len()).fold(None, |b: Option<usize>, k| {
-            let better = match b {
-                None => true,
-                Some(b) if first => dist[k] < dist[b],
-                Some(b) => dist[k] > dist[b],
-            };
-            if better {
-                Some(k)
-            } else {
-                b
-            }
-        });
-        let Some(k) = best else { break };
-        if !first && dist[k] <= 0.0 {
-            break;
-        }
-        let p = cands[k];
-        if first {
-            dist = vec![f32::INFINITY; cands.len()];
-            first = false;
-        }
+    let Some(first) = (0..cands.len()).min_by(|&a, &b| {
+        cands[a]
+            .distance_squared(centre)
+            .total_cmp(&cands[b].distance_squared(centre))
+    }) else {
+        return chosen;
+    };
+    let mut dist = vec![f32::INFINITY; cands.len()];
+    let mut next = first;
+    while chosen.len() < count {
+        let p = cands[next];
         chosen.push(p);
-        for (d, c) in dist.iter_mut().zip(&cands) {
+        for (d, c) in dist.iter_mut().zip(cands) {
             *d = d.min(c.distance_squared(p));
         }
+        // farthest from everything chosen; ties go to the lowest index
+        let (k, d) = dist
+            .iter()
+            .enumerate()
+            .fold((0, f32::NEG_INFINITY), |(bk, bd), (k, &d)| {
+                if d > bd {
+                    (k, d)
+                } else {
+                    (bk, bd)
+                }
+            });
+        if d <= 0.0 {
+            break;
+        }
+        next = k;
     }
     chosen
-        .into_iter()
-        .map(|p| p.extend(maps.floor.sample(p).unwrap_or(0.0)))
-        .collect()
 }

@@ -349,3 +349,130 @@ fn single_files_and_failures_leave_no_partial_output() {
         .collect();
     assert_eq!(after.len(), 3, "{after:?}");
 }
+
+#[test]
+fn spawn_and_goal_discs_are_flat_and_free_on_a_1_cm_grid() {
+    use terraingen::config::OverhangConfig;
+    use terraingen::maps::SolidIndex;
+    use terraingen::sites::{find_sites, SiteConfig};
+    let dense = |density: f64, clearance: (f64, f64)| {
+        Some(OverhangConfig {
+            density,
+            clearance,
+            tries: 60,
+            ..OverhangConfig::default()
+        })
+    };
+    let cases = [
+        (
+            10,
+            (7, 5),
+            2.0,
+            SiteConfig::default(),
+            dense(2.0, (0.3, 1.0)),
+        ),
+        (
+            41,
+            (10, 10),
+            2.0,
+            SiteConfig::default(),
+            dense(30.0, (0.3, 0.6)),
+        ),
+        (
+            46,
+            (10, 10),
+            2.0,
+            SiteConfig::default(),
+            dense(30.0, (0.3, 0.6)),
+        ),
+        (
+            33,
+            (8, 8),
+            2.5,
+            SiteConfig {
+                radius: 0.3,
+                flatness: 0.0,
+                standing_clearance: 1.2,
+                count: 20,
+            },
+            dense(15.0, (0.3, 1.0)),
+        ),
+        (
+            9,
+            (6, 6),
+            3.0,
+            SiteConfig::default(),
+            dense(2.0, (0.3, 1.0)),
+        ),
+    ];
+    let mut checked = 0;
+    for (seed, grid, tile_size, sites, overhangs) in cases {
+        let config = Config {
+            grid,
+            tile_size,
+            sites,
+            overhangs,
+            ..Config::default()
+        };
+        let t = generate(&TileLibrary::default(), &config, seed).unwrap();
+        let found = find_sites(&t, &sites);
+        assert_eq!(found, find_sites(&t, &sites), "deterministic");
+        let index = SolidIndex::new(&t);
+        let r = sites.radius as f32;
+        let ext = t.extent();
+        for (p, spawn) in found
+            .spawns
+            .iter()
+            .map(|p| (p, true))
+            .chain(found.goals.iter().map(|p| (p, false)))
+        {
+            let c = Vec2::new(p.x, p.y);
+            let (lo, hi) = if spawn {
+                (t.spawn[0], t.spawn[1])
+            } else {
+                (Vec2::new(ext.x - tile_size as f32, 0.0), ext)
+            };
+            let area_fits = hi.x - lo.x >= 2.0 * r && hi.y - lo.y >= 2.0 * r;
+            if area_fits {
+                assert!(
+                    c.x - r >= lo.x - 1e-4
+                        && c.x + r <= hi.x + 1e-4
+                        && c.y - r >= lo.y - 1e-4
+                        && c.y + r <= hi.y + 1e-4,
+                    "seed {seed}: disc at {c} leaves its area"
+                );
+            }
+            assert!((index.floor(c).unwrap() - p.z).abs() < 1e-6);
+            let (mut fmin, mut fmax) = (f32::INFINITY, f32::NEG_INFINITY);
+            let n = (r / 0.01) as i32;
+            for j in -n..=n {
+                for i in -n..=n {
+                    let q = c + Vec2::new(i as f32, j as f32) * 0.01;
+                    if q.distance(c) > r {
+                        continue;
+                    }
+                    let f = index.floor(q).unwrap();
+                    fmin = fmin.min(f);
+                    fmax = fmax.max(f);
+                    let free = index.ceiling(q, f) - f;
+                    assert!(
+                        free >= sites.standing_clearance as f32 - 1e-4,
+                        "seed {seed}: {c}: only {free} m free at {q}"
+                    );
+                    checked += 1;
+                }
+            }
+            assert!(
+                fmax - fmin <= sites.flatness as f32 + 1e-4,
+                "seed {seed}: {c}: ground varies {fmin}..{fmax}"
+            );
+        }
+        if seed == 10 || seed == 9 {
+            assert!(
+                !found.spawns.is_empty() && !found.goals.is_empty(),
+                "seed {seed}: {found:?}"
+            );
+        }
+    }
+    assert!(checked > 100_000, "{checked}");
+}

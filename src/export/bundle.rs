@@ -348,7 +348,7 @@ impl<'a> Exporter<'a> {
         if let Some(s) = self.sites.get() {
             return Ok(s);
         }
-        let s = find_sites(self.terrain, self.maps()?, &self.config.sites);
+        let s = find_sites(self.terrain, &self.config.sites);
         Ok(self.sites.get_or_init(|| s))
     }
 
