@@ -126,6 +126,11 @@ pub struct EntryStats {
     pub wfc_attempts: u32,
     /// WFC backtracks.
     pub wfc_backtracks: u64,
+    /// Spawn points found (0 means the config's `sites` test fails everywhere in the spawn
+    /// area).
+    pub spawns: usize,
+    /// Goal points found.
+    pub goals: usize,
 }
 
 /// One manifest line.
@@ -189,6 +194,7 @@ impl<'a> Batch<'a> {
         if spec.artifacts.is_empty() {
             return Err(Error::config("formats", "(none)", "at least one format"));
         }
+        spec.options.validate(&spec.artifacts, &spec.config)?;
         let mut generators = Vec::with_capacity(spec.levels);
         for level in 0..spec.levels {
             let config = graded(&spec.config, library, level, spec.levels);
@@ -283,6 +289,7 @@ impl<'a> Batch<'a> {
         let terrain = generator.generate(seed)?;
         let exporter = Exporter::new(&terrain, config, self.spec.options)?;
         let files = exporter.write(&self.spec.artifacts, &self.dir, &stem(index))?;
+        let sites = exporter.sites()?;
         Ok(Entry {
             index,
             seed,
@@ -294,6 +301,8 @@ impl<'a> Batch<'a> {
                 overhangs: terrain.overhangs.len(),
                 wfc_attempts: terrain.stats.wfc.attempts,
                 wfc_backtracks: terrain.stats.wfc.backtracks,
+                spawns: sites.spawns.len(),
+                goals: sites.goals.len(),
             },
         })
     }
@@ -342,8 +351,9 @@ impl<'a> Batch<'a> {
         Ok(done.into_values().collect())
     }
 
-    /// Removes temporary files that a killed run left for terrains in `todo` (only this shard
-    /// writes those, so a shard running beside it is not disturbed).
+    /// Removes temporary files that a killed run left for terrains in `todo` and for this
+    /// shard's manifest (only this shard writes those, so a shard running beside it is not
+    /// disturbed).
     fn remove_stale_temporaries(&self, todo: &[usize]) {
         let Ok(listing) = std::fs::read_dir(&self.dir) else {
             return;
@@ -351,6 +361,11 @@ impl<'a> Batch<'a> {
         let todo: std::collections::BTreeSet<usize> = todo.iter().copied().collect();
         for item in listing.flatten() {
             let name = item.file_name().to_string_lossy().into_owned();
+            // this shard's own manifest, torn while being written
+            if name.starts_with(&format!(".{}.tmp-", self.shard.manifest_name())) {
+                let _ = std::fs::remove_file(item.path());
+                continue;
+            }
             let index = name
                 .strip_prefix(".terrain_")
                 .filter(|rest| rest.contains(".tmp-"))

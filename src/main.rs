@@ -73,7 +73,7 @@ struct GenOptions {
 #[derive(Args, Debug)]
 struct ExportArgs {
     /// Formats to write into the --out folder, comma-separated: obj, stl, ply, glb, usda,
-    /// mjcf, urdf, heightmap, clearance, voxels, meta, or all.
+    /// mjcf, urdf, heightmap, clearance, voxels, preview, meta, or all.
     #[arg(long, value_name = "LIST")]
     formats: Option<String>,
     /// Heightmap and clearance map cell size, metres.
@@ -103,8 +103,8 @@ struct GenerateArgs {
     /// Seed; the same seed and config always give the same files.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Output file, format by extension (.obj .stl .ply .glb .usda .xml .urdf .npy .png
-    /// .json), or a folder (ending in / or existing) for --formats.
+    /// Output file, format by extension (.obj .stl .ply .glb .usda .xml/.mjcf .urdf .npy
+    /// .png .json), or a folder (ending in / or existing) for --formats.
     #[arg(
         long,
         short,
@@ -112,7 +112,7 @@ struct GenerateArgs {
         value_name = "FILE|DIR/"
     )]
     out: PathBuf,
-    /// File name stem inside an --out folder.
+    /// File name stem inside an --out folder (a single --out FILE names itself).
     #[arg(long, default_value = "terrain", value_name = "STEM")]
     name: String,
     /// Also write a top-down picture (PNG): relief, overhangs by clearance, spawn and goals.
@@ -285,20 +285,35 @@ fn create_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Runs `write` after creating `dir` if needed; if it fails, a folder it created is removed
-/// again (it is empty: writes are all-or-nothing).
+/// Runs `write` after creating `dir` (and any missing parents) if needed; if it fails, the
+/// folders it created are removed again (they are empty: writes are all-or-nothing).
 fn in_new_dir<T>(dir: &Path, write: impl FnOnce() -> Result<T>) -> Result<T> {
-    let existed = dir.as_os_str().is_empty() || dir.exists();
+    let created: Vec<&Path> = dir
+        .ancestors()
+        .take_while(|d| !d.as_os_str().is_empty() && !d.exists())
+        .collect();
     create_dir(dir)?;
     let result = write();
-    if result.is_err() && !existed {
-        let _ = std::fs::remove_dir(dir);
+    if result.is_err() {
+        for d in created {
+            let _ = std::fs::remove_dir(d);
+        }
     }
     result
 }
 
 fn run_generate(args: &GenerateArgs) -> Result<()> {
     let start = Instant::now();
+    if args.name.is_empty()
+        || args.name.starts_with('.')
+        || args.name.contains(['/', '\\', std::path::MAIN_SEPARATOR])
+    {
+        bail!(
+            "--name `{}` must be a plain file name stem (no folders, not empty, not starting with \
+             a dot), e.g. terrain",
+            args.name
+        );
+    }
     let as_dir = args.export.formats.is_some()
         || args.out.is_dir()
         || args
@@ -352,6 +367,23 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
         staged.commit()?;
         Ok(files)
     })?;
+    let sites = exporter.sites()?;
+    if sites.spawns.is_empty() || sites.goals.is_empty() {
+        eprintln!(
+            "warning: {} spawn and {} goal points: no place in the {} passes the `sites` test \
+             (radius {} m, flatness {} m, standing clearance {} m); loosen it in the config",
+            sites.spawns.len(),
+            sites.goals.len(),
+            if sites.spawns.is_empty() {
+                "spawn area"
+            } else {
+                "east column"
+            },
+            config.sites.radius,
+            config.sites.flatness,
+            config.sites.standing_clearance
+        );
+    }
     let base = if as_dir {
         args.out.clone()
     } else {
@@ -413,6 +445,19 @@ fn run_batch(args: &BatchArgs) -> Result<()> {
     bar.reset_eta();
     let entries = pool.install(|| batch.run(|_| bar.inc(1)))?;
     bar.finish_and_clear();
+    let bare: Vec<usize> = entries
+        .iter()
+        .filter(|e| e.stats.spawns == 0 || e.stats.goals == 0)
+        .map(|e| e.index)
+        .collect();
+    if !bare.is_empty() {
+        eprintln!(
+            "warning: {} terrains have no spawn or no goal point (manifest stats spawns/goals = 0), \
+             e.g. index {}; loosen the config's `sites` or lower the overhang density",
+            bare.len(),
+            bare[0]
+        );
+    }
     println!(
         "{}: {} terrains ({} made now, {} already there), {:.1} s; manifest {}",
         args.out.display(),

@@ -11,6 +11,8 @@
 //! - 2D maps are row-major `[iy][ix]`: `data[iy * nx + ix]` is the value at the centre of
 //!   cell `(ix, iy)`, `x = origin.x + (ix + 0.5) · resolution`, `y = origin.y + (iy + 0.5) ·
 //!   resolution` (row 0 is the minimum y). The origin is the terrain's minimum corner (0, 0).
+//!   When the resolution does not divide the extent, the last column (row) reaches past the
+//!   terrain's edge and is sampled at the edge.
 //! - The voxel grid is `[ix][iy][iz]`: `data[(ix * ny + iy) * nz + iz]` is 1 when the centre of
 //!   voxel `(ix, iy, iz)` lies inside (or on the surface of) any solid; its minimum corner is
 //!   `origin` (the terrain's minimum corner at the ground's bottom height).

@@ -38,7 +38,7 @@ impl Default for SiteConfig {
 }
 
 /// Spawn points (in the spawn area at the west edge) and goal points (in the east column of
-/// tiles), each on the ground surface.
+/// tiles, or as far east as there are places to stand), each on the ground surface.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Sites {
     /// Where a robot may start; the first is nearest the spawn area's centre.
@@ -53,8 +53,11 @@ pub const LATTICE: f32 = 0.25;
 /// Finds spawn and goal points on `terrain`.
 ///
 /// A candidate is a point of a [`LATTICE`]-spaced grid whose disc of `radius` lies inside its
-/// area (the spawn area, or the east column of tiles; an area smaller than the disc gives its
-/// centre as the only candidate). It passes when, exactly:
+/// area (an area smaller than the disc gives its centre as the only candidate). Spawns come from
+/// the spawn area; goals from the east column of tiles. Where an area has no place to stand it
+/// widens westward (goals: the east 2, 4, 8, ... columns) or eastward (spawns: the west 1, 2,
+/// 4, ... columns) until one has, or the whole terrain has none. A candidate passes when,
+/// exactly:
 /// - the ground under the disc (a 16-gon around it, clipped against every ground solid) varies
 ///   by at most `flatness`, and
 /// - no overhang intersects the upright cylinder of `radius` from the highest ground under the
@@ -66,10 +69,9 @@ pub const LATTICE: f32 = 0.25;
 pub fn find_sites(terrain: &Terrain, cfg: &SiteConfig) -> Sites {
     let ext = terrain.extent();
     let s = terrain.grid.tile_size;
-    let spawn = (terrain.spawn[0], terrain.spawn[1]);
-    let goal = (Vec2::new((ext.x - s).max(0.0), 0.0), ext);
+    let w = terrain.grid.width;
     let test = StandTest::new(terrain, cfg);
-    let points = |(lo, hi): (Vec2, Vec2)| {
+    let points = |(lo, hi): (Vec2, Vec2)| -> Vec<Vec3> {
         let cands: Vec<Vec2> = lattice(lo, hi, cfg.radius as f32)
             .into_par_iter()
             .filter(|&p| test.stands(p))
@@ -79,10 +81,27 @@ pub fn find_sites(terrain: &Terrain, cfg: &SiteConfig) -> Sites {
             .map(|p| p.extend(test.floor.floor(p).unwrap_or(terrain.bottom)))
             .collect()
     };
-    Sites {
-        spawns: points(spawn),
-        goals: points(goal),
+    // the first of the areas (each twice as wide as the last) that has a place to stand
+    let widening = |area: &dyn Fn(usize) -> (Vec2, Vec2)| -> Vec<Vec3> {
+        let mut cols = 1;
+        loop {
+            let found = points(area(cols));
+            if !found.is_empty() || cols >= w {
+                return found;
+            }
+            cols = (cols * 2).min(w);
+        }
+    };
+    let spawn = terrain.spawn;
+    let mut spawns = points((spawn[0], spawn[1]));
+    if spawns.is_empty() {
+        spawns = widening(&|cols| {
+            let lo = Vec2::new(0.0, 0.0);
+            (lo, Vec2::new((cols as f32 * s).min(ext.x), ext.y))
+        });
     }
+    let goals = widening(&|cols| (Vec2::new((ext.x - cols as f32 * s).max(0.0), 0.0), ext));
+    Sites { spawns, goals }
 }
 
 /// Lattice points of `[lo, hi]` whose disc of radius `r` stays inside it.

@@ -89,6 +89,9 @@ fn results_do_not_depend_on_threads_or_shards() {
     for (k, e) in entries.iter().enumerate() {
         assert_eq!(e["index"], k);
         assert_eq!(e["files"].as_array().unwrap().len(), 4);
+        assert!(
+            e["stats"]["spawns"].as_u64().unwrap() > 0 && e["stats"]["goals"].as_u64().unwrap() > 0
+        );
         let meta: serde_json::Value =
             serde_json::from_slice(&one[&format!("terrain_{k:06}.json")]).unwrap();
         assert_eq!(meta["seed"], e["seed"]);

@@ -263,6 +263,41 @@ fn bad_input_fails_clearly_without_partial_output() {
         "shard = 4/4",
     );
     assert_fails(&["batch", "--count", "0", "--out", "b"], none, "count = 0");
+    assert_fails(
+        &["batch", "--count", "2", "--out", "b", "--resolution", "0"],
+        none,
+        "resolution = 0",
+    );
+    assert_fails(
+        &[
+            "batch",
+            "--count",
+            "2",
+            "--out",
+            "b",
+            "--y-up",
+            "--formats",
+            "urdf",
+        ],
+        none,
+        "y_up",
+    );
+    assert_fails(
+        &["--formats", "obj", "--out", "o/", "--name", "../x"],
+        none,
+        "--name `../x`",
+    );
+    assert_fails(
+        &["--formats", "obj", "--out", "o/", "--name", ""],
+        none,
+        "plain file name",
+    );
+    // a write that fails after folders were made for the picture removes them all again
+    assert_fails(
+        &["--out", "/proc/no/t.obj", "--preview", "n1/n2/p.png"],
+        none,
+        "cannot create the output folder /proc/no",
+    );
     let file = |d: &Path| std::fs::write(d.join("f"), "x").unwrap();
     assert_fails(
         &["--formats", "obj", "--out", "f/sub/"],

@@ -179,6 +179,11 @@ fn metadata_describes_the_terrain_and_its_files() {
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("t.json")).unwrap()).unwrap();
     assert_eq!(meta["seed"], 5);
+    assert_eq!(
+        meta["export_options"]["voxel_size"].as_f64(),
+        Some(0.1)
+    );
+    assert!(meta["frame"]["up"].as_str().unwrap().starts_with("+z"));
     assert_eq!(meta["version"], env!("CARGO_PKG_VERSION"));
     let back: Config = serde_json::from_value(meta["config"].clone()).unwrap();
     assert_eq!(back, config);
@@ -430,7 +435,8 @@ fn spawn_and_goal_discs_are_flat_and_free_on_a_1_cm_grid() {
             let (lo, hi) = if spawn {
                 (t.spawn[0], t.spawn[1])
             } else {
-                (Vec2::new(ext.x - tile_size as f32, 0.0), ext)
+                // the east column, or as far east as there is a place to stand
+                (Vec2::new(ext.x * 0.5 - r, 0.0), ext)
             };
             let area_fits = hi.x - lo.x >= 2.0 * r && hi.y - lo.y >= 2.0 * r;
             if area_fits {

@@ -261,6 +261,66 @@ impl Default for ExportOptions {
     }
 }
 
+impl ExportOptions {
+    /// Checks the options for writing `artifacts` of terrains made with `config`: positive
+    /// resolutions of at least 1 mm, rasters and voxel grids within [`crate::maps::MAX_CELLS`]
+    /// for the config's extent, and a Z-up OBJ when a URDF is asked for. Batch runs call this
+    /// before they touch the output folder.
+    pub fn validate(&self, artifacts: &[Artifact], config: &Config) -> Result<()> {
+        for (field, v) in [
+            ("resolution", self.resolution),
+            ("voxel_size", self.voxel_size),
+        ] {
+            if !(v.is_finite() && v >= 0.001) {
+                return Err(Error::config(
+                    field,
+                    v,
+                    "a finite length of at least 0.001 m",
+                ));
+            }
+        }
+        let (w, h) = (
+            config.grid.0 as f64 * config.tile_size,
+            config.grid.1 as f64 * config.tile_size,
+        );
+        let cells = |res: f32| (w / res as f64).ceil() * (h / res as f64).ceil();
+        let rasters = artifacts.iter().any(|a| {
+            matches!(
+                a,
+                Artifact::HeightmapNpy
+                    | Artifact::HeightmapPng
+                    | Artifact::ClearanceNpy
+                    | Artifact::Preview
+                    | Artifact::Meta
+            )
+        });
+        let limit = crate::maps::MAX_CELLS as f64;
+        if rasters && cells(self.resolution) > limit {
+            return Err(Error::config(
+                "resolution",
+                self.resolution,
+                &format!("a cell size giving at most {limit} cells over {w} m x {h} m"),
+            ));
+        }
+        // at least 10 voxels of height for any terrain
+        if artifacts.contains(&Artifact::VoxelsNpy) && cells(self.voxel_size) * 10.0 > limit {
+            return Err(Error::config(
+                "voxel_size",
+                self.voxel_size,
+                &format!("a voxel size giving at most {limit} voxels over {w} m x {h} m"),
+            ));
+        }
+        if self.y_up && artifacts.contains(&Artifact::Urdf) {
+            return Err(Error::config(
+                "y_up",
+                true,
+                "false when writing URDF (URDF is Z up, and its OBJ must be too)",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// One file written, as listed in the metadata and the batch manifest.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct WrittenFile {
@@ -287,18 +347,7 @@ pub struct Exporter<'a> {
 impl<'a> Exporter<'a> {
     /// Prepares exports of `terrain`, generated with `config`.
     pub fn new(terrain: &'a Terrain, config: &'a Config, options: ExportOptions) -> Result<Self> {
-        for (field, v) in [
-            ("resolution", options.resolution),
-            ("voxel_size", options.voxel_size),
-        ] {
-            if !(v.is_finite() && v >= 0.001) {
-                return Err(Error::config(
-                    field,
-                    v,
-                    "a finite length of at least 0.001 m",
-                ));
-            }
-        }
+        options.validate(&[], config)?;
         Ok(Exporter {
             terrain,
             config,
@@ -362,8 +411,8 @@ impl<'a> Exporter<'a> {
         stem: &str,
     ) -> Result<Vec<WrittenFile>> {
         let mut want: Vec<Artifact> = artifacts.to_vec();
+        self.options.validate(&want, self.config)?;
         if want.contains(&Artifact::Urdf) {
-            self.check_urdf()?;
             want.push(Artifact::Obj);
         }
         want.sort();
@@ -465,18 +514,6 @@ impl<'a> Exporter<'a> {
         }
     }
 
-    /// A URDF's OBJ must be Z up, like the URDF.
-    fn check_urdf(&self) -> Result<()> {
-        if self.options.y_up {
-            return Err(Error::config(
-                "y_up",
-                true,
-                "false when writing URDF (URDF is Z up, and its OBJ must be too)",
-            ));
-        }
-        Ok(())
-    }
-
     /// The config the terrain was generated with.
     pub fn config(&self) -> &Config {
         self.config
@@ -501,8 +538,8 @@ pub fn save(exporter: &Exporter, path: &Path) -> Result<Vec<WrittenFile>> {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let mut targets = vec![(artifact, path.to_path_buf())];
+    exporter.options.validate(&[artifact], exporter.config)?;
     if artifact == Artifact::Urdf {
-        exporter.check_urdf()?;
         targets.insert(0, (Artifact::Obj, dir.join(Artifact::Obj.file_name(&stem))));
     }
     let mut staging = Staging::default();

@@ -6,7 +6,7 @@
 use glam::{Vec2, Vec3};
 use serde::Serialize;
 
-use super::bundle::{Artifact, Exporter, WrittenFile};
+use super::bundle::{Artifact, ExportOptions, Exporter, WrittenFile};
 use super::raster::png_encoding;
 use crate::config::Config;
 use crate::error::Result;
@@ -32,6 +32,8 @@ pub struct Metadata<'a> {
     pub bounds: [Vec3; 2],
     /// The full config the terrain was generated with.
     pub config: &'a Config,
+    /// Resolutions and options the files were written with.
+    pub export_options: ExportOptions,
     /// The tile grid.
     pub grid: GridInfo<'a>,
     /// The spawn area, minimum and maximum x, y corner.
@@ -129,7 +131,9 @@ pub struct VoxelInfo {
 }
 
 const MAP_LAYOUT: &str = "a[iy][ix] is sampled at x = origin[0] + (ix + 0.5) * resolution, \
-                          y = origin[1] + (iy + 0.5) * resolution; row 0 is the minimum y";
+                          y = origin[1] + (iy + 0.5) * resolution; row 0 is the minimum y. When \
+                          the resolution does not divide the terrain's extent, the last column \
+                          or row reaches past the edge and is sampled at the edge";
 
 fn file_of(files: &[WrittenFile], a: Artifact) -> Option<String> {
     files
@@ -202,12 +206,19 @@ impl<'a> Metadata<'a> {
             seed: t.seed,
             frame: Frame {
                 units: "metres",
-                up: "+z (x east, y north)",
+                up: if exporter.options().y_up {
+                    "+z (x east, y north), except the OBJ, written y up as (x, z, -y); the GLB \
+                     keeps z-up vertices under a root node that turns them to glTF's +y up"
+                } else {
+                    "+z (x east, y north) in every file; the GLB keeps z-up vertices under a root \
+                     node that turns them to glTF's +y up"
+                },
                 origin: "the terrain's minimum x, y corner at height 0",
                 rotations: "quaternions [x, y, z, w]; rpy = [roll, pitch, yaw] radians, rotation = yaw * pitch * roll",
             },
             bounds: [b.min, b.max],
             config: exporter.config(),
+            export_options: *exporter.options(),
             grid: GridInfo {
                 width: t.grid.width,
                 height: t.grid.height,
