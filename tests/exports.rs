@@ -179,10 +179,7 @@ fn metadata_describes_the_terrain_and_its_files() {
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("t.json")).unwrap()).unwrap();
     assert_eq!(meta["seed"], 5);
-    assert_eq!(
-        meta["export_options"]["voxel_size"].as_f64(),
-        Some(0.1)
-    );
+    assert_eq!(meta["export_options"]["voxel_size"].as_f64(), Some(0.1));
     assert!(meta["frame"]["up"].as_str().unwrap().starts_with("+z"));
     assert_eq!(meta["version"], env!("CARGO_PKG_VERSION"));
     let back: Config = serde_json::from_value(meta["config"].clone()).unwrap();
