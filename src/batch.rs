@@ -424,10 +424,16 @@ pub fn merge_manifests(dir: &Path) -> Result<PathBuf> {
     let (n, mut files) = match shards.len() {
         1 => shards.into_iter().next().unwrap_or_default(),
         0 => {
+            // merging again after a merge is a no-op
+            let merged = dir.join("manifest.jsonl");
+            let lines = std::fs::read_to_string(&merged).map(|t| t.lines().count());
+            if lines.is_ok_and(|n| n == info.spec.count) {
+                return Ok(merged);
+            }
             return Err(batch_err(
                 dir,
                 "no shard manifests (manifest-I-of-N.jsonl) to merge",
-            ))
+            ));
         }
         _ => {
             return Err(batch_err(

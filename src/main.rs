@@ -304,7 +304,8 @@ fn in_new_dir<T>(dir: &Path, write: impl FnOnce() -> Result<T>) -> Result<T> {
 
 fn run_generate(args: &GenerateArgs) -> Result<()> {
     let start = Instant::now();
-    if args.name.is_empty()
+    if args.name.trim().is_empty()
+        || args.name.trim() != args.name
         || args.name.starts_with('.')
         || args.name.contains(['/', '\\', std::path::MAIN_SEPARATOR])
     {
@@ -314,29 +315,58 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
             args.name
         );
     }
-    let as_dir = args.export.formats.is_some()
-        || args.out.is_dir()
-        || args
-            .out
-            .as_os_str()
-            .to_string_lossy()
-            .ends_with(['/', std::path::MAIN_SEPARATOR]);
+    let trailing_slash = args
+        .out
+        .as_os_str()
+        .to_string_lossy()
+        .ends_with(['/', std::path::MAIN_SEPARATOR]);
+    let as_dir = args.export.formats.is_some() || args.out.is_dir() || trailing_slash;
     if !as_dir {
         // fail on an unknown extension before doing any work
         Artifact::from_path(&args.out)?;
-    } else if args.out.extension().is_some() && !args.out.is_dir() {
+    } else if !trailing_slash && args.out.extension().is_some() && !args.out.is_dir() {
         bail!(
             "--formats writes several files into a folder, but --out {} looks like a file; \
              give a folder such as out/",
             args.out.display()
         );
     }
+    let artifacts = args.export.artifacts("all")?;
     if let Some(p) = &args.preview {
         if p.extension().map(|e| e.to_string_lossy().to_lowercase()) != Some("png".into()) {
             bail!("--preview {} must name a .png file", p.display());
         }
+        // the preview must not replace one of the other files
+        let mut outputs: Vec<PathBuf> = if as_dir {
+            let mut names: Vec<Artifact> = artifacts.clone();
+            if names.contains(&Artifact::Urdf) {
+                names.push(Artifact::Obj);
+            }
+            names
+                .iter()
+                .map(|a| args.out.join(a.file_name(&args.name)))
+                .collect()
+        } else {
+            vec![args.out.clone()]
+        };
+        if !as_dir && Artifact::from_path(&args.out)? == Artifact::Urdf {
+            let stem = args.out.file_stem().unwrap_or_default().to_string_lossy();
+            outputs.push(args.out.with_file_name(Artifact::Obj.file_name(&stem)));
+        }
+        fn parts(p: &Path) -> Vec<std::path::Component<'_>> {
+            p.components()
+                .filter(|c| *c != std::path::Component::CurDir)
+                .collect()
+        }
+        let same = |a: &Path, b: &Path| parts(a) == parts(b);
+        if let Some(clash) = outputs.iter().find(|o| same(o, p)) {
+            bail!(
+                "--preview {} would overwrite an output file ({}); give the picture another name",
+                p.display(),
+                clash.display()
+            );
+        }
     }
-    let artifacts = args.export.artifacts("all")?;
     let config = args.gen.config()?;
     let library = load_library(args.gen.tiles.as_deref())?;
     let generator = Generator::new(&library, &config)?;
@@ -370,14 +400,14 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
     let sites = exporter.sites()?;
     if sites.spawns.is_empty() || sites.goals.is_empty() {
         eprintln!(
-            "warning: {} spawn and {} goal points: no place in the {} passes the `sites` test \
+            "warning: {} spawn and {} goal points: no place {} passes the `sites` test \
              (radius {} m, flatness {} m, standing clearance {} m); loosen it in the config",
             sites.spawns.len(),
             sites.goals.len(),
             if sites.spawns.is_empty() {
-                "spawn area"
+                "in the spawn area"
             } else {
-                "east column"
+                "on the whole terrain"
             },
             config.sites.radius,
             config.sites.flatness,

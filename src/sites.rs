@@ -53,11 +53,10 @@ pub const LATTICE: f32 = 0.25;
 /// Finds spawn and goal points on `terrain`.
 ///
 /// A candidate is a point of a [`LATTICE`]-spaced grid whose disc of `radius` lies inside its
-/// area (an area smaller than the disc gives its centre as the only candidate). Spawns come from
-/// the spawn area; goals from the east column of tiles. Where an area has no place to stand it
-/// widens westward (goals: the east 2, 4, 8, ... columns) or eastward (spawns: the west 1, 2,
-/// 4, ... columns) until one has, or the whole terrain has none. A candidate passes when,
-/// exactly:
+/// area (an area smaller than the disc gives its centre as the only candidate). Spawns come
+/// only from the spawn area. Goals come from the east column of tiles; where it has no place to
+/// stand, from the easternmost tile-wide strip that has one (searching the east 2, 4, 8, ...
+/// columns). A candidate passes when, exactly:
 /// - the ground under the disc (a 16-gon around it, clipped against every ground solid) varies
 ///   by at most `flatness`, and
 /// - no overhang intersects the upright cylinder of `radius` from the highest ground under the
@@ -71,36 +70,33 @@ pub fn find_sites(terrain: &Terrain, cfg: &SiteConfig) -> Sites {
     let s = terrain.grid.tile_size;
     let w = terrain.grid.width;
     let test = StandTest::new(terrain, cfg);
-    let points = |(lo, hi): (Vec2, Vec2)| -> Vec<Vec3> {
-        let cands: Vec<Vec2> = lattice(lo, hi, cfg.radius as f32)
+    let candidates = |lo: Vec2, hi: Vec2| -> Vec<Vec2> {
+        lattice(lo, hi, cfg.radius as f32)
             .into_par_iter()
             .filter(|&p| test.stands(p))
-            .collect();
-        pick(&cands, (lo + hi) * 0.5, cfg.count)
+            .collect()
+    };
+    let on_ground = |points: Vec<Vec2>| -> Vec<Vec3> {
+        points
             .into_iter()
             .map(|p| p.extend(test.floor.floor(p).unwrap_or(terrain.bottom)))
             .collect()
     };
-    // the first of the areas (each twice as wide as the last) that has a place to stand
-    let widening = |area: &dyn Fn(usize) -> (Vec2, Vec2)| -> Vec<Vec3> {
-        let mut cols = 1;
-        loop {
-            let found = points(area(cols));
-            if !found.is_empty() || cols >= w {
-                return found;
-            }
-            cols = (cols * 2).min(w);
+    let [lo, hi] = terrain.spawn;
+    let spawns = on_ground(pick(&candidates(lo, hi), (lo + hi) * 0.5, cfg.count));
+    // goals: the east column; failing that, the easternmost tile-wide strip of the first of the
+    // east 2, 4, 8, ... columns that has a place to stand
+    let mut cols = 1;
+    let goals = loop {
+        let cands = candidates(Vec2::new((ext.x - cols as f32 * s).max(0.0), 0.0), ext);
+        if !cands.is_empty() || cols >= w {
+            let east = cands.iter().map(|p| p.x).fold(f32::NEG_INFINITY, f32::max);
+            let strip: Vec<Vec2> = cands.into_iter().filter(|p| p.x >= east - s).collect();
+            let centre = Vec2::new(east - s * 0.5, ext.y * 0.5);
+            break on_ground(pick(&strip, centre, cfg.count));
         }
+        cols = (cols * 2).min(w);
     };
-    let spawn = terrain.spawn;
-    let mut spawns = points((spawn[0], spawn[1]));
-    if spawns.is_empty() {
-        spawns = widening(&|cols| {
-            let lo = Vec2::new(0.0, 0.0);
-            (lo, Vec2::new((cols as f32 * s).min(ext.x), ext.y))
-        });
-    }
-    let goals = widening(&|cols| (Vec2::new((ext.x - cols as f32 * s).max(0.0), 0.0), ext));
     Sites { spawns, goals }
 }
 

@@ -67,6 +67,7 @@ fn results_do_not_depend_on_threads_or_shards() {
     }
     let merged = ok(&["merge", "sharded"], d);
     assert!(merged.contains("manifest.jsonl"), "{merged}");
+    ok(&["merge", "sharded"], d); // again: a no-op
     let one = contents(&d.join("one"));
     assert_eq!(one.len(), 6 * 4 + 2, "{:?}", one.keys());
     assert!(one.contains_key("terrain_000005_heightmap.png") && one.contains_key("batch.json"));
@@ -164,6 +165,11 @@ fn an_existing_batch_with_other_parameters_is_refused() {
         "{err}"
     );
     assert_eq!(contents(&d.join("b")), before);
+    // an unsharded batch is already merged: merge is a no-op
+    let out = ok(&["merge", "b"], d);
+    assert!(out.contains("manifest.jsonl"), "{out}");
+    assert_eq!(contents(&d.join("b")), before);
+    std::fs::remove_file(d.join("b/manifest.jsonl")).unwrap();
     let o = run(&["merge", "b"], d);
     assert!(String::from_utf8_lossy(&o.stderr).contains("no shard manifests"));
 }

@@ -292,6 +292,28 @@ fn bad_input_fails_clearly_without_partial_output() {
         none,
         "plain file name",
     );
+    assert_fails(
+        &["--formats", "obj", "--out", "o/", "--name", " "],
+        none,
+        "plain file name",
+    );
+    assert_fails(
+        &[
+            "--formats",
+            "heightmap",
+            "--out",
+            "o/",
+            "--preview",
+            "o/terrain_heightmap.png",
+        ],
+        none,
+        "would overwrite an output file",
+    );
+    assert_fails(
+        &["--out", "p.png", "--preview", "./p.png"],
+        none,
+        "would overwrite",
+    );
     // a write that fails after folders were made for the picture removes them all again
     assert_fails(
         &["--out", "/proc/no/t.obj", "--preview", "n1/n2/p.png"],
@@ -502,4 +524,34 @@ fn formats_into_a_folder_and_single_files_by_extension() {
             "{name}"
         );
     }
+}
+
+#[test]
+fn a_folder_with_a_dot_in_its_name_is_a_folder_when_it_ends_in_a_slash() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        &["--grid", "3x3", "--formats", "obj", "--out", "v1.2/"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.path().join("v1.2/terrain.obj").is_file());
+}
+
+#[test]
+fn spawns_stay_in_the_spawn_area_or_a_warning_says_there_are_none() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("big.ron"),
+        "(grid: (6, 6), sites: (radius: 1.2, flatness: 0.05, standing_clearance: 0.5, count: 4))",
+    )
+    .unwrap();
+    let o = run(
+        &["--config", "big.ron", "--seed", "1", "--out", "t.json"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: 0 spawn"), "{}", stderr(&o));
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("t.json")).unwrap()).unwrap();
+    assert_eq!(meta["spawns"].as_array().unwrap().len(), 0);
 }
