@@ -147,10 +147,19 @@ impl<'a> Metadata<'a> {
     pub fn new(exporter: &'a Exporter, stem: &str, files: &[WrittenFile]) -> Result<Self> {
         let _ = stem;
         let t = exporter.terrain();
-        let maps = exporter.maps()?;
         let sites = exporter.sites()?;
         let has = |a| files.iter().any(|f| f.artifact == a);
-        let heightmap = (has(Artifact::HeightmapNpy) || has(Artifact::HeightmapPng)).then(|| {
+        // the rasters are described only when written (and only then computed)
+        let rasters = [
+            Artifact::HeightmapNpy,
+            Artifact::HeightmapPng,
+            Artifact::ClearanceNpy,
+        ];
+        let maps = match rasters.iter().any(|&a| has(a)) {
+            true => Some(exporter.maps()?),
+            false => None,
+        };
+        let heightmap = maps.filter(|_| has(Artifact::HeightmapNpy) || has(Artifact::HeightmapPng)).map(|maps| {
             let (offset, scale) = png_encoding(&maps.floor);
             MapInfo {
                 npy: file_of(files, Artifact::HeightmapNpy),
@@ -167,7 +176,7 @@ impl<'a> Metadata<'a> {
                 png_layout: Some("16-bit grayscale seen from above, north up: image row 0 is the maximum y, column 0 the minimum x"),
             }
         });
-        let clearance = has(Artifact::ClearanceNpy).then(|| {
+        let clearance = maps.filter(|_| has(Artifact::ClearanceNpy)).map(|maps| {
             let c = maps.clearance();
             MapInfo {
                 npy: file_of(files, Artifact::ClearanceNpy),
