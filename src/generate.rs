@@ -80,13 +80,7 @@ impl<'a> Generator<'a> {
         }
         let mut excluded = Vec::new();
         if let Some(limit) = config.max_riser {
-            use rayon::prelude::*;
-            let risers: Vec<f64> = library
-                .tiles
-                .par_iter()
-                .map(|t| t.shape.max_riser())
-                .collect();
-            for (t, r) in risers.into_iter().enumerate() {
+            for (t, &r) in library.risers().iter().enumerate() {
                 if r > limit + 1e-9 {
                     weights[t] = 0.0;
                     excluded.push(t);

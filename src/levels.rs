@@ -45,13 +45,9 @@ pub fn graded(config: &Config, library: &TileLibrary, level: usize, levels: usiz
     // rounded to 0.1 mm so configs print short
     let lerp = |a: f64, b: f64| ((a + (b - a) * d) * 1e4).round() / 1e4;
     let mut c = config.clone();
-    let full = config.max_riser.unwrap_or_else(|| {
-        library
-            .tiles
-            .iter()
-            .map(|t| t.shape.max_riser())
-            .fold(0.0, f64::max)
-    });
+    let full = config
+        .max_riser
+        .unwrap_or_else(|| library.risers().iter().copied().fold(0.0, f64::max));
     c.max_riser = Some(lerp(EASY_RISER.min(full), full));
     if let Some(o) = &mut c.overhangs {
         o.clearance.0 = lerp(o.clearance.1, o.clearance.0);

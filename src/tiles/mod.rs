@@ -152,6 +152,7 @@ pub struct TileLibrary {
     /// Tile types, grouped by family in load order.
     pub tiles: Vec<TileType>,
     by_name: HashMap<String, usize>,
+    risers: std::sync::OnceLock<Vec<f64>>,
 }
 
 mod embedded {
@@ -281,6 +282,15 @@ impl TileLibrary {
             families,
             tiles,
             by_name,
+            risers: std::sync::OnceLock::new(),
+        })
+    }
+
+    /// [`TileShape::max_riser`] of every tile, computed once (in parallel) on first use.
+    pub fn risers(&self) -> &[f64] {
+        self.risers.get_or_init(|| {
+            use rayon::prelude::*;
+            self.tiles.par_iter().map(|t| t.shape.max_riser()).collect()
         })
     }
 
