@@ -441,7 +441,7 @@ impl<'a> Exporter<'a> {
         }
         if with_meta {
             let name = Artifact::Meta.file_name(stem);
-            let doc = meta::Metadata::new(self, stem, &files)?;
+            let doc = meta::Metadata::new(self, &files)?;
             let mut staging = Staging::default();
             let bytes = staging.stage(dir.join(&name), |w| {
                 serde_json::to_writer_pretty(&mut *w, &doc)?;
@@ -507,7 +507,7 @@ impl<'a> Exporter<'a> {
                 preview::write_png(w, &image)
             }
             Artifact::Meta => {
-                let doc = meta::Metadata::new(self, stem, &[]).map_err(err)?;
+                let doc = meta::Metadata::new(self, &[]).map_err(err)?;
                 serde_json::to_writer_pretty(&mut *w, &doc)?;
                 w.write_all(b"\n")
             }

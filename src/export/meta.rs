@@ -144,8 +144,7 @@ fn file_of(files: &[WrittenFile], a: Artifact) -> Option<String> {
 
 impl<'a> Metadata<'a> {
     /// Builds the document for `exporter`'s terrain and the `files` written with it.
-    pub fn new(exporter: &'a Exporter, stem: &str, files: &[WrittenFile]) -> Result<Self> {
-        let _ = stem;
+    pub fn new(exporter: &'a Exporter, files: &[WrittenFile]) -> Result<Self> {
         let t = exporter.terrain();
         let sites = exporter.sites()?;
         let has = |a| files.iter().any(|f| f.artifact == a);
