@@ -212,7 +212,7 @@ struct Placed {
 }
 
 /// A box grown by half the gap on every side, as a parry pose and cuboid plus its bounding box.
-fn inflated(center: Vec3, half: Vec3, rotation: Quat, gap: f32) -> (Pose, Cuboid, Aabb) {
+pub(crate) fn inflated(center: Vec3, half: Vec3, rotation: Quat, gap: f32) -> (Pose, Cuboid, Aabb) {
     let half_extents = half + Vec3::splat(gap * 0.5);
     let bb = Shape::Cuboid {
         center,

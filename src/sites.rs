@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::maps::SolidIndex;
-use crate::overhangs::GroundIndex;
+use crate::overhangs::{inflated, GroundIndex};
 use crate::solid::{Aabb, Shape, Tag};
 use crate::terrain::Terrain;
 
@@ -136,11 +136,7 @@ impl<'a> StandTest<'a> {
                     center,
                     half_extents,
                     rotation,
-                } => Some((
-                    Pose::from_parts(*center, *rotation),
-                    Cuboid::new(*half_extents),
-                    s.shape.aabb(),
-                )),
+                } => Some(inflated(*center, *half_extents, *rotation, 0.0)),
                 _ => None,
             })
             .collect();
