@@ -195,10 +195,12 @@ impl<'a> Batch<'a> {
             return Err(Error::config("formats", "(none)", "at least one format"));
         }
         spec.options.validate(&spec.artifacts, &spec.config)?;
+        // the top level has the config as given; the others share its rules
+        let top = Generator::new(library, &spec.config)?;
         let mut generators = Vec::with_capacity(spec.levels);
         for level in 0..spec.levels {
             let config = graded(&spec.config, library, level, spec.levels);
-            let generator = Generator::new(library, &config)?;
+            let generator = top.for_config(&config)?;
             generators.push((config, generator));
         }
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;

@@ -44,6 +44,29 @@ impl<'a> Generator<'a> {
             ));
         }
         let connectivity = Connectivity::new(library, &config.connectivity, config.tile_size)?;
+        Self::with_connectivity(library, config, connectivity)
+    }
+
+    /// A generator for another config of the same library (a difficulty level, say), reusing
+    /// this one's edge labels and rules when the connectivity settings and tile size are the
+    /// same, so only the weights and constraints are prepared again.
+    pub fn for_config(&self, config: &Config) -> Result<Generator<'a>> {
+        if config.connectivity != self.config.connectivity
+            || config.tile_size != self.config.tile_size
+            || config.ground_bottom != self.config.ground_bottom
+        {
+            return Generator::new(self.library, config);
+        }
+        config.validate()?;
+        Self::with_connectivity(self.library, config, self.connectivity.clone())
+    }
+
+    /// The rest of [`Generator::new`], once the rules exist.
+    fn with_connectivity(
+        library: &'a TileLibrary,
+        config: &Config,
+        connectivity: Connectivity,
+    ) -> Result<Self> {
         let (w, h) = config.grid;
         let mut weights: Vec<f64> = library.tiles.iter().map(|t| t.weight).collect();
         for (fam, wt) in &config.family_weights {
@@ -206,4 +229,45 @@ impl<'a> Generator<'a> {
 /// ```
 pub fn generate(library: &TileLibrary, config: &Config, seed: u64) -> Result<Terrain> {
     Generator::new(library, config)?.generate(seed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_generator_for_another_level_matches_a_fresh_one() {
+        let lib = TileLibrary::default();
+        let base = Config {
+            grid: (6, 6),
+            ..Config::default()
+        };
+        let top = Generator::new(&lib, &base).unwrap();
+        for level in 0..3 {
+            let config = crate::levels::graded(&base, &lib, level, 3);
+            let shared = top.for_config(&config).unwrap();
+            let fresh = Generator::new(&lib, &config).unwrap();
+            assert_eq!(
+                shared.generate(4).unwrap(),
+                fresh.generate(4).unwrap(),
+                "level {level}"
+            );
+        }
+        // other connectivity settings get their own rules
+        let coarse = Config {
+            tile_size: 1.0,
+            ..base.clone()
+        };
+        let other = top.for_config(&coarse).unwrap();
+        assert_eq!(
+            other.generate(4).unwrap(),
+            generate(&lib, &coarse, 4).unwrap()
+        );
+        assert!(top
+            .for_config(&Config {
+                grid: (0, 0),
+                ..base
+            })
+            .is_err());
+    }
 }
