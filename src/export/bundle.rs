@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::{glb, meta, mjcf, obj, ply, raster, stl, urdf, usda, Staging};
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::maps::{ElevationMap, VoxelGrid};
+use crate::maps::{ElevationMap, GridMap, VoxelGrid};
 use crate::mesh::TerrainMesh;
 use crate::preview;
 use crate::sites::{find_sites, Sites};
@@ -340,6 +340,7 @@ pub struct Exporter<'a> {
     options: ExportOptions,
     mesh: OnceLock<TerrainMesh>,
     maps: OnceLock<ElevationMap>,
+    clearance: OnceLock<GridMap>,
     voxels: OnceLock<VoxelGrid>,
     sites: OnceLock<Sites>,
 }
@@ -354,6 +355,7 @@ impl<'a> Exporter<'a> {
             options,
             mesh: OnceLock::new(),
             maps: OnceLock::new(),
+            clearance: OnceLock::new(),
             voxels: OnceLock::new(),
             sites: OnceLock::new(),
         })
@@ -381,6 +383,15 @@ impl<'a> Exporter<'a> {
         }
         let m = ElevationMap::new(self.terrain, self.options.resolution)?;
         Ok(self.maps.get_or_init(|| m))
+    }
+
+    /// The clearance map (ceiling − floor) of [`Exporter::maps`].
+    pub fn clearance(&self) -> Result<&GridMap> {
+        if let Some(c) = self.clearance.get() {
+            return Ok(c);
+        }
+        let c = self.maps()?.clearance();
+        Ok(self.clearance.get_or_init(|| c))
     }
 
     /// The occupancy voxel grid at the configured voxel size.
@@ -493,9 +504,7 @@ impl<'a> Exporter<'a> {
             Artifact::Urdf => urdf::write_urdf(w, stem, &Artifact::Obj.file_name(stem)),
             Artifact::HeightmapNpy => raster::write_map_npy(w, &self.maps().map_err(err)?.floor),
             Artifact::HeightmapPng => raster::write_map_png(w, &self.maps().map_err(err)?.floor),
-            Artifact::ClearanceNpy => {
-                raster::write_map_npy(w, &self.maps().map_err(err)?.clearance())
-            }
+            Artifact::ClearanceNpy => raster::write_map_npy(w, self.clearance().map_err(err)?),
             Artifact::VoxelsNpy => raster::write_voxels_npy(w, self.voxels().map_err(err)?),
             Artifact::Preview => {
                 let image = preview::render(

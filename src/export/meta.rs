@@ -175,8 +175,11 @@ impl<'a> Metadata<'a> {
                 png_layout: Some("16-bit grayscale seen from above, north up: image row 0 is the maximum y, column 0 the minimum x"),
             }
         });
-        let clearance = maps.filter(|_| has(Artifact::ClearanceNpy)).map(|maps| {
-            let c = maps.clearance();
+        let clearance = match has(Artifact::ClearanceNpy) {
+            true => Some(exporter.clearance()?),
+            false => None,
+        };
+        let clearance = clearance.map(|c| {
             MapInfo {
                 npy: file_of(files, Artifact::ClearanceNpy),
                 png: None,
