@@ -80,6 +80,15 @@ pub enum Error {
         /// What is wrong and how to proceed.
         message: String,
     },
+    /// A policy (an ONNX file or a built-in name) cannot be loaded or run, or does not fit the
+    /// I/O contract.
+    #[error("policy {policy}: {message}")]
+    Policy {
+        /// The policy as given (`builtin:NAME` or a file path).
+        policy: String,
+        /// What is wrong and what would be accepted.
+        message: String,
+    },
     /// Writing an output file failed; no partial file was left behind.
     #[error("cannot write {path}: {cause}")]
     Write {

@@ -49,7 +49,10 @@
 pub mod batch;
 pub mod config;
 pub mod connectivity;
+pub mod courses;
 pub mod error;
+#[cfg(feature = "eval")]
+pub mod eval;
 pub mod export;
 pub mod expr;
 pub mod generate;

@@ -1,6 +1,10 @@
 //! The `terraingen` command-line tool: generate a terrain in any export format (or several at
 //! once), batches of terrains, previews, the tile library listing and the default config.
 
+mod course;
+#[cfg(feature = "eval")]
+mod eval;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -41,6 +45,11 @@ enum Command {
     Config,
     /// Generate many terrains in parallel into a folder, with a resumable manifest.
     Batch(BatchArgs),
+    /// Build a benchmark course (Overhanging, Obstacle, Combined), or the whole grid.
+    Course(course::CourseArgs),
+    /// Run policies on the benchmark courses and write success-rate tables.
+    #[cfg(feature = "eval")]
+    Eval(eval::EvalArgs),
     /// Join the shard manifests of a finished sharded batch into manifest.jsonl.
     Merge {
         /// The batch folder.
@@ -184,6 +193,9 @@ fn main() {
             Ok(())
         }
         Some(Command::Batch(args)) => run_batch(&args),
+        Some(Command::Course(args)) => course::run(&args),
+        #[cfg(feature = "eval")]
+        Some(Command::Eval(args)) => eval::run(&args),
         Some(Command::Merge { dir }) => merge_manifests(&dir)
             .map(|p| {
                 println!("{}", p.display());

@@ -1,0 +1,3 @@
+//! The evaluation harness: runs policies on benchmark courses in a rapier world.
+//!
+//! (Being written.)
