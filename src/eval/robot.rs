@@ -1,0 +1,563 @@
+//! The reduced-order robot: an ANYmal-C-sized trunk that follows the low-level policy's 6D
+//! command, moved through the [`World`] by rapier shape casts.
+//!
+//! Each step of `dt` seconds:
+//! 1. The command is clamped to the limits of [`RobotConfig`]; velocities, yaw rate, roll,
+//!    pitch and the body-height set point track it with a first-order lag (time constants
+//!    `velocity_lag`, `attitude_lag`, `height_lag`) and rate limits (`max_acceleration`,
+//!    `max_tilt_rate`, `max_height_rate`).
+//! 2. The yaw turns unless the turned robot would intersect the world.
+//! 3. The horizontal motion is resolved by shape casts of two boxes against every collider,
+//!    sliding along what they hit (up to three contacts per step): the **trunk** (with its roll
+//!    and pitch) and the **legs**, a box with the trunk's footprint (yaw only) from the step
+//!    clearance above the ground up to the trunk's bottom. The step clearance is
+//!    `step_gain · (body height − step_zero_height)`, so a crouched robot cannot lift its feet
+//!    high and is stopped by lower obstacles. What the legs already overlap at the start of a
+//!    step (the ground they stand on) does not stop them.
+//! 4. The ground height is the mean of five downward rapier ray casts (trunk centre and the
+//!    four corners of its footprint), as in the paper. Fewer than three hits within
+//!    `leg_reach` below the feet, or a drop of the mean by more than `max_drop` in one step,
+//!    is a fall.
+//! 5. The trunk moves vertically towards ground + body-height set point; rising, it is cast
+//!    upwards and stops under an overhang (a trunk contact). Roll and pitch change only if the
+//!    tilted trunk stays clear of the world.
+//!
+//! Trunk contacts and leg blocks are reported per step. What this does not model: leg
+//! kinematics and individual footholds, slipping, dynamics of the trunk (mass, inertia,
+//! momentum), and contacts of the legs with overhangs above the trunk.
+
+use glam::{Quat, Vec2, Vec3};
+use rapier3d::parry::query::ShapeCastOptions;
+use rapier3d::parry::shape::Cuboid;
+use rapier3d::prelude::{ColliderHandle, Pose, QueryFilter};
+use serde::{Deserialize, Serialize};
+
+use super::world::World;
+use crate::error::parse_ron;
+use crate::{Error, Result};
+
+const DEFAULT_RON: &str = include_str!("robot.ron");
+
+/// Parameters of the robot model (defaults in `src/eval/robot.ron`). Lengths in metres,
+/// angles in radians, times in seconds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Trunk box size: length (x), width (y), height (z).
+    pub trunk: (f32, f32, f32),
+    /// Body heights (trunk centre above the ground mean) the legs can hold.
+    pub height_range: (f32, f32),
+    /// Body height at the start of an episode.
+    pub initial_height: f32,
+    /// Step clearance per metre of body height above `step_zero_height`.
+    pub step_gain: f32,
+    /// Body height at which the step clearance is zero.
+    pub step_zero_height: f32,
+    /// Largest |vx| and |vy|, m/s.
+    pub max_speed: (f32, f32),
+    /// Largest |yaw rate|, rad/s.
+    pub max_yaw_rate: f32,
+    /// Largest |roll| and |pitch|, rad.
+    pub max_tilt: (f32, f32),
+    /// Time constant of velocity and yaw-rate tracking, s.
+    pub velocity_lag: f32,
+    /// Time constant of roll and pitch tracking, s.
+    pub attitude_lag: f32,
+    /// Time constant of body-height tracking, s.
+    pub height_lag: f32,
+    /// Largest horizontal acceleration, m/s².
+    pub max_acceleration: f32,
+    /// Largest body-height rate, m/s.
+    pub max_height_rate: f32,
+    /// Largest roll and pitch rate, rad/s.
+    pub max_tilt_rate: f32,
+    /// Largest drop of the ground mean in one step before it counts as a fall, m.
+    pub max_drop: f32,
+    /// How far below the feet the ground samples look, m.
+    pub leg_reach: f32,
+    /// Gap kept to the world when a cast stops the robot, m.
+    pub skin: f32,
+    /// Body height of the built-in `high` policy.
+    pub high_height: f32,
+    /// Body height of the built-in `low` policy.
+    pub low_height: f32,
+    /// Forward speed of the built-in policies, m/s.
+    pub walk_speed: f32,
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        // the embedded defaults are checked by a unit test
+        parse_ron(DEFAULT_RON, "<embedded src/eval/robot.ron>").expect("valid default robot")
+    }
+}
+
+impl RobotConfig {
+    /// Parses a robot config from RON text; errors name `file`, line and column.
+    pub fn from_ron(text: &str, file: &str) -> Result<RobotConfig> {
+        let cfg: RobotConfig = parse_ron(text, file)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<()> {
+        let positive = |field: &str, x: f32| {
+            if x.is_finite() && x > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::config(field, x, "a finite number greater than 0"))
+            }
+        };
+        let (l, w, h) = self.trunk;
+        positive("robot.trunk.length", l)?;
+        positive("robot.trunk.width", w)?;
+        positive("robot.trunk.height", h)?;
+        let (lo, hi) = self.height_range;
+        if !(lo.is_finite() && hi.is_finite() && lo > h * 0.5 && lo <= hi) {
+            return Err(Error::config(
+                "robot.height_range",
+                format!("({lo}, {hi})"),
+                "(low, high) with half the trunk height < low <= high",
+            ));
+        }
+        for (field, x) in [
+            ("robot.initial_height", self.initial_height),
+            ("robot.high_height", self.high_height),
+            ("robot.low_height", self.low_height),
+        ] {
+            if !(lo..=hi).contains(&x) {
+                return Err(Error::config(
+                    field,
+                    x,
+                    &format!("a body height within height_range [{lo}, {hi}]"),
+                ));
+            }
+        }
+        for (field, x) in [
+            ("robot.step_gain", self.step_gain),
+            ("robot.max_speed.x", self.max_speed.0),
+            ("robot.max_speed.y", self.max_speed.1),
+            ("robot.max_yaw_rate", self.max_yaw_rate),
+            ("robot.max_tilt.roll", self.max_tilt.0),
+            ("robot.max_tilt.pitch", self.max_tilt.1),
+            ("robot.velocity_lag", self.velocity_lag),
+            ("robot.attitude_lag", self.attitude_lag),
+            ("robot.height_lag", self.height_lag),
+            ("robot.max_acceleration", self.max_acceleration),
+            ("robot.max_height_rate", self.max_height_rate),
+            ("robot.max_tilt_rate", self.max_tilt_rate),
+            ("robot.max_drop", self.max_drop),
+            ("robot.leg_reach", self.leg_reach),
+            ("robot.skin", self.skin),
+            ("robot.walk_speed", self.walk_speed),
+        ] {
+            positive(field, x)?;
+        }
+        if !self.step_zero_height.is_finite() {
+            return Err(Error::config(
+                "robot.step_zero_height",
+                self.step_zero_height,
+                "a finite number",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Half extents of the trunk box.
+    pub fn half_extents(&self) -> Vec3 {
+        Vec3::new(self.trunk.0, self.trunk.1, self.trunk.2) * 0.5
+    }
+
+    /// How high the feet can lift at body height `h`: `step_gain · (h − step_zero_height)`,
+    /// at least 0.
+    pub fn step_clearance(&self, h: f32) -> f32 {
+        (self.step_gain * (h - self.step_zero_height)).max(0.0)
+    }
+
+    /// The lowest body height whose step clearance is `rise`.
+    pub fn height_for_step(&self, rise: f32) -> f32 {
+        self.step_zero_height + rise.max(0.0) / self.step_gain
+    }
+
+    /// The five ground-sample points (trunk centre, then the footprint corners) in the
+    /// yaw-aligned frame, z = 0.
+    pub fn ground_sample_offsets(&self) -> [Vec2; 5] {
+        let (hx, hy) = (self.trunk.0 * 0.5, self.trunk.1 * 0.5);
+        [
+            Vec2::ZERO,
+            Vec2::new(hx, hy),
+            Vec2::new(hx, -hy),
+            Vec2::new(-hx, hy),
+            Vec2::new(-hx, -hy),
+        ]
+    }
+}
+
+/// The low-level command: what the high-level policy asks the robot to do.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Command {
+    /// Forward velocity in the yaw-aligned frame, m/s.
+    pub vx: f32,
+    /// Leftward velocity in the yaw-aligned frame, m/s.
+    pub vy: f32,
+    /// Yaw rate, rad/s, counter-clockwise seen from above.
+    pub yaw_rate: f32,
+    /// Trunk roll, rad (positive: right side down).
+    pub roll: f32,
+    /// Trunk pitch, rad (positive: nose down).
+    pub pitch: f32,
+    /// Body height: trunk centre above the mean of the five ground samples, m.
+    pub height: f32,
+}
+
+impl Command {
+    /// The six numbers in contract order (vx, vy, yaw rate, roll, pitch, body height).
+    pub fn to_array(self) -> [f32; 6] {
+        [
+            self.vx,
+            self.vy,
+            self.yaw_rate,
+            self.roll,
+            self.pitch,
+            self.height,
+        ]
+    }
+
+    /// A command from six numbers in contract order.
+    pub fn from_array(a: [f32; 6]) -> Command {
+        Command {
+            vx: a[0],
+            vy: a[1],
+            yaw_rate: a[2],
+            roll: a[3],
+            pitch: a[4],
+            height: a[5],
+        }
+    }
+
+    /// The command within the robot's limits (non-finite numbers become 0, or the lowest
+    /// body height).
+    pub fn clamped(self, cfg: &RobotConfig) -> Command {
+        let c = |x: f32, m: f32| if x.is_finite() { x.clamp(-m, m) } else { 0.0 };
+        let (lo, hi) = cfg.height_range;
+        Command {
+            vx: c(self.vx, cfg.max_speed.0),
+            vy: c(self.vy, cfg.max_speed.1),
+            yaw_rate: c(self.yaw_rate, cfg.max_yaw_rate),
+            roll: c(self.roll, cfg.max_tilt.0),
+            pitch: c(self.pitch, cfg.max_tilt.1),
+            height: if self.height.is_finite() {
+                self.height.clamp(lo, hi)
+            } else {
+                lo
+            },
+        }
+    }
+}
+
+/// Where the robot is and how it moves.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobotState {
+    /// Trunk centre, world frame.
+    pub position: Vec3,
+    /// Heading, rad (0 = +x).
+    pub yaw: f32,
+    /// Trunk roll, rad.
+    pub roll: f32,
+    /// Trunk pitch, rad.
+    pub pitch: f32,
+    /// Trunk velocity over the last step, world frame, m/s.
+    pub velocity: Vec3,
+    /// Roll, pitch and yaw rates over the last step, rad/s.
+    pub angular_velocity: Vec3,
+    /// Trunk centre above the ground mean, m.
+    pub body_height: f32,
+    /// Mean of the five ground samples, m.
+    pub ground: f32,
+    /// Tracked velocity set point in the yaw-aligned frame (after lag and limits), m/s.
+    pub planar_velocity: Vec2,
+    /// Tracked yaw rate set point, rad/s.
+    pub yaw_rate: f32,
+    /// Tracked body-height set point, m.
+    pub height_setpoint: f32,
+    /// The last command, as clamped.
+    pub command: Command,
+    /// Time since the episode started, s.
+    pub time: f32,
+}
+
+impl RobotState {
+    /// Heading rotation (yaw about +z only).
+    pub fn heading(&self) -> Quat {
+        Quat::from_rotation_z(self.yaw)
+    }
+
+    /// Trunk orientation: yaw · pitch · roll.
+    pub fn orientation(&self) -> Quat {
+        attitude(self.yaw, self.roll, self.pitch)
+    }
+
+    /// A world point in the yaw-aligned frame at the trunk centre (x forward, y left, z up).
+    pub fn to_yaw_frame(&self, p: Vec3) -> Vec3 {
+        self.heading().inverse() * (p - self.position)
+    }
+
+    /// A point of the yaw-aligned frame in the world.
+    pub fn from_yaw_frame(&self, p: Vec3) -> Vec3 {
+        self.position + self.heading() * p
+    }
+}
+
+fn attitude(yaw: f32, roll: f32, pitch: f32) -> Quat {
+    Quat::from_rotation_z(yaw) * Quat::from_rotation_y(pitch) * Quat::from_rotation_x(roll)
+}
+
+/// What happened during one step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct StepEvents {
+    /// The trunk touched the world (horizontally, rising into an overhang, or tilting).
+    pub trunk_contact: bool,
+    /// The legs were stopped by something higher than the step clearance.
+    pub legs_blocked: bool,
+    /// The robot fell (no ground under it, or a drop larger than `max_drop`).
+    pub fell: bool,
+}
+
+/// The robot in a world.
+#[derive(Debug, Clone)]
+pub struct Robot<'c> {
+    cfg: &'c RobotConfig,
+    /// Current state.
+    pub state: RobotState,
+}
+
+impl<'c> Robot<'c> {
+    /// Puts the robot at `start` (x, y) heading `yaw`, standing at `initial_height` on the
+    /// ground there. Errors if there is no ground under it.
+    pub fn spawn(cfg: &'c RobotConfig, world: &World, start: Vec2, yaw: f32) -> Result<Robot<'c>> {
+        let top = world.terrain().bounds().max.z + 1.0;
+        let mut state = RobotState {
+            position: start.extend(top),
+            yaw,
+            roll: 0.0,
+            pitch: 0.0,
+            velocity: Vec3::ZERO,
+            angular_velocity: Vec3::ZERO,
+            body_height: cfg.initial_height,
+            ground: 0.0,
+            planar_velocity: Vec2::ZERO,
+            yaw_rate: 0.0,
+            height_setpoint: cfg.initial_height,
+            command: Command {
+                height: cfg.initial_height,
+                ..Command::default()
+            },
+            time: 0.0,
+        };
+        let reach = top - world.terrain().bottom + 1.0;
+        let ground = ground_mean(cfg, world, state.position, yaw, reach).ok_or_else(|| {
+            Error::config(
+                "start",
+                format!("({}, {})", start.x, start.y),
+                "a start point with ground under the whole robot",
+            )
+        })?;
+        state.ground = ground;
+        state.position.z = ground + cfg.initial_height;
+        Ok(Robot { cfg, state })
+    }
+
+    /// The robot's parameters.
+    pub fn config(&self) -> &RobotConfig {
+        self.cfg
+    }
+
+    /// Advances the robot by `dt` seconds following `command`.
+    pub fn step(&mut self, world: &World, command: Command, dt: f32) -> StepEvents {
+        let cfg = self.cfg;
+        let cmd = command.clamped(cfg);
+        let mut ev = StepEvents::default();
+        let old = self.state.clone();
+        let s = &mut self.state;
+        s.command = cmd;
+        s.time += dt;
+
+        // 1. set points with first-order lag and rate limits
+        let lag = |x: f32, target: f32, tau: f32, max_rate: f32| {
+            let step = (target - x) * (dt / tau).min(1.0);
+            x + step.clamp(-max_rate * dt, max_rate * dt)
+        };
+        let v_target = Vec2::new(cmd.vx, cmd.vy);
+        let dv = (v_target - s.planar_velocity) * (dt / cfg.velocity_lag).min(1.0);
+        s.planar_velocity += dv.clamp_length_max(cfg.max_acceleration * dt);
+        s.yaw_rate = lag(s.yaw_rate, cmd.yaw_rate, cfg.velocity_lag, f32::INFINITY);
+        s.height_setpoint = lag(
+            s.height_setpoint,
+            cmd.height,
+            cfg.height_lag,
+            cfg.max_height_rate,
+        );
+        let roll = lag(s.roll, cmd.roll, cfg.attitude_lag, cfg.max_tilt_rate);
+        let pitch = lag(s.pitch, cmd.pitch, cfg.attitude_lag, cfg.max_tilt_rate);
+
+        let half = cfg.half_extents();
+        let trunk = Cuboid::new(half);
+        let queries = world.queries(QueryFilter::new());
+        let touching = |p: Vec3, yaw: f32, roll: f32, pitch: f32| {
+            let pose = Pose::from_parts(p, attitude(yaw, roll, pitch));
+            queries.intersect_shape(pose, &trunk).next().is_some()
+        };
+
+        // 2. yaw, if the turned trunk stays clear
+        let yaw = s.yaw + s.yaw_rate * dt;
+        if s.yaw_rate != 0.0 {
+            if touching(s.position, yaw, s.roll, s.pitch) {
+                ev.trunk_contact = true;
+            } else {
+                s.yaw = yaw;
+            }
+        }
+
+        // 3. horizontal motion by shape casts, sliding
+        let motion = (Quat::from_rotation_z(s.yaw) * s.planar_velocity.extend(0.0)) * dt;
+        let legs = legs(cfg, s.position, s.yaw, s.ground);
+        let standing_on: Vec<ColliderHandle> = legs
+            .as_ref()
+            .map(|(pose, shape)| {
+                queries
+                    .intersect_shape(*pose, shape)
+                    .map(|(h, _)| h)
+                    .collect()
+            })
+            .unwrap_or_default();
+        let not_under =
+            |h: ColliderHandle, _: &rapier3d::prelude::Collider| !standing_on.contains(&h);
+        let leg_queries = world.queries(QueryFilter::new().predicate(&not_under));
+        let options = ShapeCastOptions {
+            max_time_of_impact: 1.0,
+            target_distance: cfg.skin,
+            stop_at_penetration: false,
+            compute_impact_geometry_on_penetration: true,
+        };
+        let trunk_pose = Pose::from_parts(Vec3::ZERO, s.orientation());
+        let mut applied = Vec3::ZERO;
+        let mut remaining = motion;
+        for _ in 0..3 {
+            if remaining.length_squared() < 1e-12 {
+                break;
+            }
+            let at = s.position + applied;
+            let mut hit: Option<(f32, Vec3, bool)> = None;
+            let mut pose = trunk_pose;
+            pose.translation = at;
+            if let Some((_, h)) = queries.cast_shape(&pose, remaining, &trunk, options) {
+                hit = Some((h.time_of_impact, h.normal1, true));
+            }
+            if let Some((lp, shape)) = &legs {
+                let mut lp = *lp;
+                lp.translation += applied;
+                if let Some((_, h)) = leg_queries.cast_shape(&lp, remaining, shape, options) {
+                    if hit.is_none_or(|(t, _, _)| h.time_of_impact < t) {
+                        hit = Some((h.time_of_impact, h.normal1, false));
+                    }
+                }
+            }
+            let Some((t, normal, by_trunk)) = hit else {
+                applied += remaining;
+                break;
+            };
+            if by_trunk {
+                ev.trunk_contact = true;
+            } else {
+                ev.legs_blocked = true;
+            }
+            let t = t.clamp(0.0, 1.0);
+            applied += remaining * t;
+            remaining *= 1.0 - t;
+            let n = Vec3::new(normal.x, normal.y, 0.0).normalize_or_zero();
+            if n == Vec3::ZERO {
+                break;
+            }
+            let into = remaining.dot(n);
+            if into < 0.0 {
+                remaining -= n * into;
+            }
+        }
+        s.position += Vec3::new(applied.x, applied.y, 0.0);
+
+        // 4. ground under the new position
+        let from = s.position.z - half.z;
+        let reach = (from - s.ground).max(0.0) + cfg.leg_reach;
+        let probe = Vec3::new(s.position.x, s.position.y, from);
+        let ground = ground_mean(cfg, world, probe, s.yaw, reach);
+        let Some(ground) = ground else {
+            ev.fell = true;
+            return ev;
+        };
+        if old.ground - ground > cfg.max_drop {
+            ev.fell = true;
+        }
+        s.ground = ground;
+
+        // 5. vertical: towards ground + set point, stopped by overhangs when rising
+        let target = ground + s.height_setpoint;
+        let dz = target - s.position.z;
+        if dz > 0.0 {
+            let mut pose = trunk_pose;
+            pose.translation = s.position;
+            let up = Vec3::new(0.0, 0.0, dz);
+            match queries.cast_shape(&pose, up, &trunk, options) {
+                Some((_, h)) => {
+                    ev.trunk_contact = true;
+                    s.position.z += dz * h.time_of_impact.clamp(0.0, 1.0);
+                }
+                None => s.position.z = target,
+            }
+        } else {
+            s.position.z = target;
+        }
+        s.body_height = s.position.z - ground;
+        if (roll, pitch) != (s.roll, s.pitch) {
+            if touching(s.position, s.yaw, roll, pitch) {
+                ev.trunk_contact = true;
+            } else {
+                s.roll = roll;
+                s.pitch = pitch;
+            }
+        }
+        s.velocity = (s.position - old.position) / dt;
+        s.angular_velocity =
+            Vec3::new(s.roll - old.roll, s.pitch - old.pitch, s.yaw - old.yaw) / dt;
+        ev
+    }
+}
+
+/// Mean of the five ground samples under a robot at `p` (rays from `p.z` down `reach`
+/// metres); `None` if fewer than three find ground.
+fn ground_mean(cfg: &RobotConfig, world: &World, p: Vec3, yaw: f32, reach: f32) -> Option<f32> {
+    let rot = Quat::from_rotation_z(yaw);
+    let mut sum = 0.0;
+    let mut n = 0;
+    for o in cfg.ground_sample_offsets() {
+        if let Some(z) = world.ground_below(p + rot * o.extend(0.0), reach) {
+            sum += z;
+            n += 1;
+        }
+    }
+    (n >= 3).then(|| sum / n as f32)
+}
+
+/// The leg box under a trunk centred at `p` over ground `ground`: pose and shape, or `None`
+/// when the legs are no longer than the step clearance.
+fn legs(cfg: &RobotConfig, p: Vec3, yaw: f32, ground: f32) -> Option<(Pose, Cuboid)> {
+    let half = cfg.half_extents();
+    let bottom = ground + cfg.step_clearance(p.z - ground);
+    let hz = (p.z - half.z - bottom) * 0.5;
+    (hz > 1e-3).then(|| {
+        (
+            Pose::from_parts(p.truncate().extend(bottom + hz), Quat::from_rotation_z(yaw)),
+            Cuboid::new(Vec3::new(half.x, half.y, hz)),
+        )
+    })
+}
