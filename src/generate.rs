@@ -27,7 +27,7 @@ pub struct Generator<'a> {
 }
 
 /// The spawn cell of a grid `height` tiles tall: the middle of the west (x = 0) column.
-fn spawn_cell(height: usize) -> (usize, usize) {
+pub(crate) fn spawn_cell(height: usize) -> (usize, usize) {
     (0, height / 2)
 }
 
