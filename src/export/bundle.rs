@@ -421,6 +421,21 @@ impl<'a> Exporter<'a> {
         dir: &Path,
         stem: &str,
     ) -> Result<Vec<WrittenFile>> {
+        let mut staging = Staging::default();
+        let files = self.stage(artifacts, dir, stem, &mut staging)?;
+        staging.commit()?;
+        Ok(files)
+    }
+
+    /// [`Exporter::write`] without moving the files into place: they join `staging`, whose
+    /// [`Staging::commit`] does that (so several terrains can be written all or nothing).
+    pub fn stage(
+        &self,
+        artifacts: &[Artifact],
+        dir: &Path,
+        stem: &str,
+        staging: &mut Staging,
+    ) -> Result<Vec<WrittenFile>> {
         let mut want: Vec<Artifact> = artifacts.to_vec();
         self.options.validate(&want, self.config)?;
         if want.contains(&Artifact::Urdf) {
@@ -439,11 +454,10 @@ impl<'a> Exporter<'a> {
                 Ok((a, name, staging, bytes))
             })
             .collect();
-        let mut stagings = Vec::new();
         let mut files = Vec::new();
         for s in staged {
-            let (artifact, path, staging, bytes) = s?;
-            stagings.push(staging);
+            let (artifact, path, one, bytes) = s?;
+            staging.append(one);
             files.push(WrittenFile {
                 artifact,
                 path,
@@ -453,20 +467,15 @@ impl<'a> Exporter<'a> {
         if with_meta {
             let name = Artifact::Meta.file_name(stem);
             let doc = meta::Metadata::new(self, &files)?;
-            let mut staging = Staging::default();
             let bytes = staging.stage(dir.join(&name), |w| {
                 serde_json::to_writer_pretty(&mut *w, &doc)?;
                 w.write_all(b"\n")
             })?;
-            stagings.push(staging);
             files.push(WrittenFile {
                 artifact: Artifact::Meta,
                 path: name,
                 bytes,
             });
-        }
-        for s in stagings {
-            s.commit()?;
         }
         Ok(files)
     }

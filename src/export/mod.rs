@@ -112,6 +112,11 @@ impl Staging {
             })
     }
 
+    /// Takes over `other`'s staged files (they are committed, or removed, with these).
+    pub fn append(&mut self, mut other: Staging) {
+        self.pending.append(&mut other.pending);
+    }
+
     /// Moves every staged file into place.
     pub fn commit(mut self) -> Result<()> {
         for (tmp, path) in std::mem::take(&mut self.pending) {

@@ -12,7 +12,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use terraingen::batch::{merge_manifests, Batch, BatchSpec, Shard};
-use terraingen::export::bundle::{save, Artifact, ExportOptions, Exporter, Format};
+use terraingen::export::bundle::{save, Artifact, ExportOptions, Exporter, Format, WrittenFile};
 use terraingen::export::Staging;
 use terraingen::preview::save_tile_sheets;
 use terraingen::{Config, Generator, TileLibrary};
@@ -78,13 +78,13 @@ struct GenOptions {
     tiles: Option<PathBuf>,
 }
 
-/// How files are written (shared by the single-terrain command and batch).
+/// How files are written (shared by the single-terrain command, batch and course).
 #[derive(Args, Debug)]
-struct ExportArgs {
+pub(crate) struct ExportArgs {
     /// Formats to write into the --out folder, comma-separated: obj, stl, ply, glb, usda,
     /// mjcf, urdf, heightmap, clearance, voxels, preview, meta, or all.
     #[arg(long, value_name = "LIST")]
-    formats: Option<String>,
+    pub(crate) formats: Option<String>,
     /// Heightmap and clearance map cell size, metres.
     #[arg(
         long,
@@ -271,7 +271,7 @@ impl GenOptions {
 }
 
 impl ExportArgs {
-    fn options(&self) -> ExportOptions {
+    pub(crate) fn options(&self) -> ExportOptions {
         ExportOptions {
             resolution: self.resolution,
             voxel_size: self.voxel_size,
@@ -279,7 +279,7 @@ impl ExportArgs {
         }
     }
 
-    fn artifacts(&self, default: &str) -> Result<Vec<Artifact>> {
+    pub(crate) fn artifacts(&self, default: &str) -> Result<Vec<Artifact>> {
         let formats = Format::parse_list(self.formats.as_deref().unwrap_or(default))?;
         Ok(formats
             .iter()
@@ -299,7 +299,7 @@ fn create_dir(dir: &Path) -> Result<()> {
 
 /// Runs `write` after creating `dir` (and any missing parents) if needed; if it fails, the
 /// folders it created are removed again (they are empty: writes are all-or-nothing).
-fn in_new_dir<T>(dir: &Path, write: impl FnOnce() -> Result<T>) -> Result<T> {
+pub(crate) fn in_new_dir<T>(dir: &Path, write: impl FnOnce() -> Result<T>) -> Result<T> {
     let created: Vec<&Path> = dir
         .ancestors()
         .take_while(|d| !d.as_os_str().is_empty() && !d.exists())
@@ -314,35 +314,98 @@ fn in_new_dir<T>(dir: &Path, write: impl FnOnce() -> Result<T>) -> Result<T> {
     result
 }
 
-fn run_generate(args: &GenerateArgs) -> Result<()> {
-    let start = Instant::now();
-    if args.name.trim().is_empty()
-        || args.name.trim() != args.name
-        || args.name.starts_with('.')
-        || args.name.contains(['/', '\\', std::path::MAIN_SEPARATOR])
+/// Fails unless `name` is a plain file name stem (for `--name`).
+pub(crate) fn check_name(name: &str) -> Result<()> {
+    if name.trim().is_empty()
+        || name.trim() != name
+        || name.starts_with('.')
+        || name.contains(['/', '\\', std::path::MAIN_SEPARATOR])
     {
         bail!(
-            "--name `{}` must be a plain file name stem (no folders, not empty, not starting with \
-             a dot), e.g. terrain",
-            args.name
+            "--name `{name}` must be a plain file name stem (no folders, not empty, not starting \
+             with a dot), e.g. terrain"
         );
     }
-    let trailing_slash = args
-        .out
-        .as_os_str()
-        .to_string_lossy()
-        .ends_with(['/', std::path::MAIN_SEPARATOR]);
-    let as_dir = args.export.formats.is_some() || args.out.is_dir() || trailing_slash;
-    if !as_dir {
-        // fail on an unknown extension before doing any work
-        Artifact::from_path(&args.out)?;
-    } else if !trailing_slash && args.out.extension().is_some() && !args.out.is_dir() {
-        bail!(
-            "--formats writes several files into a folder, but --out {} looks like a file; \
-             give a folder such as out/",
-            args.out.display()
-        );
+    Ok(())
+}
+
+/// Where `--out` puts one terrain's files: one file whose format follows its extension, or a
+/// folder (with `--formats`, a trailing slash, or an existing folder).
+pub(crate) struct Output {
+    /// The `--out` path.
+    pub(crate) path: PathBuf,
+    /// Whether it is a folder.
+    pub(crate) as_dir: bool,
+}
+
+impl Output {
+    /// Checks `--out` before any work is done (`formats`: whether `--formats` was given).
+    pub(crate) fn new(path: &Path, formats: bool) -> Result<Output> {
+        let trailing_slash = path
+            .as_os_str()
+            .to_string_lossy()
+            .ends_with(['/', std::path::MAIN_SEPARATOR]);
+        let as_dir = formats || path.is_dir() || trailing_slash;
+        if !as_dir {
+            // fail on an unknown extension before doing any work
+            Artifact::from_path(path)?;
+        } else if !trailing_slash && path.extension().is_some() && !path.is_dir() {
+            bail!(
+                "--formats writes several files into a folder, but --out {} looks like a file; \
+                 give a folder such as out/",
+                path.display()
+            );
+        }
+        Ok(Output {
+            path: path.to_path_buf(),
+            as_dir,
+        })
     }
+
+    /// The folder the files go into.
+    pub(crate) fn dir(&self) -> &Path {
+        if self.as_dir {
+            &self.path
+        } else {
+            self.path.parent().unwrap_or(Path::new(""))
+        }
+    }
+
+    /// Writes `artifacts` named after `name` into the folder, or the one file, creating the
+    /// folder if needed (and removing it again if writing fails).
+    pub(crate) fn write(
+        &self,
+        exporter: &Exporter,
+        artifacts: &[Artifact],
+        name: &str,
+    ) -> Result<Vec<WrittenFile>> {
+        in_new_dir(self.dir(), || {
+            Ok(if self.as_dir {
+                exporter.write(artifacts, &self.path, name)?
+            } else {
+                save(exporter, &self.path)?
+            })
+        })
+    }
+
+    /// Prints every file written, with its size.
+    pub(crate) fn print(&self, files: &[WrittenFile]) {
+        print_files(self.dir(), files);
+    }
+}
+
+/// Prints `files`, written into `dir`, one a line with its size.
+pub(crate) fn print_files(dir: &Path, files: &[WrittenFile]) {
+    for f in files {
+        println!("  {} ({} bytes)", dir.join(&f.path).display(), f.bytes);
+    }
+}
+
+fn run_generate(args: &GenerateArgs) -> Result<()> {
+    let start = Instant::now();
+    check_name(&args.name)?;
+    let output = Output::new(&args.out, args.export.formats.is_some())?;
+    let as_dir = output.as_dir;
     let artifacts = args.export.artifacts("all")?;
     if let Some(p) = &args.preview {
         if p.extension().map(|e| e.to_string_lossy().to_lowercase()) != Some("png".into()) {
@@ -384,11 +447,6 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
     let generator = Generator::new(&library, &config)?;
     let terrain = generator.generate(args.seed)?;
     let exporter = Exporter::new(&terrain, &config, args.export.options())?;
-    let target = if as_dir {
-        args.out.as_path()
-    } else {
-        args.out.parent().unwrap_or(Path::new(""))
-    };
     // the preview is staged first and moved into place only once every other file is written
     let preview_dir = args
         .preview
@@ -399,13 +457,7 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
         if let Some(p) = &args.preview {
             staged.stage(p, |w| exporter.write_one(Artifact::Preview, &args.name, w))?;
         }
-        let files = in_new_dir(target, || {
-            Ok(if as_dir {
-                exporter.write(&artifacts, &args.out, &args.name)?
-            } else {
-                save(&exporter, &args.out)?
-            })
-        })?;
+        let files = output.write(&exporter, &artifacts, &args.name)?;
         staged.commit()?;
         Ok(files)
     })?;
@@ -426,11 +478,6 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
             config.sites.standing_clearance
         );
     }
-    let base = if as_dir {
-        args.out.clone()
-    } else {
-        args.out.parent().map(Path::to_path_buf).unwrap_or_default()
-    };
     println!(
         "grid {}x{}, {} distinct tiles, {} overhangs, {} triangles, {:.2} s",
         terrain.grid.width,
@@ -440,9 +487,7 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
         exporter.mesh().triangle_count(),
         start.elapsed().as_secs_f64()
     );
-    for f in &files {
-        println!("  {} ({} bytes)", base.join(&f.path).display(), f.bytes);
-    }
+    output.print(&files);
     if let Some(p) = &args.preview {
         println!("  {} (preview)", p.display());
     }
