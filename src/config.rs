@@ -219,12 +219,7 @@ impl Config {
 
     /// Reads and parses a RON config file.
     pub fn load(path: impl AsRef<std::path::Path>) -> Result<Config> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|cause| Error::Read {
-            path: path.to_path_buf(),
-            cause,
-        })?;
-        Config::from_ron(&text, &path.display().to_string())
+        crate::error::load_file(path.as_ref(), Config::from_ron)
     }
 
     /// The config as pretty RON with a short header comment (what `terraingen config`

@@ -83,6 +83,26 @@ fn parse_named<T: Copy>(s: &str, all: &[T], name: fn(T) -> &'static str, what: &
         })
 }
 
+/// Implements `Display` (the name) and `FromStr` (any of `ALL` by name, ignoring case) for
+/// an enum with `ALL` and `name()`; `$what` names it in errors.
+macro_rules! named {
+    ($t:ident, $what:literal) => {
+        impl fmt::Display for $t {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl FromStr for $t {
+            type Err = Error;
+
+            fn from_str(s: &str) -> Result<Self> {
+                parse_named(s, &$t::ALL, $t::name, $what)
+            }
+        }
+    };
+}
+
 /// Which benchmark course (see the module docs for what its value means).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -113,19 +133,7 @@ impl CourseKind {
     }
 }
 
-impl fmt::Display for CourseKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for CourseKind {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        parse_named(s, &CourseKind::ALL, CourseKind::name, "course kind")
-    }
-}
+named!(CourseKind, "course kind");
 
 /// The ground around the feature.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -151,19 +159,7 @@ impl Background {
     }
 }
 
-impl fmt::Display for Background {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Background {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        parse_named(s, &Background::ALL, Background::name, "background")
-    }
-}
+named!(Background, "background");
 
 /// A sweep of values `(first, last, step)`: `first, first + step, ...` up to `last`.
 pub type Sweep = (f64, f64, f64);
@@ -248,12 +244,7 @@ impl CourseParams {
 
     /// Reads and parses a RON course params file.
     pub fn load(path: impl AsRef<std::path::Path>) -> Result<CourseParams> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|cause| Error::Read {
-            path: path.to_path_buf(),
-            cause,
-        })?;
-        CourseParams::from_ron(&text, &path.display().to_string())
+        crate::error::load_file(path.as_ref(), CourseParams::from_ron)
     }
 
     /// The params as pretty RON; [`CourseParams::from_ron`] reads them back unchanged.

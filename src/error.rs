@@ -108,6 +108,18 @@ pub(crate) fn parse_ron<T: serde::de::DeserializeOwned>(text: &str, file: &str) 
         .map_err(|e| Error::ron(file, e))
 }
 
+/// Reads the text file `path` and parses it with `parse(text, file name for errors)`.
+pub(crate) fn load_file<T>(
+    path: &std::path::Path,
+    parse: impl FnOnce(&str, &str) -> Result<T>,
+) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|cause| Error::Read {
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    parse(&text, &path.display().to_string())
+}
+
 impl Error {
     /// Converts a ron parse error into [`Error::Ron`] naming `file`.
     fn ron(file: &str, e: ron::error::SpannedError) -> Error {

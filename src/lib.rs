@@ -10,9 +10,9 @@
 //! [`wfc`] (solved grid) → [`terrain`] (ground [`solid`]s) → [`overhangs`] → derived products
 //! ([`mesh`], [`maps`]: heightmap, clearance and voxels; [`sites`]: spawn and goal points) →
 //! [`export`] (OBJ, STL, PLY, GLB, USDA, MJCF, URDF, `.npy`, PNG, metadata JSON) and
-//! [`preview`] pictures; [`levels`] grades a config by difficulty and [`batch`] runs many
-//! terrains. A [`Terrain`] is a list of closed, non-overlapping solids; meshes, maps and every
-//! file format are derived from them.
+//! [`preview`] pictures; [`levels`] grades a config by difficulty, [`batch`] runs many
+//! terrains and [`courses`] builds the paper's benchmark courses. A [`Terrain`] is a list of
+//! closed, non-overlapping solids; meshes, maps and every file format are derived from them.
 //!
 //! ```
 //! use terraingen::{generate, Config, TileLibrary};

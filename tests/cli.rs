@@ -1,24 +1,11 @@
 //! The `terraingen` binary: the main job, determinism across runs and thread counts, the
 //! `tiles` and `config` subcommands, and clear failures without partial output on bad input.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_terraingen"))
-}
-
-fn run(args: &[&str], dir: &Path) -> Output {
-    bin()
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("terraingen runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{bin, run, stderr};
 
 #[test]
 fn main_job_writes_an_obj_and_a_summary() {

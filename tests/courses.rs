@@ -1,10 +1,13 @@
 //! Benchmark courses: the feature is where its parameters say (checked through the elevation
 //! map), sweeps, rough backgrounds, every export format, and the `course` command.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::OnceLock;
 
+use common::stderr;
 use glam::Vec2;
 use terraingen::courses::{
     self, Background, Course, CourseBuilder, CourseKind, CourseParams, CourseSpec, Manifest,
@@ -301,17 +304,9 @@ fn every_export_format_writes_a_course() {
 
 // ---- the command line ----
 
+/// Runs `terraingen course` with `args` in `dir`.
 fn run(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_terraingen"))
-        .arg("course")
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("terraingen runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    common::run(&[&["course"], args].concat(), dir)
 }
 
 #[test]
