@@ -65,6 +65,9 @@ pub const FLAT_MARGIN: f64 = 0.5;
 /// Format identifier of the course manifest ([`Manifest`]).
 pub const SCHEMA: &str = "terraingen.courses/1";
 
+/// The largest course value (obstacle height or clearance), metres.
+pub const MAX_VALUE: f64 = 5.0;
+
 /// Most values one sweep may have.
 pub const MAX_SWEEP: usize = 1000;
 
@@ -393,10 +396,11 @@ impl CourseParams {
         Ok(())
     }
 
-    /// Checks that `value` is one a course of `kind` accepts: within the kind's sweep range.
+    /// Checks that `value` is one a course of `kind` accepts: a finite height greater than 0
+    /// and at most [`MAX_VALUE`] metres (the sweeps only set which values `--all` and `eval`
+    /// visit; any value in this range builds).
     pub fn check_value(&self, kind: CourseKind, value: f64) -> Result<()> {
-        let ((first, last, _), field) = self.sweep_of(kind);
-        if value.is_finite() && value >= first - 1e-9 && value <= last + 1e-9 {
+        if value.is_finite() && value > 0.0 && value <= MAX_VALUE {
             return Ok(());
         }
         let what = match kind {
@@ -410,10 +414,7 @@ impl CourseParams {
         Err(Error::config(
             &format!("{kind} value"),
             value,
-            &format!(
-                "{what} from {first} to {last} m (the course params' {field} sweep; widen it to \
-                 go further)"
-            ),
+            &format!("{what} in metres, greater than 0 and at most {MAX_VALUE}"),
         ))
     }
 
@@ -767,11 +768,14 @@ mod tests {
         let e = CourseParams::from_ron("(combined_obstacle_depth: 6.0)", "p.ron").unwrap_err();
         assert!(e.to_string().contains("combined_obstacle_depth"), "{e}");
         assert!(p.check_value(CourseKind::Overhanging, 0.3).is_ok());
+        assert!(p.check_value(CourseKind::Obstacle, 0.02).is_ok());
+        assert!(p.check_value(CourseKind::Combined, 0.9).is_ok());
         let e = p
-            .check_value(CourseKind::Combined, 0.9)
+            .check_value(CourseKind::Combined, 9.0)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("0.9") && e.contains("0.3 to 0.8"), "{e}");
+        assert!(e.contains("9") && e.contains("at most 5"), "{e}");
+        assert!(p.check_value(CourseKind::Obstacle, -0.1).is_err());
         assert!(p.check_value(CourseKind::Obstacle, f64::NAN).is_err());
     }
 }

@@ -261,7 +261,7 @@ fn bad_specs_and_params_are_refused() {
     for (kind, value) in [
         (CourseKind::Overhanging, -1.0),
         (CourseKind::Obstacle, f64::NAN),
-        (CourseKind::Combined, 0.9),
+        (CourseKind::Combined, 9.0),
         (CourseKind::Obstacle, 0.0),
     ] {
         let e = builder()
@@ -405,7 +405,7 @@ fn cli_refuses_bad_input_without_output() {
     for (args, says) in [
         (&["--kind", "overhanging", "--value", "-1"][..], "-1"),
         (&["--kind", "overhanging", "--value", "nan"][..], "NaN"),
-        (&["--kind", "combined", "--value", "0.95"][..], "0.95"),
+        (&["--kind", "combined", "--value", "9.5"][..], "9.5"),
         (&["--kind", "bogus", "--value", "0.3"][..], "bogus"),
         (&["--value", "0.3"][..], "--kind"),
         (&["--kind", "obstacle"][..], "--value"),
@@ -420,10 +420,10 @@ fn cli_refuses_bad_input_without_output() {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{a:?}");
     }
     let e = stderr(&run(
-        &["--kind", "combined", "--value", "0.95", "--out", "x.obj"],
+        &["--kind", "combined", "--value", "9.5", "--out", "x.obj"],
         dir.path(),
     ));
-    assert!(e.contains("0.3 to 0.8"), "{e}");
+    assert!(e.contains("at most 5"), "{e}");
     // --all into a fresh folder with a bad value in the params leaves nothing
     std::fs::write(
         dir.path().join("p.ron"),
