@@ -53,7 +53,7 @@ pub const MAX_MAP_SIDE: u32 = 8192;
 pub const MAX_MARGIN: u32 = 256;
 
 /// Text colour.
-const INK: [f32; 3] = [34.0, 34.0, 38.0];
+pub(crate) const INK: [f32; 3] = [34.0, 34.0, 38.0];
 /// Opacity of the clearance tint over the ground.
 const OVERHANG_ALPHA: f32 = 0.6;
 /// Vertical exaggeration of the hillshade.
@@ -98,12 +98,12 @@ impl Default for PreviewOptions {
 // ---------------------------------------------------------------------------------------------
 // Colours
 
-type Colour = [f32; 3];
+pub(crate) type Colour = [f32; 3];
 
 /// A colour ramp over t ∈ [0, 1].
 type RampFn<'a> = &'a dyn Fn(f32) -> Colour;
 
-fn lerp(a: Colour, b: Colour, s: f32) -> Colour {
+pub(crate) fn lerp(a: Colour, b: Colour, s: f32) -> Colour {
     [
         a[0] + (b[0] - a[0]) * s,
         a[1] + (b[1] - a[1]) * s,
@@ -121,7 +121,7 @@ fn to_rgb(c: Colour) -> [u8; 3] {
 }
 
 /// Piecewise-linear colour ramp through `stops` (positions ascending in [0, 1]).
-fn ramp(stops: &[(f32, Colour)], t: f32) -> Colour {
+pub(crate) fn ramp(stops: &[(f32, Colour)], t: f32) -> Colour {
     let t = if t.is_finite() {
         t.clamp(0.0, 1.0)
     } else {
@@ -222,7 +222,7 @@ fn put(img: &mut RgbImage, x: i64, y: i64, c: Colour) {
     }
 }
 
-fn fill_rect(img: &mut RgbImage, x: i64, y: i64, w: i64, h: i64, c: Colour) {
+pub(crate) fn fill_rect(img: &mut RgbImage, x: i64, y: i64, w: i64, h: i64, c: Colour) {
     let (x0, y0) = (x.max(0), y.max(0));
     let (x1, y1) = (
         (x + w).min(img.width() as i64),
@@ -237,7 +237,7 @@ fn fill_rect(img: &mut RgbImage, x: i64, y: i64, w: i64, h: i64, c: Colour) {
 }
 
 /// Outline of the rectangle `[x, x + w) × [y, y + h)`, `t` pixels thick, drawn inside it.
-fn frame(img: &mut RgbImage, x: i64, y: i64, w: i64, h: i64, t: i64, c: Colour) {
+pub(crate) fn frame(img: &mut RgbImage, x: i64, y: i64, w: i64, h: i64, t: i64, c: Colour) {
     fill_rect(img, x, y, w, t, c);
     fill_rect(img, x, y + h - t, w, t, c);
     fill_rect(img, x, y, t, h, c);
@@ -337,14 +337,14 @@ fn glyph(c: char) -> [u8; 9] {
 }
 
 /// Width of `s` drawn at `scale`, pixels (glyphs 5 wide with 1 column between them).
-fn text_width(s: &str, scale: u32) -> u32 {
+pub(crate) fn text_width(s: &str, scale: u32) -> u32 {
     let n = s.chars().count() as u32;
     (n * 6 * scale).saturating_sub(scale)
 }
 
 /// Draws `s` with its top-left corner at `(x, y)`; glyphs are 7 · `scale` pixels tall above
 /// the baseline, descenders reach 2 · `scale` below it.
-fn draw_text(img: &mut RgbImage, x: i64, y: i64, s: &str, scale: u32, c: Colour) {
+pub(crate) fn draw_text(img: &mut RgbImage, x: i64, y: i64, s: &str, scale: u32, c: Colour) {
     let sc = scale as i64;
     for (k, ch) in s.chars().enumerate() {
         let gx = x + k as i64 * 6 * sc;

@@ -8,10 +8,14 @@
 pub mod episode;
 pub mod observe;
 pub mod policy;
+pub mod report;
 pub mod robot;
+pub mod table;
 pub mod world;
 
+pub use episode::{run_episode, EpisodeConfig, EpisodeResult, Outcome, Trial};
 pub use observe::{Needs, Observation, ObservationConfig, Observer};
 pub use policy::{Policy, PolicySource};
 pub use robot::{Command, Robot, RobotConfig, RobotState};
+pub use table::{evaluate, EvalConfig, Table};
 pub use world::World;

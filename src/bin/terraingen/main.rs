@@ -494,6 +494,30 @@ fn run_generate(args: &GenerateArgs) -> Result<()> {
     Ok(())
 }
 
+/// A rayon pool of `jobs` threads (default: one per core).
+pub(crate) fn thread_pool(jobs: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = jobs {
+        if j == 0 {
+            bail!("--jobs 0: give at least 1 thread");
+        }
+        pool = pool.num_threads(j);
+    }
+    pool.build().context("cannot start the worker threads")
+}
+
+/// A progress bar over `total` items called `unit`, with rate, elapsed time and ETA.
+pub(crate) fn progress_bar(total: usize, unit: &str) -> Result<ProgressBar> {
+    let bar = ProgressBar::new(total as u64);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{bar:40}} {{pos}}/{{len}} {unit}  {{per_sec}}  elapsed {{elapsed}}  ETA {{eta}}"
+        ))
+        .context("progress bar template")?,
+    );
+    Ok(bar)
+}
+
 fn run_batch(args: &BatchArgs) -> Result<()> {
     let start = Instant::now();
     let shard = match &args.shard {
@@ -510,24 +534,11 @@ fn run_batch(args: &BatchArgs) -> Result<()> {
         options: args.export.options(),
         config,
     };
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(j) = args.jobs {
-        if j == 0 {
-            bail!("--jobs 0: give at least 1 thread");
-        }
-        pool = pool.num_threads(j);
-    }
-    let pool = pool.build().context("cannot start the worker threads")?;
+    let pool = thread_pool(args.jobs)?;
     let batch = Batch::new(&library, spec, shard, &args.out)?;
     let total = batch.indices().len();
     let done_before = batch.completed()?.len();
-    let bar = ProgressBar::new(total as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} terrains  {per_sec}  elapsed {elapsed}  ETA {eta}",
-        )
-        .context("progress bar template")?,
-    );
+    let bar = progress_bar(total, "terrains")?;
     bar.set_position(done_before as u64);
     bar.reset_eta();
     let entries = pool.install(|| batch.run(|_| bar.inc(1)))?;
