@@ -561,3 +561,163 @@ fn legs(cfg: &RobotConfig, p: Vec3, yaw: f32, ground: f32) -> Option<(Pose, Cubo
         )
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::courses::{self, CourseKind, CourseParams, CourseSpec};
+    use crate::{Terrain, TileLibrary};
+
+    fn course(kind: CourseKind, value: f64) -> (Terrain, Vec2) {
+        let c = courses::build(
+            &TileLibrary::default(),
+            &CourseParams::default(),
+            &CourseSpec::flat(kind, value),
+        )
+        .unwrap();
+        (c.terrain, c.start.truncate())
+    }
+
+    fn walk(world: &World, cfg: &RobotConfig, start: Vec2, cmd: Command, secs: f32) -> Robot<'static> {
+        let cfg: &'static RobotConfig = Box::leak(Box::new(cfg.clone()));
+        let mut r = Robot::spawn(cfg, world, start, 0.0).unwrap();
+        for _ in 0..(secs * 50.0) as usize {
+            r.step(world, cmd, 0.02);
+        }
+        r
+    }
+
+    #[test]
+    fn the_default_config_is_valid_and_round_trips() {
+        let cfg = RobotConfig::default();
+        cfg.validate().unwrap();
+        let text = ron::to_string(&cfg).unwrap();
+        assert_eq!(RobotConfig::from_ron(&text, "r.ron").unwrap(), cfg);
+        let e = RobotConfig::from_ron("(trunk: (0.8, 0.4))", "r.ron").unwrap_err();
+        assert!(e.to_string().contains("r.ron:1"), "{e}");
+        let bad = RobotConfig {
+            low_height: 0.9,
+            ..cfg
+        };
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains("low_height") && e.contains("0.9"), "{e}");
+    }
+
+    #[test]
+    fn commands_are_clamped_to_the_limits() {
+        let cfg = RobotConfig::default();
+        let c = Command::from_array([5.0, -5.0, f32::NAN, 1.0, -1.0, 2.0]).clamped(&cfg);
+        assert_eq!(c.to_array(), [1.0, -0.5, 0.0, 0.4, -0.4, 0.6]);
+        let c = Command::from_array([0.0; 6]).clamped(&cfg);
+        assert_eq!(c.height, 0.25);
+    }
+
+    #[test]
+    fn on_flat_ground_it_tracks_speed_height_and_yaw_with_lag() {
+        let (terrain, start) = course(CourseKind::Obstacle, 0.05);
+        let world = World::new(&terrain).unwrap();
+        let cfg = RobotConfig::default();
+        let cmd = Command {
+            vx: 0.5,
+            height: 0.40,
+            ..Command::default()
+        };
+        let r = walk(&world, &cfg, start, cmd, 2.0);
+        let s = &r.state;
+        // 0.5 m/s for 2 s, less what the lag and the acceleration limit cost (about 0.1 m)
+        let dx = s.position.x - start.x;
+        assert!((0.85..0.95).contains(&dx), "{dx}");
+        assert!((s.velocity.x - 0.5).abs() < 1e-3, "{:?}", s.velocity);
+        assert!((s.body_height - 0.40).abs() < 2e-3, "{}", s.body_height);
+        assert!(s.ground.abs() < 1e-6, "{}", s.ground);
+        assert_eq!(s.position.y, start.y);
+        // height changes no faster than max_height_rate
+        let mut r = Robot::spawn(&cfg, &world, start, 0.0).unwrap();
+        let mut t = 0.0;
+        while r.state.body_height > 0.33 {
+            r.step(&world, Command { height: 0.32, ..cmd }, 0.02);
+            t += 0.02;
+        }
+        assert!(t >= (0.52 - 0.33) / cfg.max_height_rate - 0.02, "{t}");
+        // turning
+        let turn = Command {
+            yaw_rate: 0.5,
+            height: 0.52,
+            ..Command::default()
+        };
+        let r = walk(&world, &cfg, start, turn, 2.0);
+        assert!((r.state.yaw - 0.5 * 2.0).abs() < 0.1, "{}", r.state.yaw);
+    }
+
+    #[test]
+    fn it_steps_onto_what_its_legs_clear_and_is_stopped_by_what_they_do_not() {
+        let cfg = RobotConfig::default();
+        let high = Command {
+            vx: 0.8,
+            height: cfg.high_height,
+            ..Command::default()
+        };
+        // the 3 m long combined obstacle (0.25 m) with a high overhang: climbs on top
+        let (terrain, start) = course(CourseKind::Combined, 0.8);
+        let world = World::new(&terrain).unwrap();
+        let r = walk(&world, &cfg, start, high, 3.0);
+        assert!((r.state.ground - 0.25).abs() < 1e-4, "{}", r.state.ground);
+        assert!((r.state.position.z - 0.25 - cfg.high_height).abs() < 2e-3);
+        // crouched, the same obstacle stops the legs at its face
+        let low = Command {
+            height: cfg.low_height,
+            ..high
+        };
+        let mut r = Robot::spawn(&cfg, &world, start, 0.0).unwrap();
+        let mut blocked = false;
+        for _ in 0..150 {
+            blocked |= r.step(&world, low, 0.02).legs_blocked;
+        }
+        assert!(blocked);
+        let face = 4.0 - 1.5;
+        let front = r.state.position.x + cfg.half_extents().x;
+        assert!((front - face).abs() < 0.01, "{front}");
+        assert!(r.state.ground.abs() < 1e-6);
+    }
+
+    #[test]
+    fn overhangs_stop_the_trunk_and_hold_it_down() {
+        let cfg = RobotConfig::default();
+        let (terrain, start) = course(CourseKind::Overhanging, 0.5);
+        let world = World::new(&terrain).unwrap();
+        let high = Command {
+            vx: 0.8,
+            height: cfg.high_height,
+            ..Command::default()
+        };
+        let mut r = Robot::spawn(&cfg, &world, start, 0.0).unwrap();
+        let mut contact = false;
+        for _ in 0..250 {
+            contact |= r.step(&world, high, 0.02).trunk_contact;
+        }
+        assert!(contact);
+        let front = r.state.position.x + cfg.half_extents().x;
+        assert!((front - 3.5).abs() < 0.01, "{front}");
+        // crouched it passes under; asking to stand up there presses the trunk to the ceiling
+        let low = Command {
+            height: cfg.low_height,
+            ..high
+        };
+        let mut r = Robot::spawn(&cfg, &world, start, 0.0).unwrap();
+        while r.state.position.x < 4.0 {
+            r.step(&world, low, 0.02);
+        }
+        let mut contact = false;
+        for _ in 0..25 {
+            let stand = Command {
+                vx: 0.0,
+                height: cfg.high_height,
+                ..high
+            };
+            contact |= r.step(&world, stand, 0.02).trunk_contact;
+        }
+        assert!(contact);
+        let top = r.state.position.z + cfg.half_extents().z;
+        assert!((top - 0.5).abs() < 0.01 && top <= 0.5, "{top}");
+    }
+}
