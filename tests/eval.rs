@@ -265,3 +265,66 @@ fn unknown_policies_are_refused_with_the_accepted_names() {
         assert!(e.contains(spec) && e.contains("builtin:high"), "{e}");
     }
 }
+
+mod common;
+
+#[test]
+fn cli_eval_writes_the_reports_and_refuses_bad_input_without_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = common::run(
+        &[
+            "eval",
+            "--policy",
+            "builtin:high",
+            "--policy",
+            "builtin:low",
+            "--courses",
+            "obstacle",
+            "--trials",
+            "2",
+            "--out",
+            "res",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("| 0.25 | 100 % | 0 % |"), "{stdout}");
+    for f in report::FILES {
+        assert!(dir.path().join("res").join(f).is_file(), "{f}");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("res/results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 8 * 2);
+    // the default config prints as RON that loads back
+    let o = common::run(&["eval", "--print-config"], dir.path());
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        EvalConfig::from_ron(&text, "printed").unwrap(),
+        EvalConfig::default()
+    );
+    std::fs::write(dir.path().join("bad.ron"), "(robot: (walk_speed: -1.0))").unwrap();
+    std::fs::write(
+        dir.path().join("bad2.ron"),
+        text.replace("walk_speed: 0.8", "walk_speed: -1.0"),
+    )
+    .unwrap();
+    for (args, says) in [
+        (&["--policy", "builtin:medium"][..], "builtin:medium"),
+        (&["--policy", "missing.onnx"][..], "missing.onnx"),
+        (&["--policy", "builtin:high", "--courses", "stairs"][..], "stairs"),
+        (&["--policy", "builtin:high", "--trials", "0"][..], "--trials"),
+        (&["--policy", "builtin:high", "--config", "bad.ron"][..], "bad.ron"),
+        (&["--policy", "builtin:high", "--config", "bad2.ron"][..], "walk_speed"),
+        (&["--courses", "all"][..], "--policy"),
+    ] {
+        let mut a = vec!["eval"];
+        a.extend(args);
+        a.extend(["--out", "none"]);
+        let o = common::run(&a, dir.path());
+        assert!(!o.status.success(), "{a:?}");
+        let e = common::stderr(&o);
+        assert!(e.contains(says), "{a:?}: {e}");
+        assert!(!dir.path().join("none").exists(), "{a:?}");
+    }
+}

@@ -41,7 +41,7 @@ const DEFAULT_RON: &str = include_str!("robot.ron");
 /// Parameters of the robot model (defaults in `src/eval/robot.ron`). Lengths in metres,
 /// angles in radians, times in seconds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct RobotConfig {
     /// Trunk box size: length (x), width (y), height (z).
     pub trunk: (f32, f32, f32),
