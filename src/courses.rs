@@ -36,7 +36,7 @@
 //! assert_eq!(spec.name(), "combined_0.40");
 //! assert_eq!((course.goal - course.start).x, 6.0);
 //! let clearance = ElevationMap::new(&course.terrain, 0.05)?.clearance();
-//! let under = clearance.sample(glam::Vec2::new(4.0, 1.0)).unwrap();
+//! let under = clearance.sample(glam::Vec2::new(3.5, 1.0)).unwrap();
 //! assert!((under - 0.4).abs() < 1e-5);
 //! # Ok::<(), terraingen::Error>(())
 //! ```
@@ -200,8 +200,8 @@ pub struct CourseParams {
 impl Default for CourseParams {
     fn default() -> Self {
         CourseParams {
-            tile_size: 2.0,
-            grid: (5, 3),
+            tile_size: 1.0,
+            grid: (10, 6),
             distance: 6.0,
             obstacle_depth: 1.0,
             overhang_depth: 1.0,
@@ -758,7 +758,7 @@ mod tests {
     fn params_round_trip_and_reject_bad_values() {
         let p = CourseParams::default();
         assert_eq!(CourseParams::from_ron(&p.to_ron(), "p.ron").unwrap(), p);
-        let e = CourseParams::from_ron("(distance: 9.0)", "p.ron").unwrap_err();
+        let e = CourseParams::from_ron("(distance: 12.0)", "p.ron").unwrap_err();
         assert!(e.to_string().contains("distance"), "{e}");
         let e = CourseParams::from_ron("(overhang_depth: 3.5)", "p.ron").unwrap_err();
         assert!(e.to_string().contains("overhang_depth"), "{e}");

@@ -50,7 +50,12 @@ fn check_course(c: &Course, p: &CourseParams) {
     let v = c.spec.value as f32;
     // start and goal: 6 m apart along +x, on flat ground at z = 0 with nothing overhead
     assert_eq!(c.goal - c.start, glam::Vec3::new(6.0, 0.0, 0.0), "{name}");
-    assert_eq!((c.start.x, c.start.y, c.start.z), (1.0, 3.0, 0.0), "{name}");
+    let (sx, sy) = p.start();
+    assert_eq!(
+        c.start,
+        glam::Vec3::new(sx as f32, sy as f32, 0.0),
+        "{name}"
+    );
     let spawn = c.terrain.spawn;
     assert_eq!((spawn[0] + spawn[1]) * 0.5, c.start.truncate(), "{name}");
     for q in [c.start, c.goal] {
@@ -241,13 +246,36 @@ fn rough_backgrounds_are_deterministic_and_keep_the_feature_exact() {
         assert_eq!(spec.name(), format!("{kind}_0.35_rough11"));
         // start and goal tiles and the feature's columns are flat; something else is not
         let g = &rough.terrain.grid;
+        let s = g.tile_size;
+        let boxes = [flat.feature.obstacle, flat.feature.overhang];
+        let (lo, hi) = boxes
+            .iter()
+            .flatten()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), [a, b]| {
+                (lo.min(a.x), hi.max(b.x))
+            });
+        let columns: Vec<usize> = (0..g.width)
+            .filter(|&x| (x as f32) * s < hi + 0.5 && (x as f32 + 1.0) * s > lo - 0.5)
+            .collect();
+        assert!(!columns.is_empty());
         for y in 0..g.height {
-            for x in [1, 2] {
+            for &x in &columns {
                 assert_eq!(g.names[y * g.width + x], "flat_h0", "{kind} ({x}, {y})");
             }
         }
-        assert_eq!(g.names[g.width], "flat_h0");
-        assert_eq!(g.names[g.width + 3], "flat_h0");
+        for q in [rough.start, rough.goal] {
+            let (x, y) = ((q.x / s) as usize, (q.y / s) as usize);
+            assert_eq!(g.names[y * g.width + x], "flat_h0", "{kind} at {q}");
+        }
+        // rough ground lies on the way from the start to the goal (the combined course's 3 m
+        // obstacle and its margins cover the whole way between the start and goal tiles)
+        let (x0, x1) = ((rough.start.x / s) as usize, (rough.goal.x / s) as usize);
+        let row = (rough.start.y / s) as usize;
+        assert_eq!(
+            (x0..=x1).any(|x| g.names[row * g.width + x] != "flat_h0"),
+            kind != CourseKind::Combined,
+            "{kind}: rough ground between start and goal"
+        );
         assert!(g.names.iter().any(|n| n != "flat_h0"), "{kind}");
         let maps = ElevationMap::new(&rough.terrain, RES).unwrap();
         let flat_maps = ElevationMap::new(&flat.terrain, RES).unwrap();

@@ -95,10 +95,7 @@ fn high_and_low_pass_exactly_what_their_height_allows() {
         (rate("obstacle_0.25", 0), rate("obstacle_0.25", 1)),
         (1.0, 0.0)
     );
-    assert_eq!(
-        [0, 1, 2].map(|p| rate("combined_0.50", p)),
-        [0.0, 0.0, 1.0]
-    );
+    assert_eq!([0, 1, 2].map(|p| rate("combined_0.50", p)), [0.0, 0.0, 1.0]);
 }
 
 #[test]
@@ -114,7 +111,10 @@ fn the_teacher_is_at_least_as_good_as_both_baselines_everywhere() {
         );
         better += usize::from(teacher > high.max(low));
     }
-    assert!(better >= 6, "the teacher beats both baselines on {better} cells");
+    assert!(
+        better >= 6,
+        "the teacher beats both baselines on {better} cells"
+    );
 }
 
 #[test]
@@ -123,7 +123,12 @@ fn failures_are_blocks_in_front_of_the_feature_not_falls() {
     let start = cfg.courses.start().0 as f32;
     for cell in &t.cells {
         for e in &cell.episodes {
-            assert_ne!(e.outcome, Outcome::Fell, "{}", t.courses[cell.course].name());
+            assert_ne!(
+                e.outcome,
+                Outcome::Fell,
+                "{}",
+                t.courses[cell.course].name()
+            );
             if e.outcome == Outcome::Timeout {
                 // stopped with the trunk's front at the feature's near face
                 let course = &t.courses[cell.course];
@@ -186,7 +191,10 @@ fn reports_hold_the_table() {
         report::FILES
     );
     for (name, bytes) in &files {
-        assert_eq!(std::fs::metadata(dir.path().join(name)).unwrap().len(), *bytes);
+        assert_eq!(
+            std::fs::metadata(dir.path().join(name)).unwrap().len(),
+            *bytes
+        );
     }
     // markdown: one table per kind, a row per value, a column per policy
     let md = std::fs::read_to_string(dir.path().join("results.md")).unwrap();
@@ -214,9 +222,14 @@ fn reports_hold_the_table() {
     assert_eq!(json["cells"][0]["episodes"].as_array().unwrap().len(), 3);
     assert_eq!(json["config"]["robot"]["high_height"].as_f64(), Some(0.52));
     // heatmap: a panel per kind with one coloured cell per course and policy
-    let img = image::open(dir.path().join("heatmap.png")).unwrap().to_rgb8();
+    let img = image::open(dir.path().join("heatmap.png"))
+        .unwrap()
+        .to_rgb8();
     let (red, green) = img.pixels().fold((0, 0), |(r, g), p| {
-        (r + usize::from(p.0 == [200, 40, 40]), g + usize::from(p.0 == [50, 160, 80]))
+        (
+            r + usize::from(p.0 == [200, 40, 40]),
+            g + usize::from(p.0 == [50, 160, 80]),
+        )
     });
     let successes = t.cells.iter().filter(|c| c.success_rate == 1.0).count();
     let failures = t.cells.iter().filter(|c| c.success_rate == 0.0).count();
@@ -261,7 +274,10 @@ fn walking_off_the_end_of_a_course_is_a_fall() {
 fn unknown_policies_are_refused_with_the_accepted_names() {
     let cfg = EvalConfig::default();
     for spec in ["builtin:medium", "no/such/file.onnx"] {
-        let e = policy::load(spec, &cfg.observations).err().unwrap().to_string();
+        let e = policy::load(spec, &cfg.observations)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains(spec) && e.contains("builtin:high"), "{e}");
     }
 }
@@ -312,10 +328,22 @@ fn cli_eval_writes_the_reports_and_refuses_bad_input_without_output() {
     for (args, says) in [
         (&["--policy", "builtin:medium"][..], "builtin:medium"),
         (&["--policy", "missing.onnx"][..], "missing.onnx"),
-        (&["--policy", "builtin:high", "--courses", "stairs"][..], "stairs"),
-        (&["--policy", "builtin:high", "--trials", "0"][..], "--trials"),
-        (&["--policy", "builtin:high", "--config", "bad.ron"][..], "bad.ron"),
-        (&["--policy", "builtin:high", "--config", "bad2.ron"][..], "walk_speed"),
+        (
+            &["--policy", "builtin:high", "--courses", "stairs"][..],
+            "stairs",
+        ),
+        (
+            &["--policy", "builtin:high", "--trials", "0"][..],
+            "--trials",
+        ),
+        (
+            &["--policy", "builtin:high", "--config", "bad.ron"][..],
+            "bad.ron",
+        ),
+        (
+            &["--policy", "builtin:high", "--config", "bad2.ron"][..],
+            "walk_speed",
+        ),
         (&["--courses", "all"][..], "--policy"),
     ] {
         let mut a = vec!["eval"];

@@ -36,6 +36,8 @@ use super::world::World;
 use crate::error::parse_ron;
 use crate::{Error, Result};
 
+/// The documented defaults (what `Default` gives, checked by a unit test).
+#[cfg(test)]
 const DEFAULT_RON: &str = include_str!("robot.ron");
 
 /// Parameters of the robot model (defaults in `src/eval/robot.ron`). Lengths in metres,
@@ -86,9 +88,30 @@ pub struct RobotConfig {
 }
 
 impl Default for RobotConfig {
+    /// The values of `src/eval/robot.ron` (a unit test keeps the two equal).
     fn default() -> Self {
-        // the embedded defaults are checked by a unit test
-        parse_ron(DEFAULT_RON, "<embedded src/eval/robot.ron>").expect("valid default robot")
+        RobotConfig {
+            trunk: (0.80, 0.40, 0.20),
+            height_range: (0.25, 0.60),
+            initial_height: 0.52,
+            step_gain: 1.0,
+            step_zero_height: 0.21,
+            max_speed: (1.0, 0.5),
+            max_yaw_rate: 1.0,
+            max_tilt: (0.4, 0.4),
+            velocity_lag: 0.15,
+            attitude_lag: 0.15,
+            height_lag: 0.20,
+            max_acceleration: 2.0,
+            max_height_rate: 0.5,
+            max_tilt_rate: 1.5,
+            max_drop: 0.45,
+            leg_reach: 1.0,
+            skin: 0.002,
+            high_height: 0.52,
+            low_height: 0.32,
+            walk_speed: 0.8,
+        }
     }
 }
 
@@ -568,17 +591,26 @@ mod tests {
     use crate::courses::{self, CourseKind, CourseParams, CourseSpec};
     use crate::{Terrain, TileLibrary};
 
-    fn course(kind: CourseKind, value: f64) -> (Terrain, Vec2) {
+    /// A course's terrain, start, and the x of its feature's near face (the obstacle's if
+    /// it has one).
+    fn course(kind: CourseKind, value: f64) -> (Terrain, Vec2, f32) {
         let c = courses::build(
             &TileLibrary::default(),
             &CourseParams::default(),
             &CourseSpec::flat(kind, value),
         )
         .unwrap();
-        (c.terrain, c.start.truncate())
+        let [near, _] = c.feature.obstacle.or(c.feature.overhang).unwrap();
+        (c.terrain, c.start.truncate(), near.x)
     }
 
-    fn walk(world: &World, cfg: &RobotConfig, start: Vec2, cmd: Command, secs: f32) -> Robot<'static> {
+    fn walk(
+        world: &World,
+        cfg: &RobotConfig,
+        start: Vec2,
+        cmd: Command,
+        secs: f32,
+    ) -> Robot<'static> {
         let cfg: &'static RobotConfig = Box::leak(Box::new(cfg.clone()));
         let mut r = Robot::spawn(cfg, world, start, 0.0).unwrap();
         for _ in 0..(secs * 50.0) as usize {
@@ -591,9 +623,17 @@ mod tests {
     fn the_default_config_is_valid_and_round_trips() {
         let cfg = RobotConfig::default();
         cfg.validate().unwrap();
+        assert_eq!(
+            RobotConfig::from_ron(DEFAULT_RON, "robot.ron").unwrap(),
+            cfg
+        );
+        let partial = RobotConfig::from_ron("(walk_speed: 0.6)", "r.ron").unwrap();
+        assert_eq!(partial.walk_speed, 0.6);
+        assert_eq!(partial.trunk, cfg.trunk);
         let text = ron::to_string(&cfg).unwrap();
         assert_eq!(RobotConfig::from_ron(&text, "r.ron").unwrap(), cfg);
         let e = RobotConfig::from_ron("(trunk: (0.8, 0.4))", "r.ron").unwrap_err();
+        assert!(RobotConfig::from_ron("(speed: 1.0)", "r.ron").is_err());
         assert!(e.to_string().contains("r.ron:1"), "{e}");
         let bad = RobotConfig {
             low_height: 0.9,
@@ -614,7 +654,7 @@ mod tests {
 
     #[test]
     fn on_flat_ground_it_tracks_speed_height_and_yaw_with_lag() {
-        let (terrain, start) = course(CourseKind::Obstacle, 0.05);
+        let (terrain, start, _) = course(CourseKind::Obstacle, 0.05);
         let world = World::new(&terrain).unwrap();
         let cfg = RobotConfig::default();
         let cmd = Command {
@@ -635,7 +675,14 @@ mod tests {
         let mut r = Robot::spawn(&cfg, &world, start, 0.0).unwrap();
         let mut t = 0.0;
         while r.state.body_height > 0.33 {
-            r.step(&world, Command { height: 0.32, ..cmd }, 0.02);
+            r.step(
+                &world,
+                Command {
+                    height: 0.32,
+                    ..cmd
+                },
+                0.02,
+            );
             t += 0.02;
         }
         assert!(t >= (0.52 - 0.33) / cfg.max_height_rate - 0.02, "{t}");
@@ -658,7 +705,7 @@ mod tests {
             ..Command::default()
         };
         // the 3 m long combined obstacle (0.25 m) with a high overhang: climbs on top
-        let (terrain, start) = course(CourseKind::Combined, 0.8);
+        let (terrain, start, face) = course(CourseKind::Combined, 0.8);
         let world = World::new(&terrain).unwrap();
         let r = walk(&world, &cfg, start, high, 3.0);
         assert!((r.state.ground - 0.25).abs() < 1e-4, "{}", r.state.ground);
@@ -674,7 +721,6 @@ mod tests {
             blocked |= r.step(&world, low, 0.02).legs_blocked;
         }
         assert!(blocked);
-        let face = 4.0 - 1.5;
         let front = r.state.position.x + cfg.half_extents().x;
         assert!((front - face).abs() < 0.01, "{front}");
         assert!(r.state.ground.abs() < 1e-6);
@@ -683,7 +729,7 @@ mod tests {
     #[test]
     fn overhangs_stop_the_trunk_and_hold_it_down() {
         let cfg = RobotConfig::default();
-        let (terrain, start) = course(CourseKind::Overhanging, 0.5);
+        let (terrain, start, face) = course(CourseKind::Overhanging, 0.5);
         let world = World::new(&terrain).unwrap();
         let high = Command {
             vx: 0.8,
@@ -697,14 +743,14 @@ mod tests {
         }
         assert!(contact);
         let front = r.state.position.x + cfg.half_extents().x;
-        assert!((front - 3.5).abs() < 0.01, "{front}");
+        assert!((front - face).abs() < 0.01, "{front}");
         // crouched it passes under; asking to stand up there presses the trunk to the ceiling
         let low = Command {
             height: cfg.low_height,
             ..high
         };
         let mut r = Robot::spawn(&cfg, &world, start, 0.0).unwrap();
-        while r.state.position.x < 4.0 {
+        while r.state.position.x < face + 0.5 {
             r.step(&world, low, 0.02);
         }
         let mut contact = false;
