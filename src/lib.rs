@@ -11,7 +11,9 @@
 //! ([`mesh`], [`maps`]: heightmap, clearance and voxels; [`sites`]: spawn and goal points) →
 //! [`export`] (OBJ, STL, PLY, GLB, USDA, MJCF, URDF, `.npy`, PNG, metadata JSON) and
 //! [`preview`] pictures; [`levels`] grades a config by difficulty, [`batch`] runs many
-//! terrains and [`courses`] builds the paper's benchmark courses. A [`Terrain`] is a list of
+//! terrains and [`courses`] builds the paper's benchmark courses, on which `eval` (cargo feature
+//! `eval`, on by default: rapier3d and tract-onnx) runs built-in and ONNX policies in a rapier
+//! world and tabulates success rates. A [`Terrain`] is a list of
 //! closed, non-overlapping solids; meshes, maps and every file format are derived from them.
 //!
 //! ```

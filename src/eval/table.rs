@@ -191,7 +191,7 @@ pub fn evaluate(
         .collect();
     Ok(Table {
         policies: policies.iter().map(|p| p.name().to_string()).collect(),
-        courses: courses.iter().map(|c| c.spec.clone()).collect(),
+        courses: courses.iter().map(|c| c.spec).collect(),
         trials,
         seed,
         cells,
