@@ -14,7 +14,7 @@ use crate::export::Staging;
 use crate::preview::{draw_text, fill_rect, frame, ramp, text_width, write_png, Colour, INK};
 use crate::Result;
 
-/// The files [`write`] creates, in order.
+/// The files [`write()`] creates, in order.
 pub const FILES: [&str; 4] = ["results.md", "results.csv", "results.json", "heatmap.png"];
 
 /// What a course kind's value means, for table headings.
