@@ -1,6 +1,8 @@
 //! ONNX policies: models built in Rust (`support/onnx_models.rs`), loaded through
 //! `policy::load`, checked against the I/O contract and run.
 
+#![cfg(feature = "eval")]
+
 #[path = "support/onnx_models.rs"]
 mod onnx_models;
 
