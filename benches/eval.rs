@@ -1,0 +1,139 @@
+//! Evaluation harness speed: simulation steps per second and per core with each kind of
+//! policy, and the wall time of the full success-rate table.
+//!
+//! `cargo bench --bench eval` prints two tables. Per-step rows give microseconds per step
+//! (median over episodes) and steps per second on one core; each row's last column relates it
+//! to the robot model's step alone (no observation, no policy) measured in the same run. The
+//! table row times the whole grid (30 courses) with 10 trials per cell and four policies
+//! (high, low, teacher, a conv3d + GRU ONNX student) on the current rayon pool.
+
+#[path = "../tests/support/onnx_models.rs"]
+#[allow(dead_code)]
+mod onnx_models;
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use terraingen::courses::{self, CourseBuilder, CourseKind, CourseSpec};
+use terraingen::eval::episode::{run_episode, Trial};
+use terraingen::eval::policy::{self, PolicySource};
+use terraingen::eval::{evaluate, Command, EvalConfig, Robot, World};
+use terraingen::TileLibrary;
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(|a, b| a.total_cmp(b));
+    xs[xs.len() / 2]
+}
+
+/// Microseconds per step of `policy` over full 30 s episodes on `course` (median of `reps`).
+fn per_step(
+    world: &World,
+    cfg: &EvalConfig,
+    trial: &Trial,
+    policy: &dyn PolicySource,
+    reps: usize,
+) -> f64 {
+    let steps = cfg.episode.max_steps() as f64;
+    let times = (0..reps)
+        .map(|_| {
+            let mut p = policy.instance().unwrap();
+            let t = Instant::now();
+            let r = run_episode(
+                world,
+                &cfg.robot,
+                &cfg.observations,
+                &cfg.episode,
+                trial,
+                p.as_mut(),
+            )
+            .unwrap();
+            let n = (r.time * cfg.episode.policy_rate) as f64;
+            t.elapsed().as_secs_f64() * 1e6 / n.max(1.0).min(steps)
+        })
+        .collect();
+    median(times)
+}
+
+fn main() {
+    let library = TileLibrary::default();
+    let cfg = EvalConfig::default();
+    let builder = CourseBuilder::new(&library, &cfg.courses).unwrap();
+    // a course every built-in policy fails, so every episode runs its full 30 s
+    let course = builder
+        .build(&CourseSpec::flat(CourseKind::Overhanging, 0.30))
+        .unwrap();
+    let world = World::new(&course.terrain).unwrap();
+    let trial = Trial {
+        start: course.start.truncate(),
+        goal: course.goal.truncate(),
+        seed: 1,
+    };
+
+    // baseline: the robot model's step alone
+    let baseline = {
+        let times = (0..5)
+            .map(|_| {
+                let mut robot = Robot::spawn(&cfg.robot, &world, trial.start, 0.0).unwrap();
+                let cmd = Command {
+                    vx: 0.8,
+                    height: 0.52,
+                    ..Command::default()
+                };
+                let n = cfg.episode.max_steps();
+                let t = Instant::now();
+                for _ in 0..n {
+                    robot.step(&world, cmd, 1.0 / cfg.episode.policy_rate);
+                }
+                t.elapsed().as_secs_f64() * 1e6 / n as f64
+            })
+            .collect();
+        median(times)
+    };
+
+    let dir = tempfile::tempdir().unwrap();
+    let student = dir.path().join("student.onnx");
+    std::fs::write(&student, onnx_models::encode(&onnx_models::student(1))).unwrap();
+    let student = student.display().to_string();
+    let mut rows: Vec<(String, f64)> = vec![("robot step alone (baseline)".into(), baseline)];
+    for (name, spec, reps) in [
+        ("builtin:high", "builtin:high", 7),
+        ("builtin:low", "builtin:low", 7),
+        ("builtin:teacher", "builtin:teacher", 5),
+        ("ONNX conv3d + GRU student (noisy voxels + proprio)", student.as_str(), 3),
+    ] {
+        let p = policy::load(spec, &cfg.observations).unwrap();
+        rows.push((name.into(), per_step(&world, &cfg, &trial, p.as_ref(), reps)));
+    }
+    println!("| per step (one core) | µs / step | steps / s | × robot step |");
+    println!("| --- | --- | --- | --- |");
+    for (name, us) in &rows {
+        println!(
+            "| {name} | {us:.1} | {:.0} | {:.1} |",
+            1e6 / us,
+            us / baseline
+        );
+    }
+
+    // the full table: 30 courses × 4 policies × 10 trials
+    let courses: Vec<_> = courses::grid(&cfg.courses)
+        .iter()
+        .map(|s| builder.build(s).unwrap())
+        .collect();
+    let policies: Vec<Arc<dyn PolicySource>> =
+        ["builtin:high", "builtin:low", "builtin:teacher", student.as_str()]
+            .iter()
+            .map(|p| policy::load(p, &cfg.observations).unwrap())
+            .collect();
+    let threads = rayon::current_num_threads();
+    let t = Instant::now();
+    let table = evaluate(&courses, &policies, &cfg, 10, 0, &|| {}).unwrap();
+    let wall = t.elapsed().as_secs_f64();
+    let episodes = table.cells.len() * table.trials;
+    println!();
+    println!("| full table | courses | policies | trials | episodes | threads | wall s |");
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    println!(
+        "| high, low, teacher, conv3d+GRU ONNX | {} | 4 | 10 | {episodes} | {threads} | {wall:.1} |",
+        courses.len()
+    );
+}
