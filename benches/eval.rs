@@ -99,10 +99,17 @@ fn main() {
         ("builtin:high", "builtin:high", 7),
         ("builtin:low", "builtin:low", 7),
         ("builtin:teacher", "builtin:teacher", 5),
-        ("ONNX conv3d + GRU student (noisy voxels + proprio)", student.as_str(), 3),
+        (
+            "ONNX conv3d + GRU student (noisy voxels + proprio)",
+            student.as_str(),
+            3,
+        ),
     ] {
         let p = policy::load(spec, &cfg.observations).unwrap();
-        rows.push((name.into(), per_step(&world, &cfg, &trial, p.as_ref(), reps)));
+        rows.push((
+            name.into(),
+            per_step(&world, &cfg, &trial, p.as_ref(), reps),
+        ));
     }
     println!("| per step (one core) | µs / step | steps / s | × robot step |");
     println!("| --- | --- | --- | --- |");
@@ -119,11 +126,15 @@ fn main() {
         .iter()
         .map(|s| builder.build(s).unwrap())
         .collect();
-    let policies: Vec<Arc<dyn PolicySource>> =
-        ["builtin:high", "builtin:low", "builtin:teacher", student.as_str()]
-            .iter()
-            .map(|p| policy::load(p, &cfg.observations).unwrap())
-            .collect();
+    let policies: Vec<Arc<dyn PolicySource>> = [
+        "builtin:high",
+        "builtin:low",
+        "builtin:teacher",
+        student.as_str(),
+    ]
+    .iter()
+    .map(|p| policy::load(p, &cfg.observations).unwrap())
+    .collect();
     let threads = rayon::current_num_threads();
     let t = Instant::now();
     let table = evaluate(&courses, &policies, &cfg, 10, 0, &|| {}).unwrap();

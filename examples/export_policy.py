@@ -2,7 +2,7 @@
 
 The student reads the occupancy voxel grid and the proprioceptive vector, keeps a GRU hidden
 state between policy steps, and outputs the 6D command. The file follows terraingen's ONNX
-I/O contract (README "ONNX policies", docs/onnx-contract.md):
+I/O contract (README "ONNX policies"):
 
     inputs   voxels   f32 [1, 1, 32, 32, 32]  batch, channel, x forward, y left, z up
              proprio  f32 [1, 19]

@@ -356,3 +356,38 @@ fn cli_eval_writes_the_reports_and_refuses_bad_input_without_output() {
         assert!(!dir.path().join("none").exists(), "{a:?}");
     }
 }
+
+#[path = "support/onnx_models.rs"]
+#[allow(dead_code)]
+mod onnx_models;
+
+#[test]
+fn an_onnx_model_sending_lows_command_gives_lows_table() {
+    let cfg = EvalConfig::default();
+    let r = &cfg.robot;
+    let dir = tempfile::tempdir().unwrap();
+    let command = [r.walk_speed, 0.0, 0.0, 0.0, 0.0, r.low_height];
+    let path = onnx_models::write(
+        dir.path(),
+        "low.onnx",
+        &onnx_models::constant(command, None),
+    );
+    let courses = grid_courses(&cfg);
+    let policies = sources(&["builtin:low", path.to_str().unwrap()], &cfg);
+    let t = evaluate(&courses, &policies, &cfg, 2, 5, &|| {}).unwrap();
+    assert_eq!(t.policies[1], path.display().to_string());
+    let mut passed = 0;
+    for c in 0..t.courses.len() {
+        let (low, onnx) = (t.cell(c, 0), t.cell(c, 1));
+        assert_eq!(low.episodes, onnx.episodes, "{}", t.courses[c].name());
+        assert_eq!(low.success_rate, onnx.success_rate);
+        passed += low.successes;
+    }
+    assert!(passed > 0);
+    // and the markdown columns agree
+    let md = report::markdown(&t, &cfg);
+    for line in md.lines().filter(|l| l.starts_with("| 0.")) {
+        let f: Vec<&str> = line.split('|').map(str::trim).collect();
+        assert_eq!(f[2], f[3], "{line}");
+    }
+}

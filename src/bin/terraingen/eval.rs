@@ -70,7 +70,7 @@ fn parse_kinds(list: &str) -> Result<Vec<CourseKind>> {
 /// Runs `terraingen eval`.
 pub fn run(args: &EvalArgs) -> Result<()> {
     let cfg = match &args.config {
-        Some(p) => EvalConfig::load(p)?,
+        Some(p) => EvalConfig::load(p).with_context(|| format!("--config {}", p.display()))?,
         None => EvalConfig::default(),
     };
     if args.print_config {
