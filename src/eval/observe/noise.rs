@@ -1,8 +1,382 @@
-//! The depth-sensor noise model of the voxel grid (being written).
+//! The depth-sensor noise model of the voxel grid.
+//!
+//! The noisy grid is made from the exact one (see [`voxels`](super::voxels)) in this order,
+//! each step:
+//! 1. **Offset.** The grid is sampled with every cell displaced by `e + j` metres in the yaw
+//!    frame: `e` is drawn once per episode (when the [`Observer`](super::Observer) is made),
+//!    uniform in `[−offset, offset]` per axis; `j` is drawn each step, uniform in
+//!    `[−jitter, jitter]` per axis. The solids are read at the displaced positions, so the
+//!    whole map appears shifted by `−(e + j)` (a misregistered map).
+//! 2. **Occlusion** (if `occlusion`). An occupied cell is kept only if it is visible from the
+//!    sensor point (`sensor`, yaw frame relative to the trunk centre; by default the front top
+//!    of the trunk, `(length/2, 0, height/2)`; fixed relative to the grid, so the offset moves
+//!    the world, not the sensor). All of it is computed on the offset exact grid in grid units
+//!    (cell `c` spans `[c, c + 1)` per axis); the sensor's own cell and cells outside the grid
+//!    count as free. Cell `t` has up to three faces towards the sensor cell `sc` (the face
+//!    along axis `a` when `t_a ≠ sc_a`, shared with the neighbour `t − sign(t_a − sc_a)·e_a`);
+//!    a face is *exposed* when that neighbour is free. Under `visibility: faces` (default) `t`
+//!    is visible iff for some exposed face, the segment from the sensor to the face's centre
+//!    crosses no occupied cell before reaching the face. Under `visibility: centres` `t` is
+//!    visible iff the segment from the sensor to `t`'s centre crosses no occupied cell before
+//!    reaching `t`; with 8 cm cells this hides most of a flat floor seen at less than 45° below
+//!    the sensor (the segment to a floor cell's centre runs through the neighbouring floor
+//!    cells), which is why faces is the default. The sensor's cell is always visible. Segments
+//!    are walked cell by cell with a 3D DDA (Amanatides–Woo) that takes exactly the
+//!    Manhattan number of steps and stops at the first occupied cell; a cell with no exposed
+//!    face is hidden without a walk (exact under both rules: any segment from the sensor enters
+//!    it through an occupied neighbour), so only surface cells are walked. Hidden and free
+//!    cells both read 0 (unknown = free).
+//! 3. **Dropout.** Each cell still occupied becomes free with probability `dropout`.
+//! 4. **Flips.** Each cell of the grid toggles (0 ↔ 1) with probability `flip`.
+//!
+//! Steps 3 and 4 are independent Bernoulli trials per cell, drawn as geometric gaps between
+//! hits (so the cost is per hit, not per cell), in cell index order. All randomness comes from
+//! the observer's ChaCha8 generator seeded per episode, in the order: episode offset (x, y, z,
+//! at creation), then each step jitter (x, y, z), dropout gaps, flip gaps; axes or stages whose
+//! parameter is 0 draw nothing. The same seed and the same calls give identical grids.
+//! [`NoiseConfig::none`] (all zero, no occlusion) gives the exact grid.
 
+use glam::Vec3;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-/// Noise parameters.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+use super::voxels::OccupancyGrid;
+
+/// Noise parameters (defaults: moderate noise, on).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct NoiseConfig {}
+pub struct NoiseConfig {
+    /// Largest per-episode offset of the grid per axis (x, y, z), metres. Default
+    /// (0.03, 0.03, 0.03).
+    pub offset: Vec3,
+    /// Largest per-step jitter of the grid per axis, metres. Default (0.01, 0.01, 0.01).
+    pub jitter: Vec3,
+    /// Probability that a cell toggles. Default 0.002.
+    pub flip: f32,
+    /// Probability that an occupied cell reads free. Default 0.05.
+    pub dropout: f32,
+    /// Whether cells not visible from the sensor read free. Default true.
+    pub occlusion: bool,
+    /// Which point of a cell the sensor must see. Default `faces`.
+    pub visibility: Visibility,
+    /// Sensor point in the yaw frame relative to the trunk centre, metres; `None` (default):
+    /// the front top of the trunk, `(length/2, 0, height/2)`.
+    pub sensor: Option<Vec3>,
+}
+
+impl Default for NoiseConfig {
+    fn default() -> Self {
+        NoiseConfig {
+            offset: Vec3::splat(0.03),
+            jitter: Vec3::splat(0.01),
+            flip: 0.002,
+            dropout: 0.05,
+            occlusion: true,
+            visibility: Visibility::Faces,
+            sensor: None,
+        }
+    }
+}
+
+impl NoiseConfig {
+    /// No noise at all: the exact grid.
+    pub fn none() -> NoiseConfig {
+        NoiseConfig {
+            offset: Vec3::ZERO,
+            jitter: Vec3::ZERO,
+            flip: 0.0,
+            dropout: 0.0,
+            occlusion: false,
+            visibility: Visibility::Faces,
+            sensor: None,
+        }
+    }
+
+    /// Whether this config leaves the exact grid unchanged.
+    pub fn is_none(&self) -> bool {
+        self.offset == Vec3::ZERO
+            && self.jitter == Vec3::ZERO
+            && self.flip == 0.0
+            && self.dropout == 0.0
+            && !self.occlusion
+    }
+
+    /// Checks the ranges: offsets and jitter finite and ≥ 0, probabilities in [0, 1].
+    pub fn validate(&self) -> crate::Result<()> {
+        for (field, v) in [
+            ("observations.noise.offset", self.offset),
+            ("observations.noise.jitter", self.jitter),
+        ] {
+            if !(v.is_finite() && v.min_element() >= 0.0) {
+                return Err(crate::Error::config(field, v, "finite metres, at least 0"));
+            }
+        }
+        for (field, p) in [
+            ("observations.noise.flip", self.flip),
+            ("observations.noise.dropout", self.dropout),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(crate::Error::config(field, p, "a probability in [0, 1]"));
+            }
+        }
+        if self.sensor.is_some_and(|s| !s.is_finite()) {
+            return Err(crate::Error::config(
+                "observations.noise.sensor",
+                format!("{:?}", self.sensor),
+                "finite numbers",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The sensor point for a trunk of half extents `half`.
+    pub fn sensor_point(&self, half: Vec3) -> Vec3 {
+        self.sensor.unwrap_or(Vec3::new(half.x, 0.0, half.z))
+    }
+}
+
+/// The occlusion rule: what of a cell must be seen from the sensor for the cell to be visible.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Visibility {
+    /// The centre of one of its exposed faces towards the sensor (the default).
+    #[default]
+    Faces,
+    /// Its centre (hides most of a flat floor seen at less than 45° below the sensor).
+    Centres,
+}
+
+/// A uniform draw in `[−m, m]` per axis; axes with `m = 0` draw nothing and give 0.
+pub fn uniform_offset(m: Vec3, rng: &mut ChaCha8Rng) -> Vec3 {
+    let mut one = |m: f32| {
+        if m > 0.0 && m.is_finite() {
+            rng.random_range(-m..=m)
+        } else {
+            0.0
+        }
+    };
+    let x = one(m.x);
+    let y = one(m.y);
+    let z = one(m.z);
+    Vec3::new(x, y, z)
+}
+
+/// Geometric gaps between successes of independent Bernoulli(`p`) trials.
+struct Gaps {
+    ln_q: f64,
+}
+
+impl Gaps {
+    /// `None` when `p` is 0 (or not a number): no trial succeeds.
+    fn new(p: f32) -> Option<Gaps> {
+        (p > 0.0).then(|| Gaps {
+            ln_q: (1.0 - f64::from(p.min(1.0))).ln(),
+        })
+    }
+
+    /// Failures before the next success.
+    fn next(&self, rng: &mut ChaCha8Rng) -> usize {
+        let u: f64 = rng.random();
+        // ln(1 − u) ∈ (−∞, 0]; ln_q < 0 (−∞ for p = 1, giving 0); the cast saturates
+        ((1.0 - u).ln() / self.ln_q).floor() as usize
+    }
+}
+
+/// Clears each occupied cell with probability `p`, visiting occupied cells in index order.
+pub fn dropout(grid: &mut OccupancyGrid, p: f32, rng: &mut ChaCha8Rng) {
+    let Some(gaps) = Gaps::new(p) else { return };
+    let mut skip = gaps.next(rng);
+    for word in grid.bits_mut() {
+        let n = word.count_ones() as usize;
+        if skip >= n {
+            skip -= n;
+            continue;
+        }
+        let mut rest = *word;
+        while rest != 0 {
+            let bit = rest & rest.wrapping_neg();
+            if skip == 0 {
+                *word &= !bit;
+                skip = gaps.next(rng);
+            } else {
+                skip -= 1;
+            }
+            rest &= rest - 1;
+        }
+    }
+}
+
+/// Toggles each cell with probability `p`, visiting cells in index order
+/// (`(ix · ny + iy) · nz + iz`).
+pub fn flip(grid: &mut OccupancyGrid, p: f32, rng: &mut ChaCha8Rng) {
+    let Some(gaps) = Gaps::new(p) else { return };
+    let [nx, ny, nz] = grid.dims();
+    let (cells, words) = (nx * ny * nz, grid.words());
+    let bits = grid.bits_mut();
+    let mut k = gaps.next(rng);
+    while k < cells {
+        let (col, iz) = (k / nz, k % nz);
+        bits[col * words + iz / 64] ^= 1 << (iz % 64);
+        k = k.saturating_add(gaps.next(rng)).saturating_add(1);
+    }
+}
+
+/// Writes into `out` the occupied cells of `grid` visible from `sensor` (grid units: the
+/// sensor's offset from the grid's minimum corner divided by the cell size) under `rule`. See
+/// the module docs.
+pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut OccupancyGrid) {
+    let [nx, ny, nz] = grid.dims();
+    out.reset([nx, ny, nz]);
+    let words = grid.words();
+    let bits = grid.bits();
+    let sc = sensor.floor().as_ivec3().to_array();
+    let n = [nx as i32, ny as i32, nz as i32];
+    let walk = Walk {
+        bits,
+        sensor,
+        sc,
+        n,
+        stride: [(ny * words) as isize, words as isize],
+        inside: (0..3).all(|a| sc[a] >= 0 && sc[a] < n[a]),
+    };
+    for ix in 0..nx {
+        for iy in 0..ny {
+            let col = (ix * ny + iy) * words;
+            for w in 0..words {
+                let mut rest = bits[col + w];
+                while rest != 0 {
+                    let iz = w * 64 + rest.trailing_zeros() as usize;
+                    rest &= rest - 1;
+                    if walk.visible([ix as i32, iy as i32, iz as i32], rule) {
+                        out.set(ix, iy, iz, true);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Segment walks through one grid from one sensor point.
+struct Walk<'g> {
+    bits: &'g [u64],
+    /// Sensor point and cell, grid units.
+    sensor: Vec3,
+    sc: [i32; 3],
+    n: [i32; 3],
+    /// Words between neighbouring cells along x and y.
+    stride: [isize; 2],
+    /// Whether the sensor's cell is in the grid (then so is every cell a walk visits).
+    inside: bool,
+}
+
+impl Walk<'_> {
+    /// Occupancy of cell `c`; outside the grid and the sensor's cell: free.
+    fn occupied(&self, c: [i32; 3]) -> bool {
+        if c == self.sc || (0..3).any(|a| c[a] < 0 || c[a] >= self.n[a]) {
+            return false;
+        }
+        self.bit(
+            c[0] as isize * self.stride[0] + c[1] as isize * self.stride[1],
+            c[2],
+        )
+    }
+
+    /// Bit `z` of the column starting at word `col` (both in the grid).
+    #[inline(always)]
+    fn bit(&self, col: isize, z: i32) -> bool {
+        self.bits[col as usize + z as usize / 64] >> (z % 64) & 1 == 1
+    }
+
+    /// Whether occupied cell `t` is visible under `rule`.
+    fn visible(&self, t: [i32; 3], rule: Visibility) -> bool {
+        let sc = self.sc;
+        if t == sc {
+            return true;
+        }
+        let centre = Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32) + 0.5;
+        // the faces of t towards the sensor, z first (floor tops are the common case): the
+        // face along axis a lies between t and its neighbour t − s·e_a
+        let mut exposed = false;
+        for a in [2, 0, 1] {
+            let s = (t[a] - sc[a]).signum();
+            if s == 0 {
+                continue;
+            }
+            let mut neighbour = t;
+            neighbour[a] -= s;
+            if self.occupied(neighbour) {
+                continue;
+            }
+            exposed = true;
+            if rule == Visibility::Faces {
+                let mut aim = centre;
+                aim[a] = (t[a] + i32::from(s < 0)) as f32;
+                if self.clear(neighbour, aim) {
+                    return true;
+                }
+            }
+        }
+        // a cell with no free neighbour towards the sensor is entered through an occupied
+        // cell by any segment from the sensor
+        rule == Visibility::Centres && exposed && self.clear(t, centre)
+    }
+
+    /// Whether the segment from the sensor towards `aim` crosses no occupied cell between the
+    /// sensor's cell and cell `end` (both excluded), where `aim` lies in the closed box of
+    /// `end`. The walk (a 3D DDA) takes exactly `|end − sc|₁` unit steps, never stepping past
+    /// `end` along any axis, so it always ends in `end`; it stops at the first occupied cell.
+    fn clear(&self, end: [i32; 3], aim: Vec3) -> bool {
+        let (sc, s) = (self.sc, self.sensor.to_array());
+        let d = (aim - self.sensor).to_array();
+        let mut step = [0i32; 3];
+        let mut left = [0i32; 3];
+        let mut t_max = [f32::INFINITY; 3];
+        let mut t_delta = [0f32; 3];
+        for a in 0..3 {
+            step[a] = (end[a] - sc[a]).signum();
+            left[a] = (end[a] - sc[a]).abs();
+            if left[a] > 0 {
+                // |d[a]| ≥ 0.5 here: `aim` is at least half a cell beyond the sensor's cell
+                let next = (sc[a] + i32::from(step[a] > 0)) as f32;
+                t_max[a] = (next - s[a]) / d[a];
+                t_delta[a] = 1.0 / d[a].abs();
+            }
+        }
+        let mut steps = left[0] + left[1] + left[2];
+        let mut cur = sc;
+        let (dx, dy) = (
+            step[0] as isize * self.stride[0],
+            step[1] as isize * self.stride[1],
+        );
+        let mut col = sc[0] as isize * self.stride[0] + sc[1] as isize * self.stride[1];
+        while steps > 1 {
+            let a = if t_max[0] <= t_max[1] && t_max[0] <= t_max[2] {
+                col += dx;
+                0
+            } else if t_max[1] <= t_max[2] {
+                col += dy;
+                1
+            } else {
+                2
+            };
+            cur[a] += step[a];
+            left[a] -= 1;
+            t_max[a] = if left[a] > 0 {
+                t_max[a] + t_delta[a]
+            } else {
+                f32::INFINITY
+            };
+            let hit = if self.inside {
+                self.bit(col, cur[2])
+            } else {
+                self.occupied(cur)
+            };
+            if hit {
+                return false;
+            }
+            steps -= 1;
+        }
+        true
+    }
+}

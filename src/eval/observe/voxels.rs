@@ -1,15 +1,44 @@
-//! The occupancy voxel grid in the robot's yaw-aligned frame (being written).
+//! The occupancy voxel grid in the robot's yaw-aligned frame, sampled exactly from the solids.
+//!
+//! **Frame.** The grid lives in the robot's yaw-aligned frame at the trunk centre: x forward
+//! along the heading, y to the left, z straight up (world up). Roll and pitch are *not*
+//! applied, as on the real robot's gravity-aligned elevation/voxel map.
+//!
+//! **Geometry.** `dims = [nx, ny, nz]` cells of edge `size` metres. `origin` is the minimum
+//! corner of cell `(0, 0, 0)` relative to the trunk centre, in the yaw frame, so cell
+//! `(ix, iy, iz)` spans `origin + [ix, ix + 1) · size` along x (likewise y, z). The defaults are
+//! 32 × 32 × 32 cells of 0.08 m with origin (−0.96, −1.28, −1.0): x ∈ [−0.96, 1.60) (mostly
+//! forward), y ∈ [−1.28, 1.28), z ∈ [−1.00, 1.56) relative to the trunk centre.
+//!
+//! **Occupancy (exact).** Cell `(ix, iy, iz)` is 1 iff the vertical segment through the centre
+//! of its column, `x = origin.x + (ix + ½)·size`, `y = origin.y + (iy + ½)·size`, over the open
+//! z range of the cell `(z₀, z₁)`, intersects a solid (ground or overhang; solids are closed):
+//! for some solid interval `[lo, hi]` of that vertical line, `lo < z₁` and `hi > z₀`. A surface
+//! lying exactly on a cell boundary therefore marks only the cell below it. Each step makes one
+//! [`SolidIndex::column`] query per column (`nx · ny` in all) and fills the z ranges of the
+//! returned intervals; nothing is ray-cast and nothing is allocated once the buffers exist.
+//!
+//! **Layout.** [`Observation::voxels`](super::Observation::voxels) holds `f32` 0/1 values at
+//! index `(ix · ny + iy) · nz + iz` (z fastest). Internally the grid is an
+//! [`OccupancyGrid`] bit set, one run of 64-bit words per column.
 
+use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
+
+use crate::eval::robot::RobotState;
+use crate::maps::SolidIndex;
 
 /// Voxel grid parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VoxelConfig {
-    /// Cells along x (forward), y (left), z (up).
+    /// Cells along x (forward), y (left), z (up). Default 32 × 32 × 32.
     pub dims: [usize; 3],
-    /// Cell edge, metres.
+    /// Cell edge, metres. Default 0.08.
     pub size: f32,
+    /// Minimum corner of cell (0, 0, 0) relative to the trunk centre, in the yaw frame,
+    /// metres. Default (−0.96, −1.28, −1.0).
+    pub origin: Vec3,
 }
 
 impl Default for VoxelConfig {
@@ -17,6 +46,187 @@ impl Default for VoxelConfig {
         VoxelConfig {
             dims: [32, 32, 32],
             size: 0.08,
+            origin: Vec3::new(-0.96, -1.28, -1.0),
+        }
+    }
+}
+
+/// Most cells a voxel grid may have.
+pub const MAX_VOXELS: usize = 1 << 24;
+
+impl VoxelConfig {
+    /// Checks the cell size and the number of cells.
+    pub fn validate(&self) -> crate::Result<()> {
+        super::positive_metres("observations.voxels.size", self.size)?;
+        let cells = self.dims.iter().try_fold(1usize, |n, &d| n.checked_mul(d));
+        if cells.is_none_or(|n| n > MAX_VOXELS) {
+            return Err(crate::Error::config(
+                "observations.voxels.dims",
+                format!("{:?}", self.dims),
+                &format!("at most {MAX_VOXELS} cells in all"),
+            ));
+        }
+        if !self.origin.is_finite() {
+            return Err(crate::Error::config(
+                "observations.voxels.origin",
+                self.origin,
+                "finite numbers",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Centre of cell `(ix, iy, iz)` relative to the trunk centre, in the yaw frame.
+    pub fn cell_center(&self, ix: usize, iy: usize, iz: usize) -> Vec3 {
+        self.origin + (Vec3::new(ix as f32, iy as f32, iz as f32) + 0.5) * self.size
+    }
+}
+
+/// A voxel grid as a bit set: column `(ix, iy)` is the run of `words` 64-bit words starting at
+/// `(ix · ny + iy) · words`; bit `iz % 64` of word `iz / 64` is cell `iz`.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct OccupancyGrid {
+    dims: [usize; 3],
+    words: usize,
+    bits: Vec<u64>,
+}
+
+impl OccupancyGrid {
+    /// An empty grid of `dims` cells.
+    pub fn new(dims: [usize; 3]) -> OccupancyGrid {
+        let mut g = OccupancyGrid::default();
+        g.reset(dims);
+        g
+    }
+
+    /// Empties the grid and sets its size, reusing the buffer.
+    pub fn reset(&mut self, dims: [usize; 3]) {
+        self.dims = dims;
+        self.words = dims[2].div_ceil(64);
+        self.bits.clear();
+        self.bits.resize(dims[0] * dims[1] * self.words, 0);
+    }
+
+    /// Makes this grid a copy of `other`, reusing the buffer.
+    pub fn copy_from(&mut self, other: &OccupancyGrid) {
+        self.dims = other.dims;
+        self.words = other.words;
+        self.bits.clear();
+        self.bits.extend_from_slice(&other.bits);
+    }
+
+    /// Cells along x, y, z.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// Words per column.
+    pub(crate) fn words(&self) -> usize {
+        self.words
+    }
+
+    /// The raw words, column by column.
+    pub(crate) fn bits(&self) -> &[u64] {
+        &self.bits
+    }
+
+    /// The raw words, column by column.
+    pub(crate) fn bits_mut(&mut self) -> &mut [u64] {
+        &mut self.bits
+    }
+
+    /// Whether cell `(ix, iy, iz)` is occupied; cells outside the grid are free.
+    #[inline]
+    pub fn get(&self, ix: usize, iy: usize, iz: usize) -> bool {
+        let [nx, ny, nz] = self.dims;
+        if ix >= nx || iy >= ny || iz >= nz {
+            return false;
+        }
+        self.bits[(ix * ny + iy) * self.words + iz / 64] >> (iz % 64) & 1 == 1
+    }
+
+    /// Sets cell `(ix, iy, iz)` (which must be inside the grid) to `on`.
+    pub fn set(&mut self, ix: usize, iy: usize, iz: usize, on: bool) {
+        let w = &mut self.bits[(ix * self.dims[1] + iy) * self.words + iz / 64];
+        let m = 1u64 << (iz % 64);
+        if on {
+            *w |= m;
+        } else {
+            *w &= !m;
+        }
+    }
+
+    /// Number of occupied cells.
+    pub fn count(&self) -> usize {
+        self.bits.iter().map(|w| w.count_ones() as usize).sum()
+    }
+
+    /// Sets cells `lo..=hi` of column `col` (`ix · ny + iy`).
+    fn fill(&mut self, col: usize, lo: usize, hi: usize) {
+        let base = col * self.words;
+        for w in lo / 64..=hi / 64 {
+            let a = if w == lo / 64 { lo % 64 } else { 0 };
+            let b = if w == hi / 64 { hi % 64 } else { 63 };
+            self.bits[base + w] |= (u64::MAX >> (63 - b)) & (u64::MAX << a);
+        }
+    }
+
+    /// Writes the grid as 0/1 values at `(ix · ny + iy) · nz + iz` into `out` (resized).
+    pub fn write_f32(&self, out: &mut Vec<f32>) {
+        let nz = self.dims[2];
+        out.clear();
+        out.resize(self.dims[0] * self.dims[1] * nz, 0.0);
+        for (col, words) in self.bits.chunks_exact(self.words.max(1)).enumerate() {
+            for (w, &word) in words.iter().enumerate() {
+                let mut word = word;
+                while word != 0 {
+                    let iz = w * 64 + word.trailing_zeros() as usize;
+                    out[col * nz + iz] = 1.0;
+                    word &= word - 1;
+                }
+            }
+        }
+    }
+}
+
+/// Samples the exact grid of a robot in `state` into `grid`, with the whole grid displaced by
+/// `offset` (yaw frame, metres; zero for the exact grid): the solids are read at the cell
+/// positions plus `offset`.
+pub fn sample(
+    index: &SolidIndex,
+    state: &RobotState,
+    cfg: &VoxelConfig,
+    offset: Vec3,
+    grid: &mut OccupancyGrid,
+) {
+    grid.reset(cfg.dims);
+    let [nx, ny, nz] = cfg.dims;
+    if nz == 0 {
+        return;
+    }
+    let s = cfg.size;
+    let (sin, cos) = state.yaw.sin_cos();
+    let corner = cfg.origin + offset;
+    let base = state.position.z + corner.z;
+    let top = nz as f32;
+    for ix in 0..nx {
+        let x = corner.x + (ix as f32 + 0.5) * s;
+        for iy in 0..ny {
+            let y = corner.y + (iy as f32 + 0.5) * s;
+            let p = state.position.truncate() + Vec2::new(cos * x - sin * y, sin * x + cos * y);
+            let col = ix * ny + iy;
+            index.column(p, |_, lo, hi| {
+                // cells iz with iz·s < hi − base and (iz + 1)·s > lo − base
+                let (a, b) = ((lo - base) / s, (hi - base) / s);
+                if b <= 0.0 || a >= top || a.is_nan() || b.is_nan() {
+                    return;
+                }
+                let first = a.floor().max(0.0) as usize;
+                let last = (b.ceil() as usize).min(nz).saturating_sub(1);
+                if first <= last {
+                    grid.fill(col, first, last);
+                }
+            });
         }
     }
 }
