@@ -64,6 +64,7 @@ impl EvalConfig {
     /// Checks every part.
     pub fn validate(&self) -> Result<()> {
         self.robot.validate()?;
+        self.observations.validate()?;
         self.episode.validate()?;
         self.courses.validate()
     }
