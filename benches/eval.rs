@@ -8,7 +8,6 @@
 //! (high, low, teacher, a conv3d + GRU ONNX student) on the current rayon pool.
 
 #[path = "../tests/support/onnx_models.rs"]
-#[allow(dead_code)]
 mod onnx_models;
 
 use std::sync::Arc;

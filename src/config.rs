@@ -181,8 +181,11 @@ impl Default for Config {
     }
 }
 
-fn positive(field: &str, x: f64) -> Result<()> {
-    if x.is_finite() && x > 0.0 {
+/// Checks that `x` is finite and greater than 0; the error names `field` and shows `x` as
+/// given.
+pub(crate) fn positive<T: Copy + Into<f64> + std::fmt::Display>(field: &str, x: T) -> Result<()> {
+    let v: f64 = x.into();
+    if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
         Err(Error::config(field, x, "a finite number greater than 0"))

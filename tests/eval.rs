@@ -358,7 +358,6 @@ fn cli_eval_writes_the_reports_and_refuses_bad_input_without_output() {
 }
 
 #[path = "support/onnx_models.rs"]
-#[allow(dead_code)]
 mod onnx_models;
 
 #[test]

@@ -33,6 +33,7 @@ use rapier3d::prelude::{ColliderHandle, Pose, QueryFilter};
 use serde::{Deserialize, Serialize};
 
 use super::world::World;
+use crate::config::positive;
 use crate::error::parse_ron;
 use crate::{Error, Result};
 
@@ -125,13 +126,6 @@ impl RobotConfig {
 
     /// Checks every value's range.
     pub fn validate(&self) -> Result<()> {
-        let positive = |field: &str, x: f32| {
-            if x.is_finite() && x > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::config(field, x, "a finite number greater than 0"))
-            }
-        };
         let (l, w, h) = self.trunk;
         positive("robot.trunk.length", l)?;
         positive("robot.trunk.width", w)?;

@@ -77,7 +77,7 @@ impl HeightScanConfig {
                 "finite metres, at least 0",
             ));
         }
-        super::positive_metres("observations.height_scan.max_height", self.max_height)
+        crate::config::positive("observations.height_scan.max_height", self.max_height)
     }
 
     /// The four nominal feet for `robot` (see the module docs).

@@ -65,19 +65,6 @@ impl ObservationConfig {
     }
 }
 
-/// Checks that `x` is a finite number of metres greater than 0.
-pub(crate) fn positive_metres(field: &str, x: f32) -> crate::Result<()> {
-    if x.is_finite() && x > 0.0 {
-        Ok(())
-    } else {
-        Err(crate::Error::config(
-            field,
-            x,
-            "a finite number of metres greater than 0",
-        ))
-    }
-}
-
 /// Lengths of the observation vectors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ObservationLens {

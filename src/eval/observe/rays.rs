@@ -43,7 +43,7 @@ impl Default for RayConfig {
 impl RayConfig {
     /// Checks that `max_range` is finite and > 0.
     pub fn validate(&self) -> crate::Result<()> {
-        super::positive_metres("observations.rays.max_range", self.max_range)
+        crate::config::positive("observations.rays.max_range", self.max_range)
     }
 }
 

@@ -57,7 +57,7 @@ pub const MAX_VOXELS: usize = 1 << 24;
 impl VoxelConfig {
     /// Checks the cell size and the number of cells.
     pub fn validate(&self) -> crate::Result<()> {
-        super::positive_metres("observations.voxels.size", self.size)?;
+        crate::config::positive("observations.voxels.size", self.size)?;
         let cells = self.dims.iter().try_fold(1usize, |n, &d| n.checked_mul(d));
         if cells.is_none_or(|n| n > MAX_VOXELS) {
             return Err(crate::Error::config(

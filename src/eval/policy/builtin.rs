@@ -229,10 +229,12 @@ mod tests {
                 goal: c.goal,
                 step: 0,
             };
-            let cmd = Builtin::Teacher
-                .act(&Observation::default(), &ctx)
-                .unwrap();
-            assert!((cmd.pitch - tilt).abs() < 0.01, "tilt {tilt}: pitch {}", cmd.pitch);
+            let cmd = Builtin::Teacher.act(&Observation::default(), &ctx).unwrap();
+            assert!(
+                (cmd.pitch - tilt).abs() < 0.01,
+                "tilt {tilt}: pitch {}",
+                cmd.pitch
+            );
             // the plate's underside over the trunk's front and rear ends
             let half = r.half_extents();
             let bottom = |x: f32| {
@@ -242,7 +244,11 @@ mod tests {
             };
             for u in [-half.x, half.x] {
                 let top = cmd.height + half.z * cmd.pitch.cos() - u * cmd.pitch.sin();
-                assert!(top < bottom(u), "tilt {tilt}: top {top} at {u} under {}", bottom(u));
+                assert!(
+                    top < bottom(u),
+                    "tilt {tilt}: top {top} at {u} under {}",
+                    bottom(u)
+                );
             }
         }
     }
