@@ -321,6 +321,11 @@ fn cli_eval_writes_the_reports_and_refuses_bad_input_without_output() {
     );
     std::fs::write(dir.path().join("bad.ron"), "(robot: (walk_speed: -1.0))").unwrap();
     std::fs::write(
+        dir.path().join("corrupt.onnx"),
+        b"\x08\x07garbage, not protobuf",
+    )
+    .unwrap();
+    std::fs::write(
         dir.path().join("bad2.ron"),
         text.replace("walk_speed: 0.8", "walk_speed: -1.0"),
     )
@@ -328,6 +333,7 @@ fn cli_eval_writes_the_reports_and_refuses_bad_input_without_output() {
     for (args, says) in [
         (&["--policy", "builtin:medium"][..], "builtin:medium"),
         (&["--policy", "missing.onnx"][..], "missing.onnx"),
+        (&["--policy", "corrupt.onnx"][..], "not a valid ONNX model"),
         (
             &["--policy", "builtin:high", "--courses", "stairs"][..],
             "stairs",
