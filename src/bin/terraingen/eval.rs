@@ -27,7 +27,8 @@ pub struct EvalArgs {
     /// Which course sweeps: all, or a comma-separated list of overhanging, obstacle, combined.
     #[arg(long, value_name = "LIST", default_value = "all")]
     courses: String,
-    /// The ground around the features: flat, or rough (WFC ground, one seed per trial set).
+    /// The ground around the features: flat, or rough (WFC ground from --seed, the same for
+    /// every course).
     #[arg(long, default_value = "flat")]
     background: Background,
     /// Episodes per course and policy.
