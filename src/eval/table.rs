@@ -47,12 +47,7 @@ impl EvalConfig {
 
     /// Reads and parses a RON file.
     pub fn load(path: impl AsRef<std::path::Path>) -> Result<EvalConfig> {
-        let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|cause| Error::Read {
-            path: path.to_path_buf(),
-            cause,
-        })?;
-        EvalConfig::from_ron(&text, &path.display().to_string())
+        crate::error::load_file(path.as_ref(), EvalConfig::from_ron)
     }
 
     /// The config as pretty RON.
