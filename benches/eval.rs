@@ -4,8 +4,9 @@
 //! `cargo bench --bench eval` prints two tables. Per-step rows give microseconds per step
 //! (median over episodes) and steps per second on one core; each row's last column relates it
 //! to the robot model's step alone (no observation, no policy) measured in the same run. The
-//! table row times the whole grid (30 courses) with 10 trials per cell and four policies
-//! (high, low, teacher, a conv3d + GRU ONNX student) on the current rayon pool.
+//! table rows time the whole grid (30 courses) with 10 trials per cell and four policies
+//! (high, low, teacher and an ONNX student: the example's size, then a larger encoder of
+//! about 1.2 ms in tract) on the current rayon pool, with how many steps the student ran.
 
 #[path = "../tests/support/onnx_models.rs"]
 mod onnx_models;
@@ -93,6 +94,12 @@ fn main() {
     let student = dir.path().join("student.onnx");
     std::fs::write(&student, onnx_models::encode(&onnx_models::student(1))).unwrap();
     let student = student.display().to_string();
+    // a larger encoder (64 and 128 channels, GRU 256: about 14 M multiply-adds), for the cost
+    // of a paper-sized student
+    let large = dir.path().join("large.onnx");
+    let model = onnx_models::student_sized(2, 64, 128, 256);
+    std::fs::write(&large, onnx_models::encode(&model)).unwrap();
+    let large = large.display().to_string();
     let mut rows: Vec<(String, f64)> = vec![("robot step alone (baseline)".into(), baseline)];
     for (name, spec, reps) in [
         ("builtin:high", "builtin:high", 7),
@@ -101,6 +108,11 @@ fn main() {
         (
             "ONNX conv3d + GRU student (noisy voxels + proprio)",
             student.as_str(),
+            3,
+        ),
+        (
+            "ONNX large conv3d + GRU student (64/128 channels, GRU 256)",
+            large.as_str(),
             3,
         ),
     ] {
@@ -125,25 +137,30 @@ fn main() {
         .iter()
         .map(|s| builder.build(s).unwrap())
         .collect();
-    let policies: Vec<Arc<dyn PolicySource>> = [
-        "builtin:high",
-        "builtin:low",
-        "builtin:teacher",
-        student.as_str(),
-    ]
-    .iter()
-    .map(|p| policy::load(p, &cfg.observations).unwrap())
-    .collect();
     let threads = rayon::current_num_threads();
-    let t = Instant::now();
-    let table = evaluate(&courses, &policies, &cfg, 10, 0, &|| {}).unwrap();
-    let wall = t.elapsed().as_secs_f64();
-    let episodes = table.cells.len() * table.trials;
     println!();
-    println!("| full table | courses | policies | trials | episodes | threads | wall s |");
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
-    println!(
-        "| high, low, teacher, conv3d+GRU ONNX | {} | 4 | 10 | {episodes} | {threads} | {wall:.1} |",
-        courses.len()
-    );
+    println!("| full table: high, low, teacher + | episodes | ONNX steps | threads | wall s |");
+    println!("| --- | --- | --- | --- | --- |");
+    for (name, onnx) in [
+        ("conv3d + GRU student", student.as_str()),
+        ("large conv3d + GRU student", large.as_str()),
+    ] {
+        let policies: Vec<Arc<dyn PolicySource>> =
+            ["builtin:high", "builtin:low", "builtin:teacher", onnx]
+                .iter()
+                .map(|p| policy::load(p, &cfg.observations).unwrap())
+                .collect();
+        let t = Instant::now();
+        let table = evaluate(&courses, &policies, &cfg, 10, 0, &|| {}).unwrap();
+        let wall = t.elapsed().as_secs_f64();
+        let episodes = table.cells.len() * table.trials;
+        let onnx_steps: f64 = table
+            .cells
+            .iter()
+            .filter(|c| c.policy == 3)
+            .flat_map(|c| &c.episodes)
+            .map(|e| (e.time * cfg.episode.policy_rate) as f64)
+            .sum();
+        println!("| {name} | {episodes} | {onnx_steps:.0} | {threads} | {wall:.1} |");
+    }
 }

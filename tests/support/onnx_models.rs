@@ -235,8 +235,13 @@ pub const STUDENT_HIDDEN: i64 = 64;
 /// `[1, 64]`, `linear_before_reset` as torch) → Gemm → `command` `[1, 6]`. Weights are
 /// deterministic pseudo-random from `seed`.
 pub fn student(seed: u64) -> ModelProto {
-    let h = STUDENT_HIDDEN;
-    let features = 16 * 4 * 4 * 4 + 19;
+    student_sized(seed, 8, 16, STUDENT_HIDDEN)
+}
+
+/// [`student`] with `c1` and `c2` channels in its two convolutions and a GRU of `h` units
+/// (`h_in`/`h_out` `[1, h]`), for timing larger encoders.
+pub fn student_sized(seed: u64, c1: i64, c2: i64, h: i64) -> ModelProto {
+    let features = c2 * 4 * 4 * 4 + 19;
     let fan = |n: i64| 1.0 / (n as f32).sqrt();
     let w = |k: u64, shape: &[i64], scale: f32| {
         weights(seed ^ k, shape.iter().product::<i64>() as usize, scale)
@@ -293,14 +298,18 @@ pub fn student(seed: u64) -> ModelProto {
         ],
         vec![f32_info("command", &[1, 6]), f32_info("h_out", &[1, h])],
         vec![
-            f32_tensor("conv1_w", &[8, 1, 4, 4, 4], w(1, &[8, 1, 4, 4, 4], fan(64))),
-            f32_tensor("conv1_b", &[8], w(2, &[8], 0.1)),
+            f32_tensor(
+                "conv1_w",
+                &[c1, 1, 4, 4, 4],
+                w(1, &[c1, 1, 4, 4, 4], fan(64)),
+            ),
+            f32_tensor("conv1_b", &[c1], w(2, &[c1], 0.1)),
             f32_tensor(
                 "conv2_w",
-                &[16, 8, 2, 2, 2],
-                w(3, &[16, 8, 2, 2, 2], fan(64)),
+                &[c2, c1, 2, 2, 2],
+                w(3, &[c2, c1, 2, 2, 2], fan(8 * c1)),
             ),
-            f32_tensor("conv2_b", &[16], w(4, &[16], 0.1)),
+            f32_tensor("conv2_b", &[c2], w(4, &[c2], 0.1)),
             i64_tensor("axis0", &[1], vec![0]),
             f32_tensor(
                 "gru_w",
