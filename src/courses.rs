@@ -478,7 +478,7 @@ pub struct CourseSpec {
 }
 
 /// `value` with two decimals, or as many more (up to six) as it needs.
-fn value_text(value: f64) -> String {
+pub(crate) fn value_text(value: f64) -> String {
     let v = round6(value);
     (2..=6)
         .map(|d| format!("{v:.d$}"))

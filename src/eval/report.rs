@@ -9,7 +9,7 @@ use image::RgbImage;
 use serde::Serialize;
 
 use super::table::{Cell, EvalConfig, Table};
-use crate::courses::CourseKind;
+use crate::courses::{value_text, CourseKind};
 use crate::export::Staging;
 use crate::preview::{draw_text, fill_rect, frame, ramp, text_width, write_png, Colour, INK};
 use crate::Result;
@@ -75,7 +75,7 @@ pub fn markdown(table: &Table, cfg: &EvalConfig) -> String {
         s += &" ---: |".repeat(table.policies.len());
         s += "\n";
         for c in table.courses_of(kind) {
-            s += &format!("| {} |", value_label(table.courses[c].value));
+            s += &format!("| {} |", value_text(table.courses[c].value));
             for p in 0..table.policies.len() {
                 s += &format!(" {} |", percent(table.cell(c, p)));
             }
@@ -83,15 +83,6 @@ pub fn markdown(table: &Table, cfg: &EvalConfig) -> String {
         }
     }
     s
-}
-
-fn value_label(v: f64) -> String {
-    let two = format!("{v:.2}");
-    if (two.parse::<f64>().unwrap_or(v) - v).abs() < 1e-9 {
-        two
-    } else {
-        format!("{v}")
-    }
 }
 
 /// The CSV report: a header and one line per cell.
@@ -112,7 +103,7 @@ pub fn csv(table: &Table) -> String {
         s += &format!(
             "{},{},{},{},{},{},{},{},{},{:.4},{},{}\n",
             c.kind,
-            value_label(c.value),
+            value_text(c.value),
             c.background,
             quote(&c.name()),
             quote(&table.policies[cell.policy]),
@@ -223,7 +214,7 @@ pub fn heatmap(table: &Table, cfg: &EvalConfig) -> RgbImage {
                 &mut img,
                 x0,
                 ty,
-                &value_label(table.courses[c].value),
+                &value_text(table.courses[c].value),
                 SCALE,
                 INK,
             );
