@@ -11,7 +11,7 @@ use terraingen::eval::policy::{self, PolicySource};
 use terraingen::eval::{evaluate, report, EvalConfig};
 use terraingen::TileLibrary;
 
-use crate::{progress_bar, thread_pool};
+use crate::{in_new_dir, progress_bar, thread_pool};
 
 /// Options of `terraingen eval`.
 #[derive(Args, Debug)]
@@ -116,7 +116,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     let table = table?;
-    let files = report::write(&table, &cfg, &args.out)?;
+    // a failed write leaves no new folder behind
+    let files = in_new_dir(&args.out, || Ok(report::write(&table, &cfg, &args.out)?))?;
     print!("{}", report::markdown(&table, &cfg));
     println!();
     for (name, bytes) in files {
