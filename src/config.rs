@@ -7,12 +7,24 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::connectivity::ConnectivityConfig;
-use crate::error::{Error, Result};
+pub(crate) use crate::error::positive;
+use crate::error::{at_most, non_negative, Error, Result};
+pub use crate::overhangs::{KindWeights, OverhangConfig, Passability};
 use crate::sites::SiteConfig;
 use crate::wfc::SolveOptions;
 
-/// Most tiles a grid may have.
-pub const MAX_CELLS: usize = 1_000_000;
+/// Most tiles a grid may have (width × height).
+pub const MAX_GRID_TILES: usize = 1_000_000;
+
+/// Largest `tile_size`, metres.
+pub const MAX_TILE_SIZE: f64 = 1000.0;
+
+/// Smallest `tile_size`, metres.
+pub const MIN_TILE_SIZE: f64 = 0.01;
+
+/// Largest magnitude of a height in the config (`ground_bottom`, `border`, `max_riser`,
+/// `connectivity.quantum`), metres.
+pub const MAX_HEIGHT: f64 = 1000.0;
 
 /// Everything that, with a tile library and a seed, determines a terrain.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -59,108 +71,6 @@ pub struct FixedCell {
     pub tile: String,
 }
 
-/// Relative frequencies of overhang kinds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct KindWeights {
-    /// Wide level slabs.
-    pub ceiling: f64,
-    /// Long narrow bars.
-    pub beam: f64,
-    /// Rolled/pitched slabs.
-    pub tilted_plate: f64,
-    /// Two slabs with a narrow opening between them.
-    pub opening_pair: f64,
-}
-
-impl Default for KindWeights {
-    fn default() -> Self {
-        KindWeights {
-            ceiling: 1.0,
-            beam: 1.0,
-            tilted_plate: 1.0,
-            opening_pair: 0.5,
-        }
-    }
-}
-
-/// The robot that must still be able to cross the terrain.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Passability {
-    /// Free height the crouched robot needs, metres.
-    pub clearance: f64,
-    /// Robot width, metres (the path must be this wide).
-    pub width: f64,
-    /// Largest height difference it can step between neighbouring grid cells, metres.
-    pub max_step: f64,
-    /// Grid cell size of the check, metres.
-    pub resolution: f64,
-}
-
-impl Default for Passability {
-    fn default() -> Self {
-        Passability {
-            clearance: 0.35,
-            width: 0.5,
-            max_step: 0.3,
-            resolution: 0.1,
-        }
-    }
-}
-
-/// How overhangs are drawn.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OverhangConfig {
-    /// Overhangs per 100 m² of terrain (an opening pair counts once).
-    pub density: f64,
-    /// Range of the free height under an overhang, metres.
-    pub clearance: (f64, f64),
-    /// Range of slab thickness, metres.
-    pub thickness: (f64, f64),
-    /// Range of ceiling and opening-pair slab side lengths, metres.
-    pub ceiling_size: (f64, f64),
-    /// Range of beam lengths, metres.
-    pub beam_length: (f64, f64),
-    /// Range of beam widths, metres.
-    pub beam_width: (f64, f64),
-    /// Range of tilted plate side lengths, metres.
-    pub plate_size: (f64, f64),
-    /// Largest roll and pitch of a tilted plate, degrees.
-    pub max_tilt_deg: f64,
-    /// Range of the opening between the two slabs of a pair, metres.
-    pub opening: (f64, f64),
-    /// Smallest distance kept between two overhangs, metres.
-    pub gap: f64,
-    /// Candidates drawn per overhang before it is dropped.
-    pub tries: u32,
-    /// Frequencies of the kinds.
-    pub kinds: KindWeights,
-    /// Keep the terrain crossable for this robot; `None` to skip the check.
-    pub passability: Option<Passability>,
-}
-
-impl Default for OverhangConfig {
-    fn default() -> Self {
-        OverhangConfig {
-            density: 2.0,
-            clearance: (0.3, 1.0),
-            thickness: (0.05, 0.25),
-            ceiling_size: (1.0, 4.0),
-            beam_length: (1.5, 6.0),
-            beam_width: (0.1, 0.4),
-            plate_size: (1.0, 3.0),
-            max_tilt_deg: 30.0,
-            opening: (0.4, 0.9),
-            gap: 0.05,
-            tries: 30,
-            kinds: KindWeights::default(),
-            passability: Some(Passability::default()),
-        }
-    }
-}
-
 impl Default for Config {
     fn default() -> Self {
         Config {
@@ -178,37 +88,6 @@ impl Default for Config {
             overhangs: Some(OverhangConfig::default()),
             sites: SiteConfig::default(),
         }
-    }
-}
-
-/// Checks that `x` is finite and greater than 0; the error names `field` and shows `x` as
-/// given.
-pub(crate) fn positive<T: Copy + Into<f64> + std::fmt::Display>(field: &str, x: T) -> Result<()> {
-    let v: f64 = x.into();
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::config(field, x, "a finite number greater than 0"))
-    }
-}
-
-fn non_negative(field: &str, x: f64) -> Result<()> {
-    if x.is_finite() && x >= 0.0 {
-        Ok(())
-    } else {
-        Err(Error::config(field, x, "a finite number of at least 0"))
-    }
-}
-
-fn range(field: &str, r: (f64, f64), min_lo: f64) -> Result<()> {
-    if r.0.is_finite() && r.1.is_finite() && r.0 >= min_lo && r.0 <= r.1 {
-        Ok(())
-    } else {
-        Err(Error::config(
-            field,
-            format!("({}, {})", r.0, r.1),
-            &format!("(low, high) with {min_lo} <= low <= high, both finite"),
-        ))
     }
 }
 
@@ -240,10 +119,33 @@ impl Config {
         )
     }
 
-    /// Checks every value's range, naming the first offending field.
+    /// Checks every value's range, naming the first offending field. Every number has a
+    /// finite documented bound (README, section Config), and the sizes that follow from several
+    /// fields together (tiles, clearance cells, overhangs) are checked against
+    /// their budgets, so a valid config cannot make generation allocate without limit or produce
+    /// non-finite geometry.
     pub fn validate(&self) -> Result<()> {
+        self.validate_grid()?;
+        self.validate_connectivity()?;
+        self.validate_wfc()?;
+        self.validate_tiles()?;
+        self.sites.validate()?;
+        if let Some(o) = &self.overhangs {
+            o.validate()?;
+            o.check_size(self.extent())?;
+        }
+        Ok(())
+    }
+
+    /// Extent of the grid in x and y, metres, as the terrain will compute it.
+    fn extent(&self) -> glam::Vec2 {
+        glam::Vec2::new(self.grid.0 as f32, self.grid.1 as f32) * self.tile_size as f32
+    }
+
+    /// `grid`, `tile_size` and `ground_bottom`.
+    fn validate_grid(&self) -> Result<()> {
         let (w, h) = self.grid;
-        if w == 0 || h == 0 || w.checked_mul(h).is_none_or(|n| n > MAX_CELLS) {
+        if w == 0 || h == 0 || w.checked_mul(h).is_none_or(|n| n > MAX_GRID_TILES) {
             return Err(Error::config(
                 "grid",
                 format!("{w}x{h}"),
@@ -251,18 +153,37 @@ impl Config {
             ));
         }
         positive("tile_size", self.tile_size)?;
-        if self.tile_size > 1000.0 {
+        if self.tile_size > MAX_TILE_SIZE {
             return Err(Error::config("tile_size", self.tile_size, "at most 1000 m"));
         }
-        if !self.ground_bottom.is_finite() {
+        if self.tile_size < MIN_TILE_SIZE {
+            return Err(Error::config(
+                "tile_size",
+                self.tile_size,
+                "at least 0.01 m",
+            ));
+        }
+        if !(self.ground_bottom.is_finite() && self.ground_bottom.abs() <= MAX_HEIGHT) {
             return Err(Error::config(
                 "ground_bottom",
                 self.ground_bottom,
-                "a finite height in metres, below the lowest point of every tile",
+                "a finite height in metres from -1000 to 1000, below the lowest point of \
+                 every tile",
             ));
         }
+        Ok(())
+    }
+
+    /// `connectivity`.
+    fn validate_connectivity(&self) -> Result<()> {
         positive("connectivity.spacing", self.connectivity.spacing)?;
         positive("connectivity.quantum", self.connectivity.quantum)?;
+        at_most(
+            "connectivity.quantum",
+            self.connectivity.quantum,
+            MAX_HEIGHT,
+            "m",
+        )?;
         if self.connectivity.tolerance > 1000 {
             return Err(Error::config(
                 "connectivity.tolerance",
@@ -270,11 +191,17 @@ impl Config {
                 "0 to 1000 quanta",
             ));
         }
-        if !(self.wfc.budget_growth.is_finite() && self.wfc.budget_growth >= 1.0) {
+        Ok(())
+    }
+
+    /// `wfc`.
+    fn validate_wfc(&self) -> Result<()> {
+        if !(self.wfc.budget_growth.is_finite() && (1.0..=1000.0).contains(&self.wfc.budget_growth))
+        {
             return Err(Error::config(
                 "wfc.budget_growth",
                 self.wfc.budget_growth,
-                "a finite factor of at least 1",
+                "a finite factor from 1 to 1000",
             ));
         }
         if self.wfc.max_attempts == 0 || self.wfc.max_attempts > 1000 {
@@ -284,6 +211,12 @@ impl Config {
                 "1 to 1000",
             ));
         }
+        Ok(())
+    }
+
+    /// Weights, fixed cells, `border` and `max_riser`.
+    fn validate_tiles(&self) -> Result<()> {
+        let (w, h) = self.grid;
         for (k, v) in self.family_weights.iter().chain(&self.tile_weights) {
             non_negative(&format!("weight of `{k}`"), *v)?;
             if *v > 1e9 {
@@ -300,7 +233,7 @@ impl Config {
             }
         }
         if let Some(b) = self.border {
-            if !(b.is_finite() && b.abs() <= 1000.0) {
+            if !(b.is_finite() && b.abs() <= MAX_HEIGHT) {
                 return Err(Error::config(
                     "border",
                     b,
@@ -310,76 +243,7 @@ impl Config {
         }
         if let Some(r) = self.max_riser {
             non_negative("max_riser", r)?;
-        }
-        positive("sites.radius", self.sites.radius)?;
-        if self.sites.radius > 100.0 {
-            return Err(Error::config(
-                "sites.radius",
-                self.sites.radius,
-                "at most 100 m",
-            ));
-        }
-        non_negative("sites.flatness", self.sites.flatness)?;
-        non_negative("sites.standing_clearance", self.sites.standing_clearance)?;
-        if self.sites.count > 10_000 {
-            return Err(Error::config("sites.count", self.sites.count, "0 to 10000"));
-        }
-        if let Some(o) = &self.overhangs {
-            non_negative("overhangs.density", o.density)?;
-            if o.density > 1000.0 {
-                return Err(Error::config(
-                    "overhangs.density",
-                    o.density,
-                    "at most 1000 per 100 m²",
-                ));
-            }
-            if o.tries == 0 || o.tries > 10_000 {
-                return Err(Error::config("overhangs.tries", o.tries, "1 to 10000"));
-            }
-            range("overhangs.clearance", o.clearance, 0.01)?;
-            range("overhangs.thickness", o.thickness, 0.01)?;
-            range("overhangs.ceiling_size", o.ceiling_size, 0.05)?;
-            range("overhangs.beam_length", o.beam_length, 0.05)?;
-            range("overhangs.beam_width", o.beam_width, 0.01)?;
-            range("overhangs.plate_size", o.plate_size, 0.05)?;
-            range("overhangs.opening", o.opening, 0.0)?;
-            non_negative("overhangs.gap", o.gap)?;
-            if !(o.max_tilt_deg.is_finite() && (0.0..=80.0).contains(&o.max_tilt_deg)) {
-                return Err(Error::config(
-                    "overhangs.max_tilt_deg",
-                    o.max_tilt_deg,
-                    "0 to 80 degrees",
-                ));
-            }
-            let k = o.kinds;
-            for (name, v) in [
-                ("ceiling", k.ceiling),
-                ("beam", k.beam),
-                ("tilted_plate", k.tilted_plate),
-                ("opening_pair", k.opening_pair),
-            ] {
-                non_negative(&format!("overhangs.kinds.{name}"), v)?;
-            }
-            if k.ceiling + k.beam + k.tilted_plate + k.opening_pair <= 0.0 && o.density > 0.0 {
-                return Err(Error::config(
-                    "overhangs.kinds",
-                    "all 0",
-                    "at least one kind with a weight above 0",
-                ));
-            }
-            if let Some(p) = &o.passability {
-                positive("overhangs.passability.clearance", p.clearance)?;
-                positive("overhangs.passability.width", p.width)?;
-                positive("overhangs.passability.max_step", p.max_step)?;
-                positive("overhangs.passability.resolution", p.resolution)?;
-                if p.resolution < 0.02 {
-                    return Err(Error::config(
-                        "overhangs.passability.resolution",
-                        p.resolution,
-                        "at least 0.02 m",
-                    ));
-                }
-            }
+            at_most("max_riser", r, MAX_HEIGHT, "m")?;
         }
         Ok(())
     }

@@ -14,6 +14,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::geometry::Side;
 use crate::tiles::TileLibrary;
 use crate::wfc::{Rules, SIDES};
 
@@ -25,6 +26,10 @@ pub fn quantise(h: f64, quantum: f64) -> i32 {
     // heights are bounded (tiles by the library, borders by the config), so this fits an i32
     (r + 0.5).floor().clamp(-1e9, 1e9) as i32
 }
+
+/// Most work of a matching with `tolerance > 0`, which compares every pair of edge labels:
+/// labels² × max(samples, 16) ≤ 400 million (also bounding the pair lists to about 400 MB).
+pub const MAX_TOLERANCE_WORK: u64 = 400_000_000;
 
 /// Most samples per tile edge.
 pub const MAX_SAMPLES: usize = 1000;
@@ -91,11 +96,11 @@ impl Connectivity {
         let mut ids: BTreeMap<Vec<i32>, u32> = BTreeMap::new();
         let mut profiles: Vec<Vec<i32>> = Vec::new();
         let mut label: [Vec<u32>; SIDES] = Default::default();
-        for tile in &library.tiles {
-            for (d, side) in label.iter_mut().enumerate() {
+        for tile in library.tiles() {
+            for (labels, side) in label.iter_mut().zip(Side::ALL) {
                 let q: Vec<i32> = tile
                     .shape
-                    .edge_profile(d, samples)
+                    .edge_profile(side, samples)
                     .iter()
                     .map(|&h| quantise(h, cfg.quantum))
                     .collect();
@@ -103,11 +108,22 @@ impl Connectivity {
                     profiles.push(q);
                     (profiles.len() - 1) as u32
                 });
-                side.push(id);
+                labels.push(id);
             }
         }
         let n = profiles.len();
         let tol = cfg.tolerance as i32;
+        let work = (n as f64) * (n as f64) * samples.max(16) as f64;
+        if tol != 0 && work > MAX_TOLERANCE_WORK as f64 {
+            return Err(Error::too_large(
+                "connectivity.tolerance",
+                cfg.tolerance,
+                format!(
+                    "{work:.0} sample comparisons ({n} edge labels squared × {samples} samples)"
+                ),
+                format!("{MAX_TOLERANCE_WORK} (use tolerance 0, a coarser spacing or fewer tiles)"),
+            ));
+        }
         let compat_one: Vec<Vec<u32>> = if tol == 0 {
             profiles
                 .iter()
@@ -142,13 +158,13 @@ impl Connectivity {
         })
     }
 
-    /// Tiles whose side `d` is flat at height `h` (within the tolerance), e.g. for a border.
-    pub fn tiles_flat_on_side(&self, d: usize, h: f64) -> Vec<usize> {
+    /// Tiles whose `side` is flat at height `h` (within the tolerance), e.g. for a border.
+    pub fn tiles_flat_on_side(&self, side: Side, h: f64) -> Vec<usize> {
         let q = quantise(h, self.quantum);
         let tol = self.tolerance as i32;
         (0..self.rules.n_tiles())
             .filter(|&t| {
-                self.profiles[self.rules.label(t, d) as usize]
+                self.profiles[self.rules.label(t, side) as usize]
                     .iter()
                     .all(|&s| (s - q).abs() <= tol)
             })
@@ -174,11 +190,11 @@ mod tests {
         let r = &c.rules;
         let id = |n: &str| lib.index_of(n).unwrap();
         // step_r0.10_rot0 continues north into itself, not into the 0.2 m step
-        assert!(r.compatible(id("step_r0.10_rot0"), 1, id("step_r0.10_rot0")));
-        assert!(!r.compatible(id("step_r0.10_rot0"), 1, id("step_r0.20_rot0")));
+        assert!(r.compatible(id("step_r0.10_rot0"), Side::PosY, id("step_r0.10_rot0")));
+        assert!(!r.compatible(id("step_r0.10_rot0"), Side::PosY, id("step_r0.20_rot0")));
         // its high east side faces the high west side of the step turned by 180 degrees
-        assert!(r.compatible(id("step_r0.10_rot0"), 0, id("step_r0.10_rot180")));
-        assert!(!r.compatible(id("step_r0.10_rot0"), 0, id("step_r0.10_rot0")));
+        assert!(r.compatible(id("step_r0.10_rot0"), Side::PosX, id("step_r0.10_rot180")));
+        assert!(!r.compatible(id("step_r0.10_rot0"), Side::PosX, id("step_r0.10_rot0")));
         // a tolerance of 10 quanta lets the 0.1 and 0.2 m steps' flat sides meet
         let loose = ConnectivityConfig {
             tolerance: 10,
@@ -187,8 +203,8 @@ mod tests {
         let c = Connectivity::new(&lib, &loose, 2.0).unwrap();
         assert!(c
             .rules
-            .compatible(id("step_r0.10_rot0"), 0, id("step_r0.20_rot180")));
+            .compatible(id("step_r0.10_rot0"), Side::PosX, id("step_r0.20_rot180")));
         // west side within 0.1 m of flat 0: everything but the three 0.2 m orientations raising it
-        assert_eq!(c.tiles_flat_on_side(2, 0.0).len(), 5);
+        assert_eq!(c.tiles_flat_on_side(Side::NegX, 0.0).len(), 5);
     }
 }

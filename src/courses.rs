@@ -311,7 +311,7 @@ impl CourseParams {
         if w == 0
             || h == 0
             || w.checked_mul(h)
-                .is_none_or(|n| n > crate::config::MAX_CELLS)
+                .is_none_or(|n| n > crate::config::MAX_GRID_TILES)
         {
             return Err(Error::config(
                 "grid",

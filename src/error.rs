@@ -1,12 +1,21 @@
 //! The library's error type: every failure names the file, field or value at fault and what
-//! would have been accepted.
+//! would have been accepted. Wrapped I/O errors are kept as the error's
+//! [`source`](std::error::Error::source), so a caller printing the chain (`anyhow`'s `{:#}`)
+//! sees the path first and the operating system's reason after it.
+//!
+//! This module also owns reading input files ([`MAX_INPUT_BYTES`]): only regular files are
+//! read, so a FIFO or a device given as a config or tile family is refused instead of blocking
+//! or filling memory.
 
 use std::path::PathBuf;
 
 use crate::wfc::WfcError;
 
 /// Everything that can go wrong while loading tiles, reading a config, generating or writing.
+///
+/// New variants may be added in minor releases, so a `match` needs a wildcard arm.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum Error {
     /// A RON file (tile family or config) is malformed.
     #[error("{file}:{line}:{column}: {message}")]
@@ -56,12 +65,15 @@ pub enum Error {
     /// The WFC solver failed.
     #[error(transparent)]
     Wfc(#[from] WfcError),
-    /// Reading a file or folder failed.
-    #[error("cannot read {path}: {cause}")]
+    /// Reading a file or folder failed (the cause is the error's source). A path that is not
+    /// a regular file (a FIFO, a device, a socket) gives a cause of kind
+    /// [`std::io::ErrorKind::InvalidInput`] saying what it is.
+    #[error("cannot read {path}")]
     Read {
         /// The path.
         path: PathBuf,
         /// The cause.
+        #[source]
         cause: std::io::Error,
     },
     /// An output format name or file extension is not one terraingen writes.
@@ -89,13 +101,27 @@ pub enum Error {
         /// What is wrong and what would be accepted.
         message: String,
     },
-    /// Writing an output file failed; no partial file was left behind.
-    #[error("cannot write {path}: {cause}")]
+    /// Writing an output file failed; no partial file was left behind (the cause is the
+    /// error's source).
+    #[error("cannot write {path}")]
     Write {
         /// The path.
         path: PathBuf,
         /// The cause.
+        #[source]
         cause: std::io::Error,
+    },
+    /// A size that the user controls exceeds a documented budget; checked before allocating.
+    #[error("{what} = {value} needs {needed}, over the limit of {limit}")]
+    TooLarge {
+        /// The input at fault (a flag, config field, file or model input).
+        what: String,
+        /// Its value as given.
+        value: String,
+        /// The size it would need (cells, bytes, elements, episodes, ...).
+        needed: String,
+        /// The documented limit.
+        limit: String,
     },
 }
 
@@ -108,19 +134,114 @@ pub(crate) fn parse_ron<T: serde::de::DeserializeOwned>(text: &str, file: &str) 
         .map_err(|e| Error::ron(file, e))
 }
 
-/// Reads the text file `path` and parses it with `parse(text, file name for errors)`.
+/// Largest input file (config, tile family, course or eval parameters) read: 16 MiB. The
+/// built-in families are a few kilobytes each, so this only stops a wrong path (a disk image,
+/// a log) from being read into memory.
+pub const MAX_INPUT_BYTES: u64 = 16 << 20;
+
+/// What kind of non-regular file `meta` describes, for error messages.
+fn file_kind(meta: &std::fs::Metadata) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        if t.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if meta.is_dir() {
+        "a folder"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Reads the text of the regular file `path`, at most [`MAX_INPUT_BYTES`] long. A FIFO,
+/// device, socket or folder is refused before it is opened (opening a FIFO would block), and
+/// the size is checked both before and while reading (a file that grows is cut off, not read
+/// to the end).
+pub(crate) fn read_text(path: &std::path::Path) -> Result<String> {
+    use std::io::Read as _;
+    let read_err = |cause| Error::Read {
+        path: path.to_path_buf(),
+        cause,
+    };
+    let meta = std::fs::metadata(path).map_err(read_err)?;
+    if !meta.is_file() {
+        return Err(read_err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "it is {}; terraingen reads only regular files",
+                file_kind(&meta)
+            ),
+        )));
+    }
+    let too_large = |size: u64| {
+        Error::too_large(
+            &path.display().to_string(),
+            "an input file",
+            format!("{size} bytes"),
+            format!("{MAX_INPUT_BYTES} bytes (16 MiB) per input file"),
+        )
+    };
+    if meta.len() > MAX_INPUT_BYTES {
+        return Err(too_large(meta.len()));
+    }
+    let file = std::fs::File::open(path).map_err(read_err)?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(read_err)?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(too_large(bytes.len() as u64));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        read_err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
+        ))
+    })
+}
+
+/// Reads the text file `path` (see [`read_text`]) and parses it with
+/// `parse(text, file name for errors)`.
 pub(crate) fn load_file<T>(
     path: &std::path::Path,
     parse: impl FnOnce(&str, &str) -> Result<T>,
 ) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|cause| Error::Read {
-        path: path.to_path_buf(),
-        cause,
-    })?;
+    let text = read_text(path)?;
     parse(&text, &path.display().to_string())
 }
 
 impl Error {
+    /// Shorthand for [`Error::TooLarge`]: `what` (a field, flag or file) with `value` needs
+    /// `needed`, over `limit`.
+    pub(crate) fn too_large(
+        what: &str,
+        value: impl std::fmt::Display,
+        needed: impl std::fmt::Display,
+        limit: impl std::fmt::Display,
+    ) -> Error {
+        Error::TooLarge {
+            what: what.to_string(),
+            value: value.to_string(),
+            needed: needed.to_string(),
+            limit: limit.to_string(),
+        }
+    }
+
     /// Converts a ron parse error into [`Error::Ron`] naming `file`.
     fn ron(file: &str, e: ron::error::SpannedError) -> Error {
         Error::Ron {
@@ -146,6 +267,49 @@ impl Error {
             value,
             expected: expected.to_string(),
         }
+    }
+}
+
+/// Checks that `x` is finite and greater than 0; the error names `field` and shows `x` as
+/// given.
+pub(crate) fn positive<T: Copy + Into<f64> + std::fmt::Display>(field: &str, x: T) -> Result<()> {
+    let v: f64 = x.into();
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::config(field, x, "a finite number greater than 0"))
+    }
+}
+
+/// Checks that `x` is finite and at least 0.
+pub(crate) fn non_negative(field: &str, x: f64) -> Result<()> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::config(field, x, "a finite number of at least 0"))
+    }
+}
+
+/// Checks that `x` is finite and at most `max`, after a lower-bound check by the caller; the
+/// error says `at most {max} {unit}`.
+pub(crate) fn at_most(field: &str, x: f64, max: f64, unit: &str) -> Result<()> {
+    if x.is_finite() && x <= max {
+        Ok(())
+    } else {
+        Err(Error::config(field, x, &format!("at most {max} {unit}")))
+    }
+}
+
+/// Checks a `(low, high)` range: both finite, `min_lo <= low <= high <= max_hi`.
+pub(crate) fn range(field: &str, r: (f64, f64), min_lo: f64, max_hi: f64) -> Result<()> {
+    if r.0.is_finite() && r.1.is_finite() && r.0 >= min_lo && r.0 <= r.1 && r.1 <= max_hi {
+        Ok(())
+    } else {
+        Err(Error::config(
+            field,
+            format!("({}, {})", r.0, r.1),
+            &format!("(low, high) with {min_lo} <= low <= high <= {max_hi}, both finite"),
+        ))
     }
 }
 

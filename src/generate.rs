@@ -9,9 +9,13 @@ use glam::Vec2;
 use crate::config::Config;
 use crate::connectivity::Connectivity;
 use crate::error::{Error, Result};
+use crate::geometry::tolerance::HEIGHT_SLACK;
+use crate::geometry::Side;
 use crate::overhangs::add_overhangs;
 use crate::rng;
-use crate::terrain::{ground_solids, Terrain, TerrainStats, TileGrid};
+use crate::terrain::{
+    ground_bytes, ground_solids, Terrain, TerrainStats, TileGrid, MAX_GROUND_BYTES,
+};
 use crate::tiles::TileLibrary;
 use crate::wfc::{self, Problem};
 
@@ -68,7 +72,7 @@ impl<'a> Generator<'a> {
         connectivity: Connectivity,
     ) -> Result<Self> {
         let (w, h) = config.grid;
-        let mut weights: Vec<f64> = library.tiles.iter().map(|t| t.weight).collect();
+        let mut weights: Vec<f64> = library.tiles().iter().map(|t| t.weight).collect();
         for (fam, wt) in &config.family_weights {
             let tiles: Vec<usize> = library.family_tiles(fam).collect();
             if tiles.is_empty() {
@@ -78,7 +82,7 @@ impl<'a> Generator<'a> {
                     &format!(
                         "a family of the tile library ({})",
                         library
-                            .families
+                            .families()
                             .iter()
                             .map(|f| f.name.as_str())
                             .collect::<Vec<_>>()
@@ -104,7 +108,7 @@ impl<'a> Generator<'a> {
         let mut excluded = Vec::new();
         if let Some(limit) = config.max_riser {
             for (t, &r) in library.risers().iter().enumerate() {
-                if r > limit + 1e-9 {
+                if r > limit + HEIGHT_SLACK {
                     weights[t] = 0.0;
                     excluded.push(t);
                 }
@@ -129,18 +133,18 @@ impl<'a> Generator<'a> {
             restrictions.push((f.y * w + f.x, vec![t]));
         }
         if let Some(level) = config.border {
-            for d in 0..4 {
-                let allowed = connectivity.tiles_flat_on_side(d, level);
+            for side in Side::ALL {
+                let allowed = connectivity.tiles_flat_on_side(side, level);
                 if allowed.is_empty() {
                     return Err(Error::EmptyTileSet(format!(
                         "no tile has a side flat at the border height {level} m"
                     )));
                 }
-                let cells: Vec<usize> = match d {
-                    0 => (0..h).map(|y| y * w + w - 1).collect(),
-                    1 => (0..w).map(|x| (h - 1) * w + x).collect(),
-                    2 => (0..h).map(|y| y * w).collect(),
-                    _ => (0..w).collect(),
+                let cells: Vec<usize> = match side {
+                    Side::PosX => (0..h).map(|y| y * w + w - 1).collect(),
+                    Side::PosY => (0..w).map(|x| (h - 1) * w + x).collect(),
+                    Side::NegX => (0..h).map(|y| y * w).collect(),
+                    Side::NegY => (0..w).collect(),
                 };
                 restrictions.extend(cells.into_iter().map(|c| (c, allowed.clone())));
             }
@@ -190,10 +194,19 @@ impl<'a> Generator<'a> {
             names: solution
                 .tiles
                 .iter()
-                .map(|&t| self.library.tiles[t].name.clone())
+                .map(|&t| self.library.tiles()[t].name.clone())
                 .collect(),
             tiles: solution.tiles,
         };
+        let bytes = ground_bytes(self.library, &grid);
+        if bytes > MAX_GROUND_BYTES {
+            return Err(Error::too_large(
+                "grid",
+                format!("{}x{}", grid.width, grid.height),
+                format!("{bytes} bytes of ground solids for the solved tiles"),
+                format!("{MAX_GROUND_BYTES} bytes (2 GiB)"),
+            ));
+        }
         let bottom = self.config.ground_bottom as f32;
         let solids = ground_solids(self.library, &grid, bottom);
         // spawn area: the spawn cell, whether or not a spawn tile is forced there
@@ -212,7 +225,7 @@ impl<'a> Generator<'a> {
             },
         };
         if let Some(o) = &self.config.overhangs {
-            add_overhangs(&mut terrain, o, rng::derive(seed, &[rng::tag::OVERHANGS]));
+            add_overhangs(&mut terrain, o, rng::derive(seed, &[rng::tag::OVERHANGS]))?;
         }
         Ok(terrain)
     }

@@ -1,7 +1,73 @@
 //! Small 2D polygon helpers shared by the stages that reason about footprints: convex hulls,
-//! convex clipping and areas.
+//! convex clipping and areas, and the named [`tolerance`]s of the geometry code.
 
 use glam::Vec2;
+
+use tolerance::{COINCIDENT, COLLINEAR, ON_EDGE};
+
+/// A side of a grid cell or tile, counter-clockwise from +x. Its [`index`](Side::index) (0 to
+/// 3) orders per-side arrays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Side {
+    /// The +x side (east).
+    PosX,
+    /// The +y side (north).
+    PosY,
+    /// The −x side (west).
+    NegX,
+    /// The −y side (south).
+    NegY,
+}
+
+impl Side {
+    /// All four, in index order.
+    pub const ALL: [Side; 4] = [Side::PosX, Side::PosY, Side::NegX, Side::NegY];
+
+    /// 0 = +x, 1 = +y, 2 = −x, 3 = −y.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The side facing this one across a shared edge.
+    pub fn opposite(self) -> Side {
+        Side::ALL[(self.index() + 2) % 4]
+    }
+
+    /// The next side counter-clockwise (where this side goes under a 90° rotation).
+    pub fn next_ccw(self) -> Side {
+        Side::ALL[(self.index() + 1) % 4]
+    }
+}
+
+/// The tolerances of the geometry code, named by what they decide. Lengths in metres, areas in
+/// m², in the `f32` of the solids unless noted.
+pub mod tolerance {
+    /// Clipped overlap area above which a footprint really lies over a solid (not only along a
+    /// shared edge).
+    pub const OVERLAP_AREA: f32 = 1e-7;
+    /// Clipped area below which a cell or triangle part is a rounding sliver.
+    pub const SLIVER_AREA: f32 = 1e-9;
+    /// Overlap with the spawn area above which an overhang candidate covers it.
+    pub const SPAWN_OVERLAP_AREA: f32 = 1e-6;
+    /// Distance outside an edge at which a point still counts as on it (point in polygon,
+    /// barycentric weights, box overlaps on a grid).
+    pub const ON_EDGE: f32 = 1e-6;
+    /// Fraction of a cell by which a coordinate is nudged before rounding it to a cell count or
+    /// index, so that a value on a cell boundary does not round into the next cell.
+    pub const CELL_SNAP: f32 = 1e-4;
+    /// Height by which an overhang's bottom may lie under a floor and still hang above it.
+    pub const FLOOR_CONTACT: f32 = 1e-4;
+    /// Slack on a flatness limit for float noise in the ground heights.
+    pub const FLATNESS_SLACK: f32 = 1e-5;
+    /// Squared distance under which two hull points are the same point.
+    pub const COINCIDENT: f32 = 1e-12;
+    /// Cross product under which three hull points are collinear.
+    pub const COLLINEAR: f32 = 1e-9;
+    /// Magnitude under which a triangle area or a direction component is zero.
+    pub const DEGENERATE: f32 = 1e-12;
+    /// Slack on a height limit in metres (`f64`, tile data), e.g. `max_riser`.
+    pub const HEIGHT_SLACK: f64 = 1e-9;
+}
 
 /// Signed area of a polygon (positive when counter-clockwise).
 pub fn area(poly: &[Vec2]) -> f32 {
@@ -24,7 +90,7 @@ pub fn bounds<'a>(points: impl IntoIterator<Item = &'a Vec2>) -> (Vec2, Vec2) {
 pub fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
     let mut pts: Vec<Vec2> = points.to_vec();
     pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    pts.dedup_by(|a, b| (*a - *b).length_squared() < 1e-12);
+    pts.dedup_by(|a, b| (*a - *b).length_squared() < COINCIDENT);
     if pts.len() < 3 {
         return pts;
     }
@@ -39,7 +105,7 @@ pub fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
         };
         for &p in iter {
             while hull.len() >= start + 2
-                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 1e-9
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= COLLINEAR
             {
                 hull.pop();
             }
@@ -88,7 +154,7 @@ pub fn rect(min: Vec2, max: Vec2) -> [Vec2; 4] {
 /// Whether `p` lies inside the convex counter-clockwise polygon (boundary included).
 pub fn contains_convex(poly: &[Vec2], p: Vec2) -> bool {
     let n = poly.len();
-    (0..n).all(|i| (poly[(i + 1) % n] - poly[i]).perp_dot(p - poly[i]) >= -1e-6)
+    (0..n).all(|i| (poly[(i + 1) % n] - poly[i]).perp_dot(p - poly[i]) >= -ON_EDGE)
 }
 
 #[cfg(test)]

@@ -7,7 +7,8 @@
 //!
 //! Data flows one way:
 //! [`tiles`] (RON families → [`TileLibrary`]) → [`connectivity`] (edge profiles → rules) →
-//! [`wfc`] (solved grid) → [`terrain`] (ground [`solid`]s) → [`overhangs`] → derived products
+//! [`wfc`] (solved grid) → [`terrain`] (ground [`solid`]s) → [`overhangs`] (placed with the
+//! [`index`] of the solids) → derived products
 //! ([`mesh`], [`maps`]: heightmap, clearance and voxels; [`sites`]: spawn and goal points) →
 //! [`export`] (OBJ, STL, PLY, GLB, USDA, MJCF, URDF, `.npy`, PNG, metadata JSON) and
 //! [`preview`] pictures; [`levels`] grades a config by difficulty, [`batch`] runs many
@@ -42,6 +43,44 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
+//! A simulator reads a terrain directly: its solids (exact boxes, prisms, heightfields and
+//! rotated boxes, each tagged ground or overhang) for colliders, its meshes for rendering, and
+//! the elevation and clearance maps for observations:
+//!
+//! ```
+//! use terraingen::{find_sites, generate, Config, ElevationMap, Shape, SolidIndex, Tag, TileLibrary};
+//!
+//! let library = TileLibrary::default();
+//! let config = Config { grid: (4, 4), ..Config::default() };
+//! let terrain = generate(&library, &config, 11)?;
+//! // colliders: every solid with its tag
+//! for solid in &terrain.solids {
+//!     match (&solid.tag, &solid.shape) {
+//!         (Tag::Overhang, Shape::Cuboid { center, .. }) => assert!(center.z > terrain.bottom),
+//!         (Tag::Ground, _) => {}
+//!         _ => unreachable!("overhangs are rotated boxes"),
+//!     }
+//! }
+//! // render meshes, one per tag
+//! let mesh = terrain.to_mesh();
+//! assert!(mesh.ground.triangles.len() > 0);
+//! // a two-layer elevation map at 0.1 m and the free height under the overhangs
+//! let maps = ElevationMap::new(&terrain, 0.1)?;
+//! let clearance = maps.clearance();
+//! assert_eq!((clearance.nx, clearance.ny), (80, 80));
+//! // exact queries at any point, and places to spawn the robot and send it to
+//! let index = SolidIndex::new(&terrain);
+//! let spawn_area = terrain.spawn[0] + 0.5 * config.tile_size as f32;
+//! assert!(index.floor(spawn_area).is_some());
+//! let sites = find_sites(&terrain, &config.sites)?;
+//! assert!(!sites.spawns.is_empty());
+//! # Ok::<(), terraingen::Error>(())
+//! ```
+//!
+//! Every size a user controls (grid, tile size, resolutions, tile family expansions, input
+//! files) is checked against a documented budget before anything is allocated; an input over it
+//! gives [`Error::TooLarge`] naming the value, the size it needs and the limit.
+//!
 //! Coordinates are metres, Z up; tile `(x, y)` covers `[x·s, (x+1)·s] × [y·s, (y+1)·s]`.
 //! Library users who do not need the command-line tool depend on the crate with
 //! `default-features = false`.
@@ -59,6 +98,7 @@ pub mod export;
 pub mod expr;
 pub mod generate;
 pub mod geometry;
+pub mod index;
 pub mod levels;
 pub mod maps;
 pub mod mesh;
@@ -74,7 +114,10 @@ pub mod wfc;
 pub use config::Config;
 pub use error::{Error, Result};
 pub use generate::{generate, Generator};
+pub use index::{vertical_extent, SolidIndex};
+pub use maps::{ElevationMap, GridMap, VoxelGrid};
 pub use mesh::{TerrainMesh, TriMesh};
-pub use solid::{Shape, Solid, Tag};
+pub use sites::{find_sites, SiteConfig, Sites};
+pub use solid::{Aabb, Shape, Solid, Tag};
 pub use terrain::{Overhang, OverhangKind, Terrain, TileGrid};
 pub use tiles::TileLibrary;

@@ -22,186 +22,13 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::solid::{cell_triangles, grid_point, Shape, Solid, Tag};
+use crate::geometry::tolerance::CELL_SNAP;
+pub use crate::index::{vertical_extent, SolidIndex, MAX_INDEX_ENTRIES};
 use crate::terrain::Terrain;
 
 /// Most cells a 2D map or voxel grid may have (keeps a typo in a resolution from allocating
-/// all memory).
-pub const MAX_CELLS: usize = 400_000_000;
-
-/// The closed height interval `[low, high]` where the vertical line through `p` is inside
-/// `shape`, or `None` if it misses. Points on the boundary count as inside.
-pub fn vertical_extent(shape: &Shape, p: Vec2) -> Option<(f32, f32)> {
-    match shape {
-        Shape::AxisBox { min, max } => {
-            (p.x >= min.x && p.x <= max.x && p.y >= min.y && p.y <= max.y).then_some((min.z, max.z))
-        }
-        Shape::Prism {
-            footprint,
-            top,
-            bottom,
-        } => {
-            // fan triangles from vertex 0; the top is planar, so any triangle holding p gives
-            // the exact height by barycentric interpolation
-            let a = footprint[0];
-            (1..footprint.len() - 1).find_map(|i| {
-                let (b, c) = (footprint[i], footprint[i + 1]);
-                let w = barycentric(a, b, c, p)?;
-                Some((*bottom, w[0] * top[0] + w[1] * top[i] + w[2] * top[i + 1]))
-            })
-        }
-        Shape::Heightfield {
-            min,
-            max,
-            nx,
-            ny,
-            heights,
-            bottom,
-            flipped,
-        } => {
-            if p.x < min.x || p.x > max.x || p.y < min.y || p.y > max.y {
-                return None;
-            }
-            let fx = (p.x - min.x) / (max.x - min.x) * *nx as f32;
-            let fy = (p.y - min.y) / (max.y - min.y) * *ny as f32;
-            let i = (fx as usize).min(nx - 1);
-            let j = (fy as usize).min(ny - 1);
-            let w = nx + 1;
-            let tris = cell_triangles(i, j, *flipped);
-            tris.iter()
-                .find_map(|t| {
-                    let q = t.map(|(a, b)| grid_point(*min, *max, *nx, *ny, a, b));
-                    let wt = barycentric(q[0], q[1], q[2], p)?;
-                    let h = t.map(|(a, b)| heights[b * w + a]);
-                    Some(wt[0] * h[0] + wt[1] * h[1] + wt[2] * h[2])
-                })
-                // a point a rounding error outside both triangles: nearest vertex height
-                .or_else(|| {
-                    Some(
-                        heights
-                            [(fy.round() as usize).min(*ny) * w + (fx.round() as usize).min(*nx)],
-                    )
-                })
-                .map(|h| (*bottom, h))
-        }
-        Shape::Cuboid {
-            center,
-            half_extents,
-            rotation,
-        } => {
-            // slab test of the line p + t·z in the box frame
-            let inv = rotation.inverse();
-            let o = inv * (p.extend(0.0) - *center);
-            let d = inv * Vec3::Z;
-            let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
-            for k in 0..3 {
-                let (ok, dk, h) = (o[k], d[k], half_extents[k]);
-                if dk.abs() < 1e-12 {
-                    if ok.abs() > h {
-                        return None;
-                    }
-                } else {
-                    let (t0, t1) = ((-h - ok) / dk, (h - ok) / dk);
-                    lo = lo.max(t0.min(t1));
-                    hi = hi.min(t0.max(t1));
-                }
-            }
-            (lo <= hi).then_some((lo, hi))
-        }
-    }
-}
-
-/// Barycentric weights of `p` in triangle `abc`, if `p` lies inside it (with a relative
-/// tolerance of 1e-6 so that points on shared edges are found).
-fn barycentric(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> Option<[f32; 3]> {
-    let area = (b - a).perp_dot(c - a);
-    if area.abs() < 1e-12 {
-        return None;
-    }
-    let wa = (b - p).perp_dot(c - p) / area;
-    let wb = (c - p).perp_dot(a - p) / area;
-    let wc = 1.0 - wa - wb;
-    let eps = -1e-6;
-    (wa >= eps && wb >= eps && wc >= eps).then_some([wa, wb, wc])
-}
-
-/// A uniform 2D bucket grid over a terrain's solids, for vertical-line queries.
-#[derive(Debug, Clone)]
-pub struct SolidIndex<'a> {
-    solids: &'a [Solid],
-    cell: f32,
-    nx: usize,
-    ny: usize,
-    buckets: Vec<Vec<u32>>,
-    // x, y bounds per solid, for a cheap rejection before the exact test
-    bounds: Vec<[f32; 4]>,
-}
-
-impl<'a> SolidIndex<'a> {
-    /// Indexes every solid of `terrain` into buckets one tile wide.
-    pub fn new(terrain: &'a Terrain) -> Self {
-        let cell = terrain.grid.tile_size;
-        let (nx, ny) = (terrain.grid.width.max(1), terrain.grid.height.max(1));
-        let mut buckets = vec![Vec::new(); nx * ny];
-        let mut bounds = Vec::with_capacity(terrain.solids.len());
-        let clampi = |v: f32, n: usize| ((v / cell).floor().max(0.0) as usize).min(n - 1);
-        for (k, s) in terrain.solids.iter().enumerate() {
-            let b = s.shape.aabb();
-            bounds.push([b.min.x, b.min.y, b.max.x, b.max.y]);
-            for j in clampi(b.min.y, ny)..=clampi(b.max.y, ny) {
-                for i in clampi(b.min.x, nx)..=clampi(b.max.x, nx) {
-                    buckets[j * nx + i].push(k as u32);
-                }
-            }
-        }
-        SolidIndex {
-            solids: &terrain.solids,
-            cell,
-            nx,
-            ny,
-            buckets,
-            bounds,
-        }
-    }
-
-    /// Calls `f(tag, low, high)` for every solid that the vertical line through `p` enters.
-    pub fn column(&self, p: Vec2, mut f: impl FnMut(Tag, f32, f32)) {
-        let clampi = |v: f32, n: usize| ((v / self.cell).floor().max(0.0) as usize).min(n - 1);
-        let (i, j) = (clampi(p.x, self.nx), clampi(p.y, self.ny));
-        for &k in &self.buckets[j * self.nx + i] {
-            let [x0, y0, x1, y1] = self.bounds[k as usize];
-            if p.x < x0 || p.x > x1 || p.y < y0 || p.y > y1 {
-                continue;
-            }
-            let s = &self.solids[k as usize];
-            if let Some((lo, hi)) = vertical_extent(&s.shape, p) {
-                f(s.tag, lo, hi);
-            }
-        }
-    }
-
-    /// Top of the ground at `p` (ignoring overhangs), or `None` off the terrain.
-    pub fn floor(&self, p: Vec2) -> Option<f32> {
-        let mut top: Option<f32> = None;
-        self.column(p, |tag, _, hi| {
-            if tag == Tag::Ground {
-                top = Some(top.map_or(hi, |t| t.max(hi)));
-            }
-        });
-        top
-    }
-
-    /// Lowest overhang bottom at or above `floor` at `p`; `+∞` if nothing hangs above.
-    pub fn ceiling(&self, p: Vec2, floor: f32) -> f32 {
-        let mut c = f32::INFINITY;
-        self.column(p, |tag, lo, _| {
-            if tag == Tag::Overhang && lo >= floor - 1e-4 {
-                c = c.min(lo);
-            }
-        });
-        c
-    }
-}
+/// all memory): 400 million, 1.6 GB for one `f32` map.
+pub const MAX_RASTER_CELLS: usize = 400_000_000;
 
 /// A row-major 2D raster over the terrain (see the module docs for the layout).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -251,7 +78,10 @@ impl GridMap {
     }
 }
 
-fn check_resolution(field: &str, r: f32, cells: f64) -> Result<()> {
+/// Checks `r` (a cell or voxel edge, named `field` in errors) and returns the cells per axis
+/// for `lengths` metres ([`cells_for`]); their product must be at most [`MAX_RASTER_CELLS`],
+/// checked before anything is allocated.
+fn raster_dims<const N: usize>(field: &str, r: f32, lengths: [f32; N]) -> Result<[usize; N]> {
     if !(r.is_finite() && r > 0.0) {
         return Err(Error::config(
             field,
@@ -259,20 +89,24 @@ fn check_resolution(field: &str, r: f32, cells: f64) -> Result<()> {
             "a finite number of metres greater than 0",
         ));
     }
-    if cells > MAX_CELLS as f64 {
-        return Err(Error::config(
+    let per_axis = lengths.map(|len| ((len / r) - CELL_SNAP).ceil().max(1.0) as f64);
+    let cells: f64 = per_axis.iter().product();
+    if cells.is_nan() || cells > MAX_RASTER_CELLS as f64 {
+        let shape: Vec<String> = per_axis.iter().map(|n| format!("{n:.0}")).collect();
+        return Err(Error::too_large(
             field,
             r,
-            &format!("a resolution giving at most {MAX_CELLS} cells (this one gives {cells:.0})"),
+            format!("{cells:.0} cells ({})", shape.join(" x ")),
+            format!("{MAX_RASTER_CELLS} cells"),
         ));
     }
-    Ok(())
+    Ok(lengths.map(|len| cells_for(len, r)))
 }
 
 /// Cells needed to cover `len` metres at `res` (the last one may stick out; its sample point is
 /// clamped onto the terrain).
 fn cells_for(len: f32, res: f32) -> usize {
-    ((len / res) - 1e-4).ceil().max(1.0) as usize
+    ((len / res) - CELL_SNAP).ceil().max(1.0) as usize
 }
 
 /// The two-layer elevation map: the ground's top (floor) and the lowest overhang above it
@@ -290,10 +124,7 @@ impl ElevationMap {
     /// thread count).
     pub fn new(terrain: &Terrain, resolution: f32) -> Result<ElevationMap> {
         let ext = terrain.extent();
-        let cells =
-            (ext.x as f64 / resolution as f64 + 1.0) * (ext.y as f64 / resolution as f64 + 1.0);
-        check_resolution("resolution", resolution, cells)?;
-        let (nx, ny) = (cells_for(ext.x, resolution), cells_for(ext.y, resolution));
+        let [nx, ny] = raster_dims("resolution", resolution, [ext.x, ext.y])?;
         let index = SolidIndex::new(terrain);
         let blank = GridMap {
             origin: Vec2::ZERO,
@@ -362,15 +193,7 @@ impl VoxelGrid {
         let b = terrain.bounds();
         let z0 = terrain.bottom.min(b.min.z);
         let height = (b.max.z - z0).max(size);
-        let cells = (ext.x as f64 / size as f64 + 1.0)
-            * (ext.y as f64 / size as f64 + 1.0)
-            * (height as f64 / size as f64 + 1.0);
-        check_resolution("voxel_size", size, cells)?;
-        let dims = [
-            cells_for(ext.x, size),
-            cells_for(ext.y, size),
-            cells_for(height, size),
-        ];
+        let dims = raster_dims("voxel_size", size, [ext.x, ext.y, height])?;
         let origin = Vec3::new(0.0, 0.0, z0);
         let index = SolidIndex::new(terrain);
         let [_, ny, nz] = dims;
@@ -423,6 +246,7 @@ impl VoxelGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::solid::Shape;
     use glam::Quat;
 
     #[test]

@@ -8,7 +8,6 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 use crate::solid::{cell_triangles, grid_point, Shape, Solid, Tag};
-use crate::terrain::Terrain;
 
 /// An indexed triangle mesh.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -72,23 +71,18 @@ impl TerrainMesh {
     }
 }
 
-impl Terrain {
-    /// Meshes every solid (in parallel; the result does not depend on the thread count).
-    pub fn to_mesh(&self) -> TerrainMesh {
-        let meshes: Vec<(Tag, TriMesh)> = self
-            .solids
-            .par_iter()
-            .map(|s| (s.tag, solid_mesh(s)))
-            .collect();
-        let mut out = TerrainMesh::default();
-        for (tag, m) in &meshes {
-            match tag {
-                Tag::Ground => out.ground.append(m),
-                Tag::Overhang => out.overhangs.append(m),
-            }
+/// Meshes `solids` into one mesh per tag (in parallel; the result does not depend on the
+/// thread count). [`crate::Terrain::to_mesh`] calls this on a terrain's solids.
+pub fn tagged_meshes(solids: &[Solid]) -> TerrainMesh {
+    let meshes: Vec<(Tag, TriMesh)> = solids.par_iter().map(|s| (s.tag, solid_mesh(s))).collect();
+    let mut out = TerrainMesh::default();
+    for (tag, m) in &meshes {
+        match tag {
+            Tag::Ground => out.ground.append(m),
+            Tag::Overhang => out.overhangs.append(m),
         }
-        out
     }
+    out
 }
 
 /// The closed mesh of one solid.

@@ -17,158 +17,265 @@ use parry3d::math::Pose;
 use parry3d::shape::Cuboid;
 use rand::Rng;
 
-use crate::config::{OverhangConfig, Passability};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{at_most, non_negative, positive, range, Error, Result};
+use crate::geometry::tolerance::{CELL_SNAP, ON_EDGE, SLIVER_AREA, SPAWN_OVERLAP_AREA};
 use crate::geometry::{area, bounds, clip_convex, contains_convex, convex_hull, rect};
+use crate::index::{prism_plane, SolidIndex};
 use crate::rng;
-use crate::solid::{cell_triangles, grid_point, Aabb, Shape, Solid, Tag};
+use crate::solid::{Aabb, Shape};
 use crate::terrain::{Overhang, OverhangKind, Terrain};
 
-/// Ground solids bucketed by tile, for footprint queries.
-pub(crate) struct GroundIndex<'a> {
-    solids: Vec<(&'a Solid, Aabb)>,
-    /// per tile: indices into `solids`
-    buckets: Vec<Vec<u32>>,
-    width: usize,
-    height: usize,
-    tile: f32,
+/// Relative frequencies of overhang kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KindWeights {
+    /// Wide level slabs.
+    pub ceiling: f64,
+    /// Long narrow bars.
+    pub beam: f64,
+    /// Rolled/pitched slabs.
+    pub tilted_plate: f64,
+    /// Two slabs with a narrow opening between them.
+    pub opening_pair: f64,
 }
 
-impl<'a> GroundIndex<'a> {
-    pub(crate) fn new(terrain: &'a Terrain) -> Self {
-        let (width, height, tile) = (
-            terrain.grid.width,
-            terrain.grid.height,
-            terrain.grid.tile_size,
-        );
-        let solids: Vec<_> = terrain
-            .solids_tagged(Tag::Ground)
-            .map(|s| (s, s.shape.aabb()))
-            .collect();
-        let mut buckets = vec![Vec::new(); width * height];
-        for (k, (_, b)) in solids.iter().enumerate() {
-            let c = (b.min.truncate() + b.max.truncate()) * 0.5 / tile;
-            let (i, j) = (
-                (c.x.max(0.0) as usize).min(width - 1),
-                (c.y.max(0.0) as usize).min(height - 1),
-            );
-            buckets[j * width + i].push(k as u32);
+impl Default for KindWeights {
+    fn default() -> Self {
+        KindWeights {
+            ceiling: 1.0,
+            beam: 1.0,
+            tilted_plate: 1.0,
+            opening_pair: 0.5,
         }
-        GroundIndex {
-            solids,
-            buckets,
-            width,
-            height,
-            tile,
-        }
-    }
-
-    fn candidates(&self, lo: Vec2, hi: Vec2) -> impl Iterator<Item = &(&'a Solid, Aabb)> + '_ {
-        let cell = |x: f32, n: usize| ((x / self.tile).floor().max(0.0) as usize).min(n - 1);
-        let (i0, i1) = (cell(lo.x, self.width), cell(hi.x, self.width));
-        let (j0, j1) = (cell(lo.y, self.height), cell(hi.y, self.height));
-        (j0..=j1).flat_map(move |j| {
-            (i0..=i1).flat_map(move |i| {
-                self.buckets[j * self.width + i]
-                    .iter()
-                    .map(|&k| &self.solids[k as usize])
-            })
-        })
-    }
-
-    /// Highest ground top over the convex polygon `poly` (see [`GroundIndex::range_under`]).
-    fn max_under(&self, poly: &[Vec2]) -> Option<f32> {
-        self.range_under(poly).map(|r| r.1)
-    }
-
-    /// Lowest and highest ground top over the convex polygon `poly`, exact for every solid
-    /// kind (the polygon is clipped against each box, prism footprint and heightfield triangle
-    /// under it; a planar piece takes its extremes at the clipped vertices). `None` if no
-    /// ground lies under it.
-    pub(crate) fn range_under(&self, poly: &[Vec2]) -> Option<(f32, f32)> {
-        let (lo, hi) = bounds(poly);
-        let mut best: Option<(f32, f32)> = None;
-        let mut raise = |z: f32| best = Some(best.map_or((z, z), |(a, b)| (a.min(z), b.max(z))));
-        for (solid, bb) in self.candidates(lo, hi) {
-            if bb.max.x <= lo.x || bb.min.x >= hi.x || bb.max.y <= lo.y || bb.min.y >= hi.y {
-                continue;
-            }
-            match &solid.shape {
-                Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
-                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
-                    if area(&clipped) > 1e-7 {
-                        raise(bb.max.z);
-                    }
-                }
-                Shape::Prism { footprint, top, .. } => {
-                    let clipped = clip_convex(poly, footprint);
-                    if area(&clipped) > 1e-7 {
-                        let plane = prism_plane(footprint, top);
-                        for p in clipped {
-                            raise(plane.x * p.x + plane.y * p.y + plane.z);
-                        }
-                    }
-                }
-                Shape::Heightfield {
-                    min,
-                    max,
-                    nx,
-                    ny,
-                    heights,
-                    flipped,
-                    ..
-                } => {
-                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
-                    if area(&clipped) <= 1e-7 {
-                        continue;
-                    }
-                    let (clo, chi) = bounds(&clipped);
-                    let cell = (*max - *min) / Vec2::new(*nx as f32, *ny as f32);
-                    let idx =
-                        |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
-                    let (i0, i1) = (
-                        idx(clo.x - min.x, cell.x, *nx),
-                        idx(chi.x - min.x, cell.x, *nx),
-                    );
-                    let (j0, j1) = (
-                        idx(clo.y - min.y, cell.y, *ny),
-                        idx(chi.y - min.y, cell.y, *ny),
-                    );
-                    for j in j0..=j1 {
-                        for i in i0..=i1 {
-                            for tri in cell_triangles(i, j, *flipped) {
-                                let fp = tri.map(|(a, b)| grid_point(*min, *max, *nx, *ny, a, b));
-                                let z = tri.map(|(a, b)| heights[b * (nx + 1) + a]);
-                                if fp.iter().all(|&q| contains_convex(poly, q)) {
-                                    // wholly under the footprint: its highest point is a vertex
-                                    z.iter().for_each(|&h| raise(h));
-                                    continue;
-                                }
-                                let part = clip_convex(&clipped, &fp);
-                                if area(&part) > 1e-9 {
-                                    let pl = prism_plane(&fp, &z);
-                                    for q in part {
-                                        raise(pl.x * q.x + pl.y * q.y + pl.z);
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        best
     }
 }
 
-/// Plane `z = a x + b y + c` through a prism's top, as `(a, b, c)`.
-fn prism_plane(footprint: &[Vec2], top: &[f32]) -> Vec3 {
-    let (p0, p1, p2) = (footprint[0], footprint[1], footprint[2]);
-    let (e1, e2) = (p1 - p0, p2 - p0);
-    let (d1, d2) = (top[1] - top[0], top[2] - top[0]);
-    let det = e1.perp_dot(e2);
-    let a = (d1 * e2.y - d2 * e1.y) / det;
-    let b = (e1.x * d2 - e2.x * d1) / det;
-    Vec3::new(a, b, top[0] - a * p0.x - b * p0.y)
+/// The robot that must still be able to cross the terrain.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Passability {
+    /// Free height the crouched robot needs, metres.
+    pub clearance: f64,
+    /// Robot width, metres (the path must be this wide).
+    pub width: f64,
+    /// Largest height difference it can step between neighbouring grid cells, metres.
+    pub max_step: f64,
+    /// Grid cell size of the check, metres.
+    pub resolution: f64,
+}
+
+impl Default for Passability {
+    fn default() -> Self {
+        Passability {
+            clearance: 0.35,
+            width: 0.5,
+            max_step: 0.3,
+            resolution: 0.1,
+        }
+    }
+}
+
+/// How overhangs are drawn.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OverhangConfig {
+    /// Overhangs per 100 m² of terrain (an opening pair counts once).
+    pub density: f64,
+    /// Range of the free height under an overhang, metres.
+    pub clearance: (f64, f64),
+    /// Range of slab thickness, metres.
+    pub thickness: (f64, f64),
+    /// Range of ceiling and opening-pair slab side lengths, metres.
+    pub ceiling_size: (f64, f64),
+    /// Range of beam lengths, metres.
+    pub beam_length: (f64, f64),
+    /// Range of beam widths, metres.
+    pub beam_width: (f64, f64),
+    /// Range of tilted plate side lengths, metres.
+    pub plate_size: (f64, f64),
+    /// Largest roll and pitch of a tilted plate, degrees.
+    pub max_tilt_deg: f64,
+    /// Range of the opening between the two slabs of a pair, metres.
+    pub opening: (f64, f64),
+    /// Smallest distance kept between two overhangs, metres.
+    pub gap: f64,
+    /// Candidates drawn per overhang before it is dropped.
+    pub tries: u32,
+    /// Frequencies of the kinds.
+    pub kinds: KindWeights,
+    /// Keep the terrain crossable for this robot; `None` to skip the check.
+    pub passability: Option<Passability>,
+}
+
+impl Default for OverhangConfig {
+    fn default() -> Self {
+        OverhangConfig {
+            density: 2.0,
+            clearance: (0.3, 1.0),
+            thickness: (0.05, 0.25),
+            ceiling_size: (1.0, 4.0),
+            beam_length: (1.5, 6.0),
+            beam_width: (0.1, 0.4),
+            plate_size: (1.0, 3.0),
+            max_tilt_deg: 30.0,
+            opening: (0.4, 0.9),
+            gap: 0.05,
+            tries: 30,
+            kinds: KindWeights::default(),
+            passability: Some(Passability::default()),
+        }
+    }
+}
+
+/// Most overhangs one terrain may ask for (density × area ÷ 100 m²); placement compares each
+/// candidate with every placed box, so this bounds the work as well as the memory.
+pub const MAX_OVERHANGS: usize = 10_000;
+
+/// Most cells of the passability check's clearance grid (terrain extent ÷ resolution, per
+/// axis, multiplied): about 20 bytes each, so 25 million cells is about 500 MB.
+pub const MAX_PASSABILITY_CELLS: usize = 25_000_000;
+
+/// Largest length in a [`Passability`] robot (clearance, width, step, resolution), metres.
+pub const MAX_ROBOT_SIZE: f64 = 10.0;
+
+/// Largest overhang size, clearance, thickness, opening or gap, metres.
+pub const MAX_OVERHANG_SIZE: f64 = 100.0;
+
+impl Passability {
+    /// Checks every value: each length above 0 and at most [`MAX_ROBOT_SIZE`] metres, the
+    /// resolution at least 0.02 m. `field` prefixes the names in errors
+    /// (`overhangs.passability`).
+    pub fn validate(&self, field: &str) -> Result<()> {
+        for (name, x) in [
+            ("clearance", self.clearance),
+            ("width", self.width),
+            ("max_step", self.max_step),
+            ("resolution", self.resolution),
+        ] {
+            let f = format!("{field}.{name}");
+            positive(&f, x)?;
+            at_most(&f, x, MAX_ROBOT_SIZE, "m")?;
+        }
+        if self.resolution < 0.02 {
+            return Err(Error::config(
+                &format!("{field}.resolution"),
+                self.resolution,
+                "at least 0.02 m",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Cells of the clearance grid over a terrain of `extent` metres, checked against
+    /// [`MAX_PASSABILITY_CELLS`] before anything is allocated.
+    pub fn grid_cells(&self, extent: Vec2, field: &str) -> Result<(usize, usize)> {
+        let res = self.resolution as f32;
+        let axis = |len: f32| ((len / res).ceil() as f64).max(1.0);
+        let (nx, ny) = (axis(extent.x), axis(extent.y));
+        let cells = nx * ny;
+        if cells.is_nan() || cells > MAX_PASSABILITY_CELLS as f64 {
+            return Err(Error::too_large(
+                &format!("{field}.resolution"),
+                self.resolution,
+                format!(
+                    "{cells:.0} clearance cells ({nx:.0} x {ny:.0} over the {} x {} m terrain)",
+                    extent.x, extent.y
+                ),
+                format!("{MAX_PASSABILITY_CELLS} cells"),
+            ));
+        }
+        Ok((nx as usize, ny as usize))
+    }
+}
+
+impl OverhangConfig {
+    /// Checks every value's range (each length finite and at most [`MAX_OVERHANG_SIZE`]
+    /// metres), naming the first offending field as `overhangs.FIELD`.
+    pub fn validate(&self) -> Result<()> {
+        non_negative("overhangs.density", self.density)?;
+        if self.density > 1000.0 {
+            return Err(Error::config(
+                "overhangs.density",
+                self.density,
+                "at most 1000 per 100 m²",
+            ));
+        }
+        if self.tries == 0 || self.tries > 10_000 {
+            return Err(Error::config("overhangs.tries", self.tries, "1 to 10000"));
+        }
+        let m = MAX_OVERHANG_SIZE;
+        range("overhangs.clearance", self.clearance, 0.01, m)?;
+        range("overhangs.thickness", self.thickness, 0.01, m)?;
+        range("overhangs.ceiling_size", self.ceiling_size, 0.05, m)?;
+        range("overhangs.beam_length", self.beam_length, 0.05, m)?;
+        range("overhangs.beam_width", self.beam_width, 0.01, m)?;
+        range("overhangs.plate_size", self.plate_size, 0.05, m)?;
+        range("overhangs.opening", self.opening, 0.0, m)?;
+        non_negative("overhangs.gap", self.gap)?;
+        at_most("overhangs.gap", self.gap, m, "m")?;
+        if !(self.max_tilt_deg.is_finite() && (0.0..=80.0).contains(&self.max_tilt_deg)) {
+            return Err(Error::config(
+                "overhangs.max_tilt_deg",
+                self.max_tilt_deg,
+                "0 to 80 degrees",
+            ));
+        }
+        self.kinds.validate(self.density)?;
+        if let Some(p) = &self.passability {
+            p.validate("overhangs.passability")?;
+        }
+        Ok(())
+    }
+
+    /// How many overhangs placement aims for on a terrain of `extent` metres (density × area
+    /// ÷ 100 m², rounded), checked against [`MAX_OVERHANGS`]; with passability on, the
+    /// clearance grid is checked against [`MAX_PASSABILITY_CELLS`] too.
+    pub fn check_size(&self, extent: Vec2) -> Result<usize> {
+        let wanted = (self.density * (extent.x * extent.y) as f64 / 100.0).round();
+        if wanted.is_nan() || wanted > MAX_OVERHANGS as f64 {
+            return Err(Error::too_large(
+                "overhangs.density",
+                self.density,
+                format!(
+                    "{wanted:.0} overhangs on the {} x {} m terrain",
+                    extent.x, extent.y
+                ),
+                format!("{MAX_OVERHANGS} overhangs"),
+            ));
+        }
+        if let Some(p) = &self.passability {
+            p.grid_cells(extent, "overhangs.passability")?;
+        }
+        Ok(wanted as usize)
+    }
+}
+
+impl KindWeights {
+    /// Checks the weights: each finite, at least 0 and at most 1e9, and (when overhangs are
+    /// drawn at all, `density > 0`) not all 0.
+    fn validate(&self, density: f64) -> Result<()> {
+        for (name, v) in [
+            ("ceiling", self.ceiling),
+            ("beam", self.beam),
+            ("tilted_plate", self.tilted_plate),
+            ("opening_pair", self.opening_pair),
+        ] {
+            let field = format!("overhangs.kinds.{name}");
+            non_negative(&field, v)?;
+            at_most(&field, v, 1e9, "")?;
+        }
+        if self.ceiling + self.beam + self.tilted_plate + self.opening_pair <= 0.0 && density > 0.0
+        {
+            return Err(Error::config(
+                "overhangs.kinds",
+                "all 0",
+                "at least one kind with a weight above 0",
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// A box candidate before lifting: kind, xy centre, size, rotation, roll-pitch-yaw.
@@ -243,11 +350,16 @@ impl Placed {
 }
 
 /// Adds overhangs to a terrain that has only ground so far. Deterministic in `seed`.
-pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) {
+///
+/// Fails, before any work, when `cfg` is out of range ([`OverhangConfig::validate`]) or the
+/// terrain would need more than [`MAX_OVERHANGS`] overhangs or [`MAX_PASSABILITY_CELLS`]
+/// clearance cells.
+pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) -> Result<()> {
+    cfg.validate()?;
     let extent = terrain.extent();
-    let target = (cfg.density * (extent.x * extent.y) as f64 / 100.0).round() as usize;
+    let target = cfg.check_size(extent)?;
     let mut rng = rng::stream(seed, &[rng::tag::OVERHANGS]);
-    let index = GroundIndex::new(terrain);
+    let index = SolidIndex::new(terrain);
     let mut clear = cfg
         .passability
         .map(|p| ClearanceGrid::new(terrain, &index, p));
@@ -269,7 +381,8 @@ pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) {
                 let inside = fp
                     .iter()
                     .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= extent.x && p.y <= extent.y);
-                let over_spawn = area(&clip_convex(&fp, &rect(spawn[0], spawn[1]))) > 1e-6;
+                let over_spawn =
+                    area(&clip_convex(&fp, &rect(spawn[0], spawn[1]))) > SPAWN_OVERLAP_AREA;
                 let ground = if inside && !over_spawn {
                     index.max_under(&fp)
                 } else {
@@ -322,23 +435,24 @@ pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) {
             break;
         }
     }
-    for o in &mut accepted {
-        o.solid = terrain.solids.len();
-        terrain.solids.push(Solid {
-            tag: Tag::Overhang,
-            shape: o.shape(),
-        });
+    for o in accepted {
+        terrain.add_overhang(o);
     }
-    terrain.overhangs = accepted;
     terrain.stats.overhangs_rejected = rejected;
     terrain.stats.ground_passable = ground_passable;
+    Ok(())
 }
 
 /// Whether a robot described by `p` can go from the spawn area to the far (+x) tile column of
 /// the finished terrain, ground and overhangs together. Placement keeps this true whenever the
 /// ground alone allows it; this function checks a terrain after the fact.
-pub fn crossable(terrain: &Terrain, p: &Passability) -> bool {
-    let index = GroundIndex::new(terrain);
+///
+/// Fails when `p` is out of range or its clearance grid over the terrain would exceed
+/// [`MAX_PASSABILITY_CELLS`].
+pub fn crossable(terrain: &Terrain, p: &Passability) -> Result<bool> {
+    p.validate("passability")?;
+    p.grid_cells(terrain.extent(), "passability")?;
+    let index = SolidIndex::new(terrain);
     let mut grid = ClearanceGrid::new(terrain, &index, *p);
     for o in &terrain.overhangs {
         let c = Candidate {
@@ -354,7 +468,7 @@ pub fn crossable(terrain: &Terrain, p: &Passability) -> bool {
             grid.ceiling[cell] = grid.ceiling[cell].min(low);
         }
     }
-    grid.find_path(&grid.ceiling).is_some()
+    Ok(grid.find_path(&grid.ceiling).is_some())
 }
 
 /// Draws one overhang (two boxes for an opening pair), not yet lifted.
@@ -476,12 +590,12 @@ struct ClearanceGrid {
 }
 
 impl ClearanceGrid {
-    fn new(terrain: &Terrain, index: &GroundIndex, p: Passability) -> Self {
+    fn new(terrain: &Terrain, index: &SolidIndex, p: Passability) -> Self {
         let ext = terrain.extent();
         let res = p.resolution as f32;
         let (nx, ny) = ((ext.x / res).ceil() as usize, (ext.y / res).ceil() as usize);
         let mut ground = vec![f32::NEG_INFINITY; nx * ny];
-        for (solid, bb) in &index.solids {
+        for (solid, bb) in index.ground() {
             let i0 = (bb.min.x / res).floor().max(0.0) as usize;
             let i1 = ((bb.max.x / res).ceil() as usize).min(nx);
             let j0 = (bb.min.y / res).floor().max(0.0) as usize;
@@ -498,17 +612,17 @@ impl ClearanceGrid {
                                 cell.iter().map(plane).fold(f32::NEG_INFINITY, f32::max)
                             } else {
                                 let clipped = clip_convex(&cell, footprint);
-                                if area(&clipped) <= 1e-9 {
+                                if area(&clipped) <= SLIVER_AREA {
                                     continue;
                                 }
                                 clipped.iter().map(plane).fold(f32::NEG_INFINITY, f32::max)
                             }
                         }
                         Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
-                            let ov = cmin.x < bb.max.x - 1e-6
-                                && cmin.x + res > bb.min.x + 1e-6
-                                && cmin.y < bb.max.y - 1e-6
-                                && cmin.y + res > bb.min.y + 1e-6;
+                            let ov = cmin.x < bb.max.x - ON_EDGE
+                                && cmin.x + res > bb.min.x + ON_EDGE
+                                && cmin.y < bb.max.y - ON_EDGE
+                                && cmin.y + res > bb.min.y + ON_EDGE;
                             if !ov {
                                 continue;
                             }
@@ -525,11 +639,12 @@ impl ClearanceGrid {
                             // highest vertex of the heightfield cells overlapping this cell:
                             // exact when the grids align, an upper bound otherwise
                             let size = (*max - *min) / Vec2::new(*hx as f32, *hy as f32);
-                            let lo = ((cmin - *min) / size + Vec2::splat(1e-4))
+                            let lo = ((cmin - *min) / size + Vec2::splat(CELL_SNAP))
                                 .floor()
                                 .max(Vec2::ZERO);
-                            let hi = ((cmin + Vec2::splat(res) - *min) / size - Vec2::splat(1e-4))
-                                .ceil();
+                            let hi = ((cmin + Vec2::splat(res) - *min) / size
+                                - Vec2::splat(CELL_SNAP))
+                            .ceil();
                             let (i0, j0) = ((lo.x as usize).min(*hx), (lo.y as usize).min(*hy));
                             let (i1, j1) = (
                                 (hi.x.max(0.0) as usize).min(*hx),
@@ -557,7 +672,7 @@ impl ClearanceGrid {
         };
         let (s0, s1) = (
             cell_of(terrain.spawn[0]),
-            cell_of(terrain.spawn[1] - Vec2::splat(1e-4)),
+            cell_of(terrain.spawn[1] - Vec2::splat(CELL_SNAP)),
         );
         let start = (s0.1..=s1.1)
             .flat_map(|j| (s0.0..=s1.0).map(move |i| j * nx + i))
@@ -674,7 +789,7 @@ impl ClearanceGrid {
                 let cmin = Vec2::new(i as f32, j as f32) * res;
                 let cell = rect(cmin, cmin + Vec2::splat(res));
                 if contains_convex(poly, cmin + Vec2::splat(res * 0.5))
-                    || area(&clip_convex(&cell, poly)) > 1e-9
+                    || area(&clip_convex(&cell, poly)) > SLIVER_AREA
                 {
                     out.push(j * self.nx + i);
                 }

@@ -955,7 +955,7 @@ fn thumbnail(shape: &TileShape, range: (f32, f32), tile_size: f32) -> Vec<[u8; 3
 /// shading are those of [`render`], over the whole library's height range, shaded as on tiles
 /// of the default size. `None` if the library has no such family.
 pub fn tile_sheet(library: &TileLibrary, family: &str) -> Option<RgbImage> {
-    library.families.iter().find(|f| f.name == family)?;
+    library.families().iter().find(|f| f.name == family)?;
     let tiles: Vec<usize> = library.family_tiles(family).collect();
     let (cols, rows) = sheet_grid(tiles.len());
     let step = THUMB + GAP;
@@ -968,7 +968,7 @@ pub fn tile_sheet(library: &TileLibrary, family: &str) -> Option<RgbImage> {
     let tile_size = Config::default().tile_size as f32;
     let thumbs: Vec<Vec<[u8; 3]>> = tiles
         .par_iter()
-        .map(|&t| thumbnail(&library.tiles[t].shape, range, tile_size))
+        .map(|&t| thumbnail(&library.tiles()[t].shape, range, tile_size))
         .collect();
     for (k, thumb) in thumbs.iter().enumerate() {
         let x0 = GAP + (k % cols) as u32 * step;
@@ -1018,8 +1018,8 @@ pub fn save_tile_sheets(library: &TileLibrary, dir: impl AsRef<Path>) -> Result<
         path: dir.to_path_buf(),
         cause,
     })?;
-    let mut paths = Vec::with_capacity(library.families.len());
-    for family in &library.families {
+    let mut paths = Vec::with_capacity(library.families().len());
+    for family in library.families() {
         let Some(sheet) = tile_sheet(library, &family.name) else {
             continue;
         };
@@ -1280,7 +1280,7 @@ mod tests {
             .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
             .collect();
         let expected: Vec<String> = lib
-            .families
+            .families()
             .iter()
             .map(|f| format!("{}.png", f.name))
             .collect();
@@ -1304,7 +1304,7 @@ mod tests {
         text += &KEY_LABELS.concat();
         text += &LEGEND_TITLES.concat();
         text += "seed tiles overhangs";
-        for f in &lib.families {
+        for f in lib.families() {
             text += &f.name;
         }
         for c in text.chars().filter(|&c| c != ' ') {

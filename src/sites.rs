@@ -7,8 +7,10 @@ use parry3d::shape::{Cuboid, Cylinder};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::maps::SolidIndex;
-use crate::overhangs::{inflated, GroundIndex};
+use crate::error::{at_most, non_negative, positive, Error, Result};
+use crate::geometry::tolerance::{CELL_SNAP, FLATNESS_SLACK};
+use crate::index::SolidIndex;
+use crate::overhangs::inflated;
 use crate::solid::{Aabb, Shape, Tag};
 use crate::terrain::Terrain;
 
@@ -35,6 +37,48 @@ impl Default for SiteConfig {
             count: 8,
         }
     }
+}
+
+/// Most candidate points one search may test: the [`LATTICE`] points of the terrain's whole
+/// extent (the goal search may widen to it): 25 million, a 1250 x 1250 m terrain.
+pub const MAX_CANDIDATES: usize = 25_000_000;
+
+impl SiteConfig {
+    /// Checks every value's range, naming fields as `sites.FIELD`: `radius` above 0 and at most
+    /// 100 m, `flatness` and `standing_clearance` from 0 to 100 m, `count` at most 10000.
+    pub fn validate(&self) -> Result<()> {
+        positive("sites.radius", self.radius)?;
+        at_most("sites.radius", self.radius, 100.0, "m")?;
+        non_negative("sites.flatness", self.flatness)?;
+        at_most("sites.flatness", self.flatness, 100.0, "m")?;
+        non_negative("sites.standing_clearance", self.standing_clearance)?;
+        at_most(
+            "sites.standing_clearance",
+            self.standing_clearance,
+            100.0,
+            "m",
+        )?;
+        if self.count > 10_000 {
+            return Err(Error::config("sites.count", self.count, "0 to 10000"));
+        }
+        Ok(())
+    }
+}
+
+/// Checks the candidate lattice over a terrain of `extent` metres against
+/// [`MAX_CANDIDATES`] before any point is listed.
+pub fn check_size(extent: Vec2) -> Result<()> {
+    let axis = |len: f32| (len as f64 / LATTICE as f64).floor() + 1.0;
+    let points = axis(extent.x) * axis(extent.y);
+    if points.is_nan() || points > MAX_CANDIDATES as f64 {
+        return Err(Error::too_large(
+            "terrain extent",
+            format!("{} x {} m", extent.x, extent.y),
+            format!("{points:.0} site candidates at the {LATTICE} m lattice"),
+            format!("{MAX_CANDIDATES} candidates"),
+        ));
+    }
+    Ok(())
 }
 
 /// Spawn points (in the spawn area at the west edge) and goal points (in the east column of
@@ -65,8 +109,13 @@ pub const LATTICE: f32 = 0.25;
 /// From each set up to `count` points are picked by farthest-point sampling, starting with
 /// the candidate nearest the area's centre, so the points spread out. Each point's z is the
 /// ground height there. The result is deterministic.
-pub fn find_sites(terrain: &Terrain, cfg: &SiteConfig) -> Sites {
+///
+/// Fails, before any work, when `cfg` is out of range or the terrain is too large for the
+/// lattice ([`check_size`]).
+pub fn find_sites(terrain: &Terrain, cfg: &SiteConfig) -> Result<Sites> {
+    cfg.validate()?;
     let ext = terrain.extent();
+    check_size(ext)?;
     let s = terrain.grid.tile_size;
     let w = terrain.grid.width;
     let test = StandTest::new(terrain, cfg);
@@ -79,7 +128,7 @@ pub fn find_sites(terrain: &Terrain, cfg: &SiteConfig) -> Sites {
     let on_ground = |points: Vec<Vec2>| -> Vec<Vec3> {
         points
             .into_iter()
-            .map(|p| p.extend(test.floor.floor(p).unwrap_or(terrain.bottom)))
+            .map(|p| p.extend(test.index.floor(p).unwrap_or(terrain.bottom)))
             .collect()
     };
     let [lo, hi] = terrain.spawn;
@@ -97,7 +146,7 @@ pub fn find_sites(terrain: &Terrain, cfg: &SiteConfig) -> Sites {
         }
         cols = (cols * 2).min(w);
     };
-    Sites { spawns, goals }
+    Ok(Sites { spawns, goals })
 }
 
 /// Lattice points of `[lo, hi]` whose disc of radius `r` stays inside it.
@@ -107,7 +156,7 @@ fn lattice(lo: Vec2, hi: Vec2, r: f32) -> Vec<Vec2> {
         if a > b {
             return vec![(a + b) * 0.5];
         }
-        let n = ((b - a) / LATTICE + 1e-4).floor() as usize + 1;
+        let n = ((b - a) / LATTICE + CELL_SNAP).floor() as usize + 1;
         // centred in the range, so the margins on both sides are equal
         let start = (a + b) * 0.5 - (n - 1) as f32 * LATTICE * 0.5;
         (0..n).map(|k| start + k as f32 * LATTICE).collect()
@@ -120,8 +169,7 @@ fn lattice(lo: Vec2, hi: Vec2, r: f32) -> Vec<Vec2> {
 
 /// The exact standing test.
 struct StandTest<'a> {
-    ground: GroundIndex<'a>,
-    floor: SolidIndex<'a>,
+    index: SolidIndex<'a>,
     overhangs: Vec<(Pose, Cuboid, Aabb)>,
     cfg: SiteConfig,
     extent: Vec2,
@@ -141,8 +189,7 @@ impl<'a> StandTest<'a> {
             })
             .collect();
         StandTest {
-            ground: GroundIndex::new(terrain),
-            floor: SolidIndex::new(terrain),
+            index: SolidIndex::new(terrain),
             overhangs,
             cfg: *cfg,
             extent: terrain.extent(),
@@ -159,10 +206,10 @@ impl<'a> StandTest<'a> {
         let poly: Vec<Vec2> = (0..16)
             .map(|k| p + Vec2::from_angle(k as f32 * std::f32::consts::TAU / 16.0) * out)
             .collect();
-        let Some((lo, hi)) = self.ground.range_under(&poly) else {
+        let Some((lo, hi)) = self.index.range_under(&poly) else {
             return false;
         };
-        if hi - lo > self.cfg.flatness as f32 + 1e-5 {
+        if hi - lo > self.cfg.flatness as f32 + FLATNESS_SLACK {
             return false;
         }
         let h = self.cfg.standing_clearance as f32;

@@ -235,6 +235,16 @@ impl Shape {
 }
 
 impl Solid {
+    /// Bytes the solid takes, itself and the vertex data it owns.
+    pub fn heap_bytes(&self) -> u64 {
+        let owned = match &self.shape {
+            Shape::AxisBox { .. } | Shape::Cuboid { .. } => 0,
+            Shape::Prism { footprint, top, .. } => footprint.len() * 8 + top.len() * 4,
+            Shape::Heightfield { heights, .. } => heights.len() * 4,
+        };
+        (std::mem::size_of::<Solid>() + owned) as u64
+    }
+
     /// A ground solid.
     pub fn ground(shape: Shape) -> Solid {
         Solid {

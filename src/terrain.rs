@@ -9,6 +9,7 @@
 use glam::{Quat, Vec2, Vec3};
 use serde::Serialize;
 
+use crate::mesh::{tagged_meshes, TerrainMesh};
 use crate::solid::{Aabb, Shape, Solid, Tag};
 use crate::tiles::{TileLibrary, TileShape};
 use crate::wfc::SolveStats;
@@ -67,10 +68,11 @@ pub struct Overhang {
     pub rpy: Vec3,
     /// Height of the box's lowest point above the highest ground under its footprint.
     pub clearance: f32,
-    /// Index of its solid in [`Terrain::solids`].
-    pub solid: usize,
-    /// For an opening pair, the other box's index in [`Terrain::overhangs`].
-    pub partner: Option<usize>,
+    /// Index of its solid in [`Terrain::solids`] (read with [`Overhang::solid`]).
+    pub(crate) solid: usize,
+    /// For an opening pair, the other box's index in [`Terrain::overhangs`] (read with
+    /// [`Overhang::partner`]).
+    pub(crate) partner: Option<usize>,
 }
 
 /// Counters from generation, for summaries and benchmarks.
@@ -105,6 +107,25 @@ pub struct Terrain {
 }
 
 impl Terrain {
+    /// Meshes every solid, one mesh per tag (in parallel; the result does not depend on the
+    /// thread count).
+    pub fn to_mesh(&self) -> TerrainMesh {
+        tagged_meshes(&self.solids)
+    }
+
+    /// Adds an overhang: its solid goes at the end of [`Terrain::solids`] and the record, with
+    /// [`Overhang::solid`] pointing at it, at the end of [`Terrain::overhangs`]. Returns the
+    /// record's index.
+    pub fn add_overhang(&mut self, mut overhang: Overhang) -> usize {
+        overhang.solid = self.solids.len();
+        self.solids.push(Solid {
+            tag: Tag::Overhang,
+            shape: overhang.shape(),
+        });
+        self.overhangs.push(overhang);
+        self.overhangs.len() - 1
+    }
+
     /// Bounding box of all solids.
     pub fn bounds(&self) -> Aabb {
         self.solids
@@ -146,7 +167,7 @@ impl Terrain {
         if i >= self.grid.width || j >= self.grid.height {
             return None;
         }
-        let tile = &library.tiles[self.grid.tiles[j * self.grid.width + i]];
+        let tile = library.tile(self.grid.tiles[j * self.grid.width + i]);
         Some(
             tile.shape
                 .top((fx - i as f32) as f64, (fy - j as f32) as f64) as f32,
@@ -234,6 +255,25 @@ fn merge_rectangles(n: usize, heights: &[f64]) -> Vec<(usize, usize, usize, usiz
     out
 }
 
+/// Most bytes the ground solids of one terrain may take: 2 GiB (a 1000 x 1000 grid of rough
+/// heightfield tiles is about 2 GB). Checked by [`ground_bytes`] before they are built.
+pub const MAX_GROUND_BYTES: u64 = 2 << 30;
+
+/// Bytes the ground solids of `grid` take (each distinct tile's solids measured once),
+/// saturating instead of overflowing.
+pub fn ground_bytes(library: &TileLibrary, grid: &TileGrid) -> u64 {
+    let mut per_tile: std::collections::HashMap<usize, u64> = std::collections::HashMap::new();
+    grid.tiles.iter().fold(0u64, |sum, &t| {
+        let bytes = *per_tile.entry(t).or_insert_with(|| {
+            tile_solids(&library.tiles()[t].shape, 0, 0, 1.0, 0.0)
+                .iter()
+                .map(Solid::heap_bytes)
+                .sum()
+        });
+        sum.saturating_add(bytes)
+    })
+}
+
 /// Builds the ground solids of a whole grid (tiles row-major, each tile's solids in order).
 pub fn ground_solids(library: &TileLibrary, grid: &TileGrid, bottom: f32) -> Vec<Solid> {
     use rayon::prelude::*;
@@ -241,7 +281,7 @@ pub fn ground_solids(library: &TileLibrary, grid: &TileGrid, bottom: f32) -> Vec
     (0..grid.tiles.len())
         .into_par_iter()
         .map(|k| {
-            let shape = &library.tiles[grid.tiles[k]].shape;
+            let shape = &library.tile(grid.tiles[k]).shape;
             tile_solids(shape, k % grid.width, k / grid.width, s, bottom)
         })
         .collect::<Vec<_>>()
@@ -251,6 +291,38 @@ pub fn ground_solids(library: &TileLibrary, grid: &TileGrid, bottom: f32) -> Vec
 }
 
 impl Overhang {
+    /// A single overhang (not one of a pair), not yet in a terrain; [`Terrain::add_overhang`]
+    /// adds it.
+    pub fn new(
+        kind: OverhangKind,
+        center: Vec3,
+        size: Vec3,
+        rotation: Quat,
+        rpy: Vec3,
+        clearance: f32,
+    ) -> Overhang {
+        Overhang {
+            kind,
+            center,
+            size,
+            rotation,
+            rpy,
+            clearance,
+            solid: 0,
+            partner: None,
+        }
+    }
+
+    /// Index of its solid in [`Terrain::solids`].
+    pub fn solid(&self) -> usize {
+        self.solid
+    }
+
+    /// For an opening pair, the other box's index in [`Terrain::overhangs`].
+    pub fn partner(&self) -> Option<usize> {
+        self.partner
+    }
+
     /// The overhang's solid shape.
     pub fn shape(&self) -> Shape {
         Shape::Cuboid {

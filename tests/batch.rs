@@ -212,7 +212,7 @@ fn levels_grade_from_easy_to_the_full_ranges() {
             .iter()
             .flat_map(|r| r.as_array().unwrap())
         {
-            let t = &lib.tiles[lib.index_of(name.as_str().unwrap()).unwrap()];
+            let t = &lib.tiles()[lib.index_of(name.as_str().unwrap()).unwrap()];
             max_riser[level] = max_riser[level].max(t.shape.max_riser());
         }
         for o in meta["overhangs"].as_array().unwrap() {

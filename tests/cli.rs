@@ -430,7 +430,7 @@ fn previews_and_tile_sheets_are_written_as_png() {
     let o = run(&["tiles", "--preview", "sheets"], dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
     let lib = terraingen::TileLibrary::default();
-    for f in &lib.families {
+    for f in lib.families() {
         let p = dir.path().join("sheets").join(format!("{}.png", f.name));
         assert!(
             image::open(&p).is_ok(),

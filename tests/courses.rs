@@ -153,7 +153,7 @@ fn check_course(c: &Course, p: &CourseParams) {
         assert_eq!(o.kind, OverhangKind::Ceiling);
         assert_eq!(o.clearance, v);
         assert_eq!(o.rpy, glam::Vec3::ZERO);
-        let s = &c.terrain.solids[o.solid];
+        let s = &c.terrain.solids[o.solid()];
         assert_eq!((s.tag, &s.shape), (Tag::Overhang, &o.shape()));
         let bottom = o.center.z - o.size.z / 2.0;
         assert!(

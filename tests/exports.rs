@@ -417,8 +417,8 @@ fn spawn_and_goal_discs_are_flat_and_free_on_a_1_cm_grid() {
             ..Config::default()
         };
         let t = generate(&TileLibrary::default(), &config, seed).unwrap();
-        let found = find_sites(&t, &sites);
-        assert_eq!(found, find_sites(&t, &sites), "deterministic");
+        let found = find_sites(&t, &sites).unwrap();
+        assert_eq!(found, find_sites(&t, &sites).unwrap(), "deterministic");
         let index = SolidIndex::new(&t);
         let r = sites.radius as f32;
         let ext = t.extent();

@@ -18,13 +18,13 @@ fn assert_seams_match(lib: &TileLibrary, w: usize, h: usize, tiles: &[usize]) {
     let m = 20;
     for y in 0..h {
         for x in 0..w {
-            let a = &lib.tiles[tiles[y * w + x]].shape;
+            let a = &lib.tiles()[tiles[y * w + x]].shape;
             // the +x and the +y neighbour; `at(s, t)` is the point s across, t along the seam
             let right =
                 (x + 1 < w).then(|| (x + 1, y, (|s, t| (s, t)) as fn(f64, f64) -> (f64, f64)));
             let up = (y + 1 < h).then(|| (x, y + 1, (|s, t| (t, s)) as fn(f64, f64) -> (f64, f64)));
             for (nx, ny, at) in [right, up].into_iter().flatten() {
-                let b = &lib.tiles[tiles[ny * w + nx]].shape;
+                let b = &lib.tiles()[tiles[ny * w + nx]].shape;
                 for k in 0..m {
                     let t = (k as f64 + 0.5) / m as f64;
                     let (ua, va) = at(1.0 - 1e-7, t);
@@ -52,7 +52,7 @@ proptest! {
         prop_assert_eq!(s.tiles.len(), w * h);
         assert_seams_match(lib, w, h, &s.tiles);
         // the spawn tile stands at the middle of the west column
-        prop_assert_eq!(lib.tiles[s.tiles[(h / 2) * w]].name.as_str(), "flat_h0");
+        prop_assert_eq!(lib.tiles()[s.tiles[(h / 2) * w]].name.as_str(), "flat_h0");
     }
 }
 
@@ -97,13 +97,13 @@ fn fixed_cells_border_and_weights_are_honoured() {
         let s = g.solve_grid(seed).unwrap();
         assert_seams_match(lib, 8, 6, &s.tiles);
         assert_eq!(
-            lib.tiles[s.tiles[3 * 8 + 4]].name,
+            lib.tile(s.tiles[3 * 8 + 4]).name,
             "stairs_n3_r0.15_h0.20_rot0"
         );
         for (k, &t) in s.tiles.iter().enumerate() {
             let (x, y) = (k % 8, k / 8);
-            let shape = &lib.tiles[t].shape;
-            let fam = &lib.families[lib.tiles[t].family].name;
+            let shape = &lib.tiles()[t].shape;
+            let fam = &lib.families()[lib.tiles()[t].family].name;
             assert_ne!(fam, "rough", "weight 0 families are never chosen");
             let outer: Vec<(f64, f64)> = (0..10)
                 .flat_map(|i| {

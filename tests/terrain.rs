@@ -280,9 +280,9 @@ fn every_kind_of_overhang_appears() {
             let tilt = o.rpy.x.abs().max(o.rpy.y.abs()).to_degrees();
             assert!(tilt > 4.9 && tilt <= 30.001, "tilt {tilt}");
         }
-        if let Some(p) = o.partner {
+        if let Some(p) = o.partner() {
             assert_eq!(
-                t.overhangs[p].partner,
+                t.overhangs[p].partner(),
                 Some(t.overhangs.iter().position(|x| x == o).unwrap())
             );
         }
@@ -408,13 +408,13 @@ fn dense_low_overhangs_keep_the_terrain_crossable() {
             crossable_flat(&with, &robot),
             "seed {seed}: the guarantee failed"
         );
-        assert!(crossable(&with, &robot));
+        assert!(crossable(&with, &robot).unwrap());
         config.overhangs = Some(low(None));
         let without = generate(&flat, &config, seed).unwrap();
         let blocked = !crossable_flat(&without, &robot);
         assert_eq!(
             blocked,
-            !crossable(&without, &robot),
+            !crossable(&without, &robot).unwrap(),
             "seed {seed}: the two checks disagree"
         );
         blocked_without += blocked as u32;
@@ -487,4 +487,277 @@ fn obj_loads_back_with_the_same_counts() {
     for (a, b) in yup[0].1.iter().zip(&mesh.ground.vertices) {
         assert_eq!(*a, [b.x, b.z, -b.y]);
     }
+}
+
+#[test]
+fn a_clearance_grid_over_its_budget_is_refused_before_allocating() {
+    // 50 x 50 tiles of 100 m at 0.1 m: 50,000 x 50,000 cells (it used to abort allocating 10 GB)
+    let config = Config {
+        grid: (50, 50),
+        tile_size: 100.0,
+        overhangs: Some(OverhangConfig {
+            density: 0.0,
+            ..OverhangConfig::default()
+        }),
+        ..Config::default()
+    };
+    let e = config.validate().unwrap_err();
+    let s = e.to_string();
+    assert!(matches!(e, terraingen::Error::TooLarge { .. }), "{s}");
+    assert!(
+        s.contains("overhangs.passability.resolution = 0.1")
+            && s.contains("2500000000 clearance cells")
+            && s.contains("25000000"),
+        "{s}"
+    );
+    // crossable() checks its own robot the same way
+    let t = generate(
+        library(),
+        &Config {
+            grid: (4, 4),
+            ..Config::default()
+        },
+        1,
+    )
+    .unwrap();
+    let fine = Passability {
+        resolution: 0.02,
+        ..Passability::default()
+    };
+    assert!(crossable(&t, &fine).is_ok());
+    let e = crossable(
+        &t,
+        &Passability {
+            width: f64::INFINITY,
+            ..fine
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("passability.width"), "{e}");
+}
+
+#[test]
+fn too_many_overhangs_are_refused_before_placing() {
+    let config = Config {
+        grid: (100, 100),
+        overhangs: Some(OverhangConfig {
+            density: 1000.0,
+            passability: None,
+            ..OverhangConfig::default()
+        }),
+        ..Config::default()
+    };
+    let s = config.validate().unwrap_err().to_string();
+    assert!(
+        s.contains("overhangs.density = 1000")
+            && s.contains("400000 overhangs")
+            && s.contains("10000"),
+        "{s}"
+    );
+}
+
+#[test]
+fn every_config_number_has_a_finite_bound() {
+    // each of these used to pass validation and give inf or NaN geometry, or run without end
+    let o = OverhangConfig::default;
+    let cases: Vec<(Config, &str)> = vec![
+        (
+            Config {
+                ground_bottom: -1e300,
+                ..Config::default()
+            },
+            "ground_bottom",
+        ),
+        (
+            Config {
+                overhangs: Some(OverhangConfig {
+                    clearance: (0.3, 1e300),
+                    ..o()
+                }),
+                ..Config::default()
+            },
+            "overhangs.clearance",
+        ),
+        (
+            Config {
+                overhangs: Some(OverhangConfig {
+                    ceiling_size: (1.0, 1e30),
+                    ..o()
+                }),
+                ..Config::default()
+            },
+            "overhangs.ceiling_size",
+        ),
+        (
+            Config {
+                overhangs: Some(OverhangConfig { gap: 1e300, ..o() }),
+                ..Config::default()
+            },
+            "overhangs.gap",
+        ),
+        (
+            Config {
+                overhangs: Some(OverhangConfig {
+                    kinds: KindWeights {
+                        beam: 1e300,
+                        ..KindWeights::default()
+                    },
+                    ..o()
+                }),
+                ..Config::default()
+            },
+            "overhangs.kinds.beam",
+        ),
+        (
+            Config {
+                overhangs: Some(OverhangConfig {
+                    passability: Some(Passability {
+                        width: 1e300,
+                        ..Passability::default()
+                    }),
+                    ..o()
+                }),
+                ..Config::default()
+            },
+            "overhangs.passability.width",
+        ),
+        (
+            Config {
+                tile_size: 1e-30,
+                ..Config::default()
+            },
+            "tile_size",
+        ),
+        (
+            Config {
+                max_riser: Some(1e300),
+                ..Config::default()
+            },
+            "max_riser",
+        ),
+        (
+            Config {
+                connectivity: terraingen::connectivity::ConnectivityConfig {
+                    quantum: 1e300,
+                    ..Default::default()
+                },
+                ..Config::default()
+            },
+            "connectivity.quantum",
+        ),
+        (
+            Config {
+                wfc: terraingen::wfc::SolveOptions {
+                    budget_growth: 1e300,
+                    ..Default::default()
+                },
+                ..Config::default()
+            },
+            "wfc.budget_growth",
+        ),
+        (
+            Config {
+                sites: terraingen::sites::SiteConfig {
+                    flatness: 1e300,
+                    ..Default::default()
+                },
+                ..Config::default()
+            },
+            "sites.flatness",
+        ),
+    ];
+    for (config, field) in cases {
+        let s = config.validate().unwrap_err().to_string();
+        assert!(s.contains(&format!("{field} = ")), "{field}: {s}");
+    }
+    // and the RON the issue quoted
+    let e = Config::from_ron("(ground_bottom: -1e300)", "c.ron").unwrap_err();
+    assert!(e.to_string().contains("-1000 to 1000"), "{e}");
+}
+
+#[test]
+fn a_solver_state_over_its_budget_is_refused_before_allocating() {
+    // 2000 flat tiles at distinct heights: 2000 edge labels, so 16 kB of state per cell
+    let heights: Vec<String> = (0..2000).map(|k| format!("{}", k as f64 * 0.01)).collect();
+    let family = format!(
+        r#"Family(name: "flat", params: {{"h": [{}]}}, ground: Raster(cells: 1, height: "h"))"#,
+        heights.join(", ")
+    );
+    let lib = TileLibrary::from_sources(&[("flat.ron".into(), family)]).unwrap();
+    let config = Config {
+        grid: (400, 400),
+        overhangs: None,
+        spawn: None,
+        ..Config::default()
+    };
+    let e = generate(&lib, &config, 1).unwrap_err();
+    let s = e.to_string();
+    assert!(
+        matches!(
+            e,
+            terraingen::Error::Wfc(terraingen::wfc::WfcError::TooLarge { .. })
+        ),
+        "{s}"
+    );
+    assert!(
+        s.contains("grid = 400x400 with 2000 tiles and 2000 edge labels")
+            && s.contains("5206896000")
+            && s.contains("4294967296"),
+        "{s}"
+    );
+}
+
+#[test]
+fn a_big_overhang_on_tiny_tiles_keeps_the_index_small() {
+    // 0.01 m tiles under a 100 m slab: one-tile buckets would need 10^8 entries for the slab
+    let mut t = generate(
+        library(),
+        &Config {
+            grid: (4, 4),
+            overhangs: None,
+            spawn: None,
+            ..Config::default()
+        },
+        2,
+    )
+    .unwrap();
+    t.grid.width = 10_000;
+    t.grid.height = 10_000;
+    t.grid.tile_size = 0.01;
+    t.solids.push(terraingen::Solid {
+        tag: Tag::Overhang,
+        shape: Shape::AxisBox {
+            min: Vec3::new(0.0, 0.0, 5.0),
+            max: Vec3::new(100.0, 100.0, 5.2),
+        },
+    });
+    let index = terraingen::maps::SolidIndex::new(&t);
+    let mut hits = 0;
+    index.column(Vec2::new(50.0, 50.0), |tag, lo, _| {
+        assert_eq!((tag, lo), (Tag::Overhang, 5.0));
+        hits += 1;
+    });
+    assert_eq!(hits, 1);
+}
+
+#[test]
+fn site_search_over_its_budget_is_refused() {
+    let mut t = generate(
+        library(),
+        &Config {
+            grid: (2, 2),
+            overhangs: None,
+            ..Config::default()
+        },
+        2,
+    )
+    .unwrap();
+    t.grid.tile_size = 1000.0;
+    let e =
+        terraingen::sites::find_sites(&t, &terraingen::sites::SiteConfig::default()).unwrap_err();
+    let s = e.to_string();
+    assert!(
+        s.contains("2000 x 2000 m") && s.contains("64016001") && s.contains("25000000"),
+        "{s}"
+    );
 }

@@ -263,7 +263,7 @@ impl Default for ExportOptions {
 
 impl ExportOptions {
     /// Checks the options for writing `artifacts` of terrains made with `config`: positive
-    /// resolutions of at least 1 mm, rasters and voxel grids within [`crate::maps::MAX_CELLS`]
+    /// resolutions of at least 1 mm, rasters and voxel grids within [`crate::maps::MAX_RASTER_CELLS`]
     /// for the config's extent, and a Z-up OBJ when a URDF is asked for. Batch runs call this
     /// before they touch the output folder.
     pub fn validate(&self, artifacts: &[Artifact], config: &Config) -> Result<()> {
@@ -294,7 +294,7 @@ impl ExportOptions {
                     | Artifact::Meta
             )
         });
-        let limit = crate::maps::MAX_CELLS as f64;
+        let limit = crate::maps::MAX_RASTER_CELLS as f64;
         if rasters && cells(self.resolution) > limit {
             return Err(Error::config(
                 "resolution",
@@ -408,7 +408,7 @@ impl<'a> Exporter<'a> {
         if let Some(s) = self.sites.get() {
             return Ok(s);
         }
-        let s = find_sites(self.terrain, &self.config.sites);
+        let s = find_sites(self.terrain, &self.config.sites)?;
         Ok(self.sites.get_or_init(|| s))
     }
 

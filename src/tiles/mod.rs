@@ -30,7 +30,7 @@ use serde::Deserialize;
 
 use crate::error::{Error, Result};
 use crate::expr::Expr;
-pub use shape::{Piece, TileShape};
+pub use shape::{tolerance, Piece, TileShape};
 
 /// One family as written in its RON file.
 #[derive(Debug, Clone, Deserialize)]
@@ -117,14 +117,47 @@ pub struct TileType {
     pub family: usize,
     /// Parameter values it was expanded from (sorted by name).
     pub params: Vec<(String, f64)>,
-    /// Rotation in degrees counter-clockwise.
-    pub rotation: u32,
+    /// Rotation counter-clockwise.
+    pub rotation: Rotation,
     /// Whether it is the mirror image.
     pub mirrored: bool,
     /// Selection weight (family weight divided by the family's tile count).
     pub weight: f64,
     /// Ground geometry in tile units.
     pub shape: TileShape,
+}
+
+/// A quarter-turn rotation of a tile, counter-clockwise seen from above.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Rotation {
+    /// Unrotated.
+    R0,
+    /// 90° counter-clockwise.
+    R90,
+    /// 180°.
+    R180,
+    /// 270° counter-clockwise (90° clockwise).
+    R270,
+}
+
+impl Rotation {
+    /// All four, in increasing angle.
+    pub const ALL: [Rotation; 4] = [Rotation::R0, Rotation::R90, Rotation::R180, Rotation::R270];
+
+    /// The rotation of `degrees` (0, 90, 180 or 270), or `None` for any other angle.
+    pub fn from_degrees(degrees: u32) -> Option<Rotation> {
+        Rotation::ALL.into_iter().find(|r| r.degrees() == degrees)
+    }
+
+    /// The angle in degrees counter-clockwise.
+    pub fn degrees(self) -> u32 {
+        90 * self.quarter_turns()
+    }
+
+    /// Quarter turns counter-clockwise (0 to 3).
+    pub fn quarter_turns(self) -> u32 {
+        self as u32
+    }
 }
 
 /// A family after expansion.
@@ -145,12 +178,15 @@ pub struct Family {
 }
 
 /// The expanded set of tile types that WFC draws from.
+///
+/// Its parts index each other (a tile's [`TileType::family`], the name index), so they are
+/// read through accessors and never changed after loading.
 #[derive(Debug, Clone)]
 pub struct TileLibrary {
     /// Families in load order (files sorted by name).
-    pub families: Vec<Family>,
+    families: Vec<Family>,
     /// Tile types, grouped by family in load order.
-    pub tiles: Vec<TileType>,
+    tiles: Vec<TileType>,
     by_name: HashMap<String, usize>,
     risers: std::sync::OnceLock<Vec<f64>>,
 }
@@ -174,6 +210,10 @@ impl Default for TileLibrary {
 
 impl TileLibrary {
     /// Loads every `*.ron` file in `dir` (sorted by file name) as one family each.
+    ///
+    /// Only regular files are read (a FIFO or device named `*.ron` is an error, not a hang),
+    /// each at most [`crate::error::MAX_INPUT_BYTES`], at most [`MAX_FAMILY_FILES`] of them;
+    /// the expansion is sized before it runs ([`MAX_LIBRARY_VALUES`], [`MAX_EXPRESSION_WORK`]).
     pub fn load(dir: impl AsRef<Path>) -> Result<TileLibrary> {
         let dir = dir.as_ref();
         let read_err = |cause| Error::Read {
@@ -192,16 +232,17 @@ impl TileLibrary {
                 dir.display()
             )));
         }
+        if files.len() > MAX_FAMILY_FILES {
+            return Err(Error::too_large(
+                "tile folder",
+                dir.display(),
+                format!("{} *.ron family files", files.len()),
+                format!("{MAX_FAMILY_FILES} files"),
+            ));
+        }
         let sources = files
             .iter()
-            .map(|p| {
-                std::fs::read_to_string(p)
-                    .map(|t| (p.display().to_string(), t))
-                    .map_err(|cause| Error::Read {
-                        path: p.clone(),
-                        cause,
-                    })
-            })
+            .map(|p| crate::error::read_text(p).map(|t| (p.display().to_string(), t)))
             .collect::<Result<Vec<_>>>()?;
         TileLibrary::from_sources(&sources)
     }
@@ -224,9 +265,14 @@ impl TileLibrary {
                 ));
             }
         }
-        let expanded = defs
+        let plans = defs
+            .iter()
+            .map(|(file, def)| plan(file, def))
+            .collect::<Result<Vec<_>>>()?;
+        check_budget(&plans)?;
+        let expanded = plans
             .par_iter()
-            .map(|(file, def)| expand(file, def))
+            .map(Plan::expand)
             .collect::<Result<Vec<_>>>()?;
 
         let mut families = Vec::new();
@@ -294,6 +340,27 @@ impl TileLibrary {
         })
     }
 
+    /// Families in load order (files sorted by name).
+    pub fn families(&self) -> &[Family] {
+        &self.families
+    }
+
+    /// Tile types, grouped by family in load order; a tile's index here is the index the
+    /// solver, [`TileLibrary::index_of`] and [`crate::TileGrid::tiles`] use.
+    pub fn tiles(&self) -> &[TileType] {
+        &self.tiles
+    }
+
+    /// The tile at `index` (panics if out of range, like slice indexing).
+    pub fn tile(&self, index: usize) -> &TileType {
+        &self.tiles[index]
+    }
+
+    /// The family of the tile at `index`.
+    pub fn family_of(&self, index: usize) -> &Family {
+        &self.families[self.tiles[index].family]
+    }
+
     /// Number of tile types.
     pub fn len(&self) -> usize {
         self.tiles.len()
@@ -331,7 +398,17 @@ impl TileLibrary {
 }
 
 /// Most parameter combinations one family may expand.
-const MAX_COMBINATIONS: usize = 100_000;
+pub const MAX_COMBINATIONS: usize = 100_000;
+
+/// Most pieces a [`GroundDef::Planar`] family may have.
+pub const MAX_PIECES: usize = 256;
+
+/// Most vertices a planar piece's footprint may have.
+pub const MAX_FOOTPRINT_VERTICES: usize = 64;
+
+/// Most family files a tile folder may hold (each is read whole, at most
+/// [`crate::error::MAX_INPUT_BYTES`]).
+pub const MAX_FAMILY_FILES: usize = 1000;
 
 fn family_err(file: &str, family: &str, message: String) -> Error {
     Error::Family {
@@ -357,47 +434,69 @@ fn fmt_value(x: f64) -> String {
     }
 }
 
-/// Expands one family into (tile, fingerprint) pairs, before cross-family de-duplication.
-fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
+/// Most height values a library's expansion may compute and store, summed over its families:
+/// parameter combinations × variants (rotations × mirrors) × height samples per tile
+/// (`cells²` for a raster, `(cells + 1)²` for a heightfield, footprint vertices for planar
+/// pieces). 16 million values is about 128 MB of heights plus as much for fingerprints; the
+/// built-in library needs about 0.5 million.
+pub const MAX_LIBRARY_VALUES: usize = 16_000_000;
+
+/// Most tile variants a library's expansion may make, summed over its families, before the
+/// `when` filter and de-duplication: parameter combinations × rotations × mirrors.
+pub const MAX_LIBRARY_VARIANTS: usize = 1_000_000;
+
+/// Most expression work a library's expansion may do, summed over its families: evaluations
+/// (combinations × height samples, plus one `when` test per combination) × the length in
+/// characters of the expression evaluated. A billion is a few seconds of evaluation.
+pub const MAX_EXPRESSION_WORK: u64 = 1_000_000_000;
+
+/// A family's ground rule with its expressions parsed.
+enum Rule {
+    Raster(usize, Expr),
+    Planar(Vec<(Vec<[f64; 2]>, Expr)>),
+    Heightfield(usize, Expr),
+}
+
+impl Rule {
+    /// Height samples per tile, and the characters of expression evaluated for them.
+    fn samples(&self) -> (usize, u64) {
+        match self {
+            Rule::Raster(n, e) => (n * n, (n * n) as u64 * e.source().len() as u64),
+            Rule::Heightfield(n, e) => {
+                let k = (n + 1) * (n + 1);
+                (k, k as u64 * e.source().len() as u64)
+            }
+            Rule::Planar(pieces) => pieces.iter().fold((0, 0), |(k, w), (fp, e)| {
+                (k + fp.len(), w + (fp.len() * e.source().len()) as u64)
+            }),
+        }
+    }
+}
+
+/// A checked family, ready to expand: its parameter names, parsed expressions, variants and
+/// the size of its expansion.
+struct Plan<'a> {
+    file: &'a str,
+    def: &'a FamilyDef,
+    names: Vec<&'a str>,
+    when: Option<Expr>,
+    rule: Rule,
+    /// Parameter combinations before the `when` filter.
+    combinations: usize,
+    /// Height values the expansion stores (see [`MAX_LIBRARY_VALUES`]).
+    values: usize,
+    /// Expression work of the expansion (see [`MAX_EXPRESSION_WORK`]).
+    work: u64,
+    /// Tiles the expansion makes before the `when` filter and de-duplication.
+    variants: usize,
+}
+
+/// Checks a family's name, weight, rotations, parameters and ground rule, and sizes its
+/// expansion; nothing is expanded yet.
+fn plan<'a>(file: &'a str, def: &'a FamilyDef) -> Result<Plan<'a>> {
     let err = |m: String| family_err(file, &def.name, m);
-    if def.name.is_empty()
-        || !def
-            .name
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_')
-    {
-        return Err(err(format!(
-            "name `{}` must be non-empty and use only ASCII letters, digits and `_`",
-            def.name
-        )));
-    }
-    if !(def.weight.is_finite() && def.weight >= 0.0) {
-        return Err(err(format!(
-            "weight {} must be a finite number >= 0",
-            def.weight
-        )));
-    }
-    for r in &def.rotations {
-        if r % 90 != 0 || *r >= 360 {
-            return Err(err(format!("rotation {r} is not one of 0, 90, 180, 270")));
-        }
-    }
-    if def.rotations.is_empty() {
-        return Err(err(
-            "rotations is empty; use [0] for a single orientation".into()
-        ));
-    }
+    check_header(def).map_err(err)?;
     let names: Vec<&str> = def.params.keys().map(String::as_str).collect();
-    for (k, vals) in &def.params {
-        if ["u", "v", "pi"].contains(&k.as_str()) {
-            return Err(err(format!("parameter name `{k}` is reserved (u, v, pi)")));
-        }
-        if vals.is_empty() || vals.iter().any(|x| !x.is_finite()) {
-            return Err(err(format!(
-                "parameter `{k}` needs a non-empty list of finite numbers"
-            )));
-        }
-    }
     let mut vars = vec!["u", "v"];
     vars.extend(&names);
     let parse = |what: &str, text: &str, vars: &[&str]| {
@@ -408,11 +507,6 @@ fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
         .as_deref()
         .map(|w| parse("when", w, &names))
         .transpose()?;
-    enum Rule {
-        Raster(usize, Expr),
-        Planar(Vec<(Vec<[f64; 2]>, Expr)>),
-        Heightfield(usize, Expr),
-    }
     let rule = match &def.ground {
         GroundDef::Raster { cells, height } | GroundDef::Heightfield { cells, height } => {
             if !(1..=256).contains(cells) {
@@ -425,76 +519,219 @@ fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
                 Rule::Heightfield(*cells, e)
             }
         }
-        GroundDef::Planar { pieces } => {
-            if pieces.is_empty() {
-                return Err(err("Planar needs at least one piece".into()));
-            }
-            let mut out = Vec::new();
-            for (k, p) in pieces.iter().enumerate() {
-                let fp: Vec<[f64; 2]> = p.footprint.iter().map(|&(a, b)| [a, b]).collect();
-                check_footprint(&fp).map_err(|m| err(format!("piece {k}: {m}")))?;
-                out.push((fp, parse(&format!("piece {k} height"), &p.height, &vars)?));
-            }
-            let test = TileShape::Planar {
-                pieces: out
-                    .iter()
-                    .map(|(fp, _)| Piece {
-                        footprint: fp.clone(),
-                        heights: vec![0.0; fp.len()],
-                    })
-                    .collect(),
-            };
-            check_partition(&test).map_err(err)?;
-            Rule::Planar(out)
-        }
+        GroundDef::Planar { pieces } => planar_rule(pieces, |what, text| parse(what, text, &vars))
+            .map_err(|e| match e {
+                PlanarError::Shape(m) => err(m),
+                PlanarError::Expr(e) => e,
+            })?,
     };
-
-    // cartesian product of parameter values, in name order
-    let product = def
+    let combinations = def
         .params
         .values()
         .try_fold(1usize, |n, v| n.checked_mul(v.len()))
-        .filter(|&n| n <= MAX_COMBINATIONS);
-    if product.is_none() {
-        return Err(err(format!(
-            "the parameter lists make more than {MAX_COMBINATIONS} combinations"
+        .filter(|&n| n <= MAX_COMBINATIONS)
+        .ok_or_else(|| {
+            err(format!(
+                "the parameter lists make more than {MAX_COMBINATIONS} combinations"
+            ))
+        })?;
+    let variants = def.rotations.len() * if def.mirror { 2 } else { 1 };
+    let (samples, rule_work) = rule.samples();
+    let values = combinations
+        .saturating_mul(variants)
+        .saturating_mul(samples);
+    let when_work = when.as_ref().map_or(0, |w| w.source().len() as u64);
+    let work = (combinations as u64).saturating_mul(rule_work.saturating_add(when_work));
+    Ok(Plan {
+        file,
+        def,
+        names,
+        when,
+        rule,
+        combinations,
+        values,
+        work,
+        variants: combinations.saturating_mul(variants),
+    })
+}
+
+/// Checks a family's name, weight, rotations and parameter lists.
+fn check_header(def: &FamilyDef) -> std::result::Result<(), String> {
+    if def.name.is_empty()
+        || !def
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_')
+    {
+        return Err(format!(
+            "name `{}` must be non-empty and use only ASCII letters, digits and `_`",
+            def.name
+        ));
+    }
+    if !(def.weight.is_finite() && def.weight >= 0.0) {
+        return Err(format!(
+            "weight {} must be a finite number >= 0",
+            def.weight
+        ));
+    }
+    for (k, r) in def.rotations.iter().enumerate() {
+        if Rotation::from_degrees(*r).is_none() {
+            return Err(format!("rotation {r} is not one of 0, 90, 180, 270"));
+        }
+        if def.rotations[..k].contains(r) {
+            return Err(format!(
+                "rotation {r} is listed twice; list each of 0, 90, 180, 270 at most once"
+            ));
+        }
+    }
+    if def.rotations.is_empty() {
+        return Err("rotations is empty; use [0] for a single orientation".into());
+    }
+    for (k, vals) in &def.params {
+        if ["u", "v", "pi"].contains(&k.as_str()) {
+            return Err(format!("parameter name `{k}` is reserved (u, v, pi)"));
+        }
+        if vals.is_empty() || vals.iter().any(|x| !x.is_finite()) {
+            return Err(format!(
+                "parameter `{k}` needs a non-empty list of finite numbers"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Why a planar ground rule was refused: its geometry, or an expression (already an [`Error`]).
+enum PlanarError {
+    Shape(String),
+    Expr(Error),
+}
+
+/// Checks the pieces of a planar rule (convex, inside the unit square, tiling it) and parses
+/// their height expressions with `parse(what, text)`.
+fn planar_rule(
+    pieces: &[PieceDef],
+    parse: impl Fn(&str, &str) -> Result<Expr>,
+) -> std::result::Result<Rule, PlanarError> {
+    if pieces.is_empty() || pieces.len() > MAX_PIECES {
+        return Err(PlanarError::Shape(format!(
+            "Planar has {} pieces; expected 1 to {MAX_PIECES}",
+            pieces.len()
         )));
     }
-    let mut combos: Vec<Vec<f64>> = vec![vec![]];
-    for vals in def.params.values() {
-        combos = combos
-            .into_iter()
-            .flat_map(|c| {
-                vals.iter().map(move |&x| {
-                    let mut c = c.clone();
-                    c.push(x);
-                    c
-                })
-            })
-            .collect();
-    }
     let mut out = Vec::new();
-    for combo in combos {
-        if let Some(w) = &when {
-            if w.eval(&combo, 0) == 0.0 {
-                continue;
-            }
+    for (k, p) in pieces.iter().enumerate() {
+        let fp: Vec<[f64; 2]> = p.footprint.iter().map(|&(a, b)| [a, b]).collect();
+        check_footprint(&fp).map_err(|m| PlanarError::Shape(format!("piece {k}: {m}")))?;
+        let e = parse(&format!("piece {k} height"), &p.height).map_err(PlanarError::Expr)?;
+        out.push((fp, e));
+    }
+    let test = TileShape::Planar {
+        pieces: out
+            .iter()
+            .map(|(fp, _)| Piece {
+                footprint: fp.clone(),
+                heights: vec![0.0; fp.len()],
+            })
+            .collect(),
+    };
+    check_partition(&test).map_err(PlanarError::Shape)?;
+    Ok(Rule::Planar(out))
+}
+
+/// Checks the summed size of the planned expansions against [`MAX_LIBRARY_VALUES`] and
+/// [`MAX_EXPRESSION_WORK`], naming the largest family.
+fn check_budget(plans: &[Plan]) -> Result<()> {
+    let values: usize = plans
+        .iter()
+        .map(|p| p.values)
+        .fold(0, usize::saturating_add);
+    let work: u64 = plans.iter().map(|p| p.work).fold(0, u64::saturating_add);
+    let largest = |key: &dyn Fn(&Plan) -> u64| {
+        plans
+            .iter()
+            .max_by_key(|p| key(p))
+            .map(|p| {
+                format!(
+                    "{} (family `{}`, {} combinations)",
+                    p.file, p.def.name, p.combinations
+                )
+            })
+            .unwrap_or_default()
+    };
+    let variants: usize = plans
+        .iter()
+        .map(|p| p.variants)
+        .fold(0, usize::saturating_add);
+    if variants > MAX_LIBRARY_VARIANTS {
+        return Err(Error::too_large(
+            "tile families",
+            format!(
+                "{} files, largest {}",
+                plans.len(),
+                largest(&|p| p.variants as u64)
+            ),
+            format!("{variants} tile variants (combinations × rotations × mirrors)"),
+            format!("{MAX_LIBRARY_VARIANTS} variants per library"),
+        ));
+    }
+    if values > MAX_LIBRARY_VALUES {
+        return Err(Error::too_large(
+            "tile families",
+            format!(
+                "{} files, largest {}",
+                plans.len(),
+                largest(&|p| p.values as u64)
+            ),
+            format!(
+                "{values} height values (combinations × rotations × mirrors × samples per tile)"
+            ),
+            format!("{MAX_LIBRARY_VALUES} values per library"),
+        ));
+    }
+    if work > MAX_EXPRESSION_WORK {
+        return Err(Error::too_large(
+            "tile families",
+            format!("{} files, largest {}", plans.len(), largest(&|p| p.work)),
+            format!("{work} characters of expression evaluation (evaluations × expression length)"),
+            format!("{MAX_EXPRESSION_WORK} per library"),
+        ));
+    }
+    Ok(())
+}
+
+impl Plan<'_> {
+    /// Every parameter combination that passes the `when` filter, values in name order.
+    fn combinations(&self) -> Vec<Vec<f64>> {
+        let mut combos: Vec<Vec<f64>> = Vec::with_capacity(self.combinations);
+        combos.push(Vec::new());
+        for vals in self.def.params.values() {
+            combos = combos
+                .into_iter()
+                .flat_map(|c| {
+                    vals.iter().map(move |&x| {
+                        let mut c = c.clone();
+                        c.push(x);
+                        c
+                    })
+                })
+                .collect();
         }
-        let label = tile_label(def, &names, &combo);
-        let base_name = if label.is_empty() {
-            def.name.clone()
-        } else {
-            format!("{}_{label}", def.name)
-        };
-        let seed = crate::rng::hash_str(&base_name);
+        combos.retain(|combo| self.when.as_ref().is_none_or(|w| w.eval(combo, 0) != 0.0));
+        combos
+    }
+
+    /// The tile shape for one combination (in tile units, unrotated), named `base_name` (which
+    /// also seeds `noise`).
+    fn shape(&self, combo: &[f64], base_name: &str) -> TileShape {
+        let seed = crate::rng::hash_str(base_name);
         let mut vals = vec![0.0, 0.0];
-        vals.extend(&combo);
+        vals.extend(combo);
         let mut eval_at = |u: f64, v: f64, e: &Expr| {
             vals[0] = u;
             vals[1] = v;
             e.eval(&vals, seed)
         };
-        let shape = match &rule {
+        match &self.rule {
             Rule::Raster(n, e) => TileShape::Raster {
                 n: *n,
                 heights: (0..n * n)
@@ -527,52 +764,84 @@ fn expand(file: &str, def: &FamilyDef) -> Result<Vec<(TileType, Vec<i64>)>> {
                     })
                     .collect(),
             },
-        };
-        check_heights(&shape).map_err(|m| err(format!("tile `{base_name}`: {m}")))?;
+        }
+    }
+
+    /// Expands the family into (tile, fingerprint) pairs, before cross-family de-duplication.
+    fn expand(&self) -> Result<Vec<(TileType, Vec<i64>)>> {
+        let def = self.def;
+        let mut out = Vec::new();
+        for combo in self.combinations() {
+            let label = tile_label(def, &self.names, &combo);
+            let base_name = if label.is_empty() {
+                def.name.clone()
+            } else {
+                format!("{}_{label}", def.name)
+            };
+            let shape = self.shape(&combo, &base_name);
+            check_heights(&shape).map_err(|m| {
+                family_err(self.file, &def.name, format!("tile `{base_name}`: {m}"))
+            })?;
+            let params: Vec<(String, f64)> = self
+                .names
+                .iter()
+                .map(|n| n.to_string())
+                .zip(combo.iter().copied())
+                .collect();
+            out.extend(
+                self.variants(&shape, &base_name)
+                    .map(|(name, rotation, mirrored, s)| {
+                        let fp = s.fingerprint();
+                        let tile = TileType {
+                            name,
+                            family: 0,
+                            params: params.clone(),
+                            rotation,
+                            mirrored,
+                            weight: 0.0,
+                            shape: s,
+                        };
+                        (tile, fp)
+                    }),
+            );
+        }
+        Ok(out)
+    }
+
+    /// The rotated and mirrored variants of `shape` as (name, rotation, mirrored, shape):
+    /// mirrors after the plain rotations, each in the family's rotation order.
+    fn variants<'s>(
+        &'s self,
+        shape: &'s TileShape,
+        base_name: &'s str,
+    ) -> impl Iterator<Item = (String, Rotation, bool, TileShape)> + 's {
+        let def = self.def;
         let multi = def.rotations.len() > 1 || def.mirror;
-        for &mirror in if def.mirror {
-            &[false, true][..]
-        } else {
-            &[false][..]
-        } {
+        let mirrors: &[bool] = if def.mirror { &[false, true] } else { &[false] };
+        mirrors.iter().flat_map(move |&mirror| {
             let base = if mirror {
                 shape.mirrored()
             } else {
                 shape.clone()
             };
-            for &rot in &def.rotations {
+            def.rotations.iter().map(move |&rot| {
+                // checked in `check_header`
+                let rotation = Rotation::from_degrees(rot).unwrap_or(Rotation::R0);
                 let mut s = base.clone();
-                for _ in 0..rot / 90 {
+                for _ in 0..rotation.quarter_turns() {
                     s = s.rotated90();
                 }
-                let mut name = base_name.clone();
+                let mut name = base_name.to_string();
                 if multi {
                     name.push_str(&format!("_rot{rot}"));
                 }
                 if mirror {
                     name.push_str("_mirror");
                 }
-                let fp = s.fingerprint();
-                out.push((
-                    TileType {
-                        name,
-                        family: 0,
-                        params: names
-                            .iter()
-                            .map(|n| n.to_string())
-                            .zip(combo.iter().copied())
-                            .collect(),
-                        rotation: rot,
-                        mirrored: mirror,
-                        weight: 0.0,
-                        shape: s,
-                    },
-                    fp,
-                ));
-            }
-        }
+                (name, rotation, mirror, s)
+            })
+        })
     }
-    Ok(out)
 }
 
 fn tile_label(def: &FamilyDef, names: &[&str], combo: &[f64]) -> String {
@@ -607,7 +876,7 @@ fn check_heights(shape: &TileShape) -> std::result::Result<(), String> {
         for (k, p) in pieces.iter().enumerate() {
             let [a, b, c] = p.plane();
             for (q, h) in p.footprint.iter().zip(&p.heights) {
-                if (a * q[0] + b * q[1] + c - h).abs() > 1e-6 {
+                if (a * q[0] + b * q[1] + c - h).abs() > tolerance::PLANE_FIT {
                     return Err(format!(
                         "piece {k}: the heights at its vertices do not lie on one plane"
                     ));
@@ -619,8 +888,11 @@ fn check_heights(shape: &TileShape) -> std::result::Result<(), String> {
 }
 
 fn check_footprint(fp: &[[f64; 2]]) -> std::result::Result<(), String> {
-    if fp.len() < 3 {
-        return Err("a footprint needs at least 3 vertices".into());
+    if fp.len() < 3 || fp.len() > MAX_FOOTPRINT_VERTICES {
+        return Err(format!(
+            "a footprint has {} vertices; expected 3 to {MAX_FOOTPRINT_VERTICES}",
+            fp.len()
+        ));
     }
     if fp
         .iter()
@@ -632,7 +904,7 @@ fn check_footprint(fp: &[[f64; 2]]) -> std::result::Result<(), String> {
     for i in 0..n {
         let (a, b, c) = (fp[i], fp[(i + 1) % n], fp[(i + 2) % n]);
         let cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
-        if cross <= 1e-12 {
+        if cross <= tolerance::CONVEX_TURN {
             return Err(
                 "the footprint must be convex and counter-clockwise, with no repeated or \
                  collinear vertices"
@@ -648,7 +920,7 @@ fn check_partition(shape: &TileShape) -> std::result::Result<(), String> {
         return Ok(());
     };
     let area: f64 = pieces.iter().map(Piece::area).sum();
-    if (area - 1.0).abs() > 1e-9 {
+    if (area - 1.0).abs() > tolerance::PARTITION_AREA {
         return Err(format!(
             "the piece footprints cover an area of {area:.6}; they must tile the unit square \
              (area 1) without overlap"
@@ -657,7 +929,10 @@ fn check_partition(shape: &TileShape) -> std::result::Result<(), String> {
     for j in 0..17 {
         for i in 0..17 {
             let p = [(i as f64 + 0.37) / 17.0, (j as f64 + 0.61) / 17.0];
-            let hits = pieces.iter().filter(|pc| pc.contains(p, -1e-9)).count();
+            let hits = pieces
+                .iter()
+                .filter(|pc| pc.contains(p, -tolerance::ON_EDGE))
+                .count();
             if hits > 1 {
                 return Err(format!(
                     "pieces overlap at ({:.3}, {:.3}); footprints must tile the unit square",

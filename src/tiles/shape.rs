@@ -7,6 +7,24 @@
 //! module owns their top-surface queries, rotations and mirrors; turning them into world-space
 //! solids happens in [`crate::terrain`].
 
+pub use crate::geometry::Side;
+
+/// The tolerances of tile geometry, in tile units (the unit square) and metres of height, `f64`.
+pub mod tolerance {
+    /// Distance inside an edge within which a point counts as on a piece (the strict test).
+    pub const ON_EDGE: f64 = 1e-9;
+    /// The looser on-edge distance tried when no piece holds a point strictly.
+    pub const ON_EDGE_LOOSE: f64 = 1e-6;
+    /// Height off a piece's plane above which its vertex heights are not planar, metres.
+    pub const PLANE_FIT: f64 = 1e-6;
+    /// Turn (cross product) at or under which three footprint vertices are not convex.
+    pub const CONVEX_TURN: f64 = 1e-12;
+    /// Area error above which pieces do not tile the unit square.
+    pub const PARTITION_AREA: f64 = 1e-9;
+    /// How far inside a tile its edge profile is sampled.
+    pub const EDGE_INSET: f64 = 1e-7;
+}
+
 /// A convex piece of planar ground: footprint polygon (counter-clockwise, tile units) and the
 /// top height at each footprint vertex (the heights lie on one plane).
 #[derive(Debug, Clone, PartialEq)]
@@ -120,8 +138,12 @@ impl TileShape {
             TileShape::Planar { pieces } => {
                 let piece = pieces
                     .iter()
-                    .find(|p| p.contains([u, v], 1e-9))
-                    .or_else(|| pieces.iter().find(|p| p.contains([u, v], 1e-6)))
+                    .find(|p| p.contains([u, v], tolerance::ON_EDGE))
+                    .or_else(|| {
+                        pieces
+                            .iter()
+                            .find(|p| p.contains([u, v], tolerance::ON_EDGE_LOOSE))
+                    })
                     .unwrap_or(&pieces[0]);
                 let [a, b, c] = piece.plane();
                 a * u + b * v + c
@@ -331,20 +353,20 @@ impl TileShape {
         }
     }
 
-    /// Top heights sampled just inside side `side` (0 = +x, 1 = +y, 2 = −x, 3 = −y) at `m`
+    /// Top heights sampled just inside `side` at `m`
     /// evenly spaced points, read counter-clockwise around the tile: +x from −y to +y, +y from
     /// +x to −x, −x from +y to −y, −y from −x to +x. A side of one tile therefore matches the
     /// *reverse* of its neighbour's opposite side.
-    pub fn edge_profile(&self, side: usize, m: usize) -> Vec<f64> {
-        const EPS: f64 = 1e-7;
+    pub fn edge_profile(&self, side: Side, m: usize) -> Vec<f64> {
+        const EPS: f64 = tolerance::EDGE_INSET;
         (0..m)
             .map(|k| {
                 let t = (k as f64 + 0.5) / m as f64;
                 let (u, v) = match side {
-                    0 => (1.0 - EPS, t),
-                    1 => (1.0 - t, 1.0 - EPS),
-                    2 => (EPS, 1.0 - t),
-                    _ => (t, EPS),
+                    Side::PosX => (1.0 - EPS, t),
+                    Side::PosY => (1.0 - t, 1.0 - EPS),
+                    Side::NegX => (EPS, 1.0 - t),
+                    Side::NegY => (t, EPS),
                 };
                 self.top(u, v)
             })
@@ -368,8 +390,8 @@ mod tests {
     fn rotation_moves_sides_counter_clockwise() {
         let s = step();
         let r = s.rotated90();
-        for side in 0..4 {
-            assert_eq!(s.edge_profile(side, 6), r.edge_profile((side + 1) % 4, 6));
+        for side in Side::ALL {
+            assert_eq!(s.edge_profile(side, 6), r.edge_profile(side.next_ccw(), 6));
         }
         // the raised half moves from east to north
         assert_eq!(r.top(0.5, 0.9), 0.2);
@@ -425,6 +447,6 @@ mod tests {
         assert!((p.area() - 1.0).abs() < 1e-12);
         let s = TileShape::Planar { pieces: vec![p] };
         assert!((s.top(0.5, 0.3) - 0.25).abs() < 1e-12);
-        assert_eq!(s.edge_profile(3, 2), vec![0.125, 0.375]);
+        assert_eq!(s.edge_profile(Side::NegY, 2), vec![0.125, 0.375]);
     }
 }

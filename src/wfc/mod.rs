@@ -22,11 +22,16 @@
 mod rules;
 mod solver;
 
-pub use rules::{opposite, Rules, SIDES};
-pub use solver::{solve, Problem, Solution, SolveOptions, SolveStats, MAX_TILES};
+pub use rules::{opposite, Rules, Side, SIDES};
+pub use solver::{
+    solve, solver_bytes, Problem, Solution, SolveOptions, SolveStats, MAX_SOLVER_BYTES, MAX_TILES,
+};
 
 /// Why the solver returned no grid.
+///
+/// New variants may be added in minor releases, so a `match` needs a wildcard arm.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum WfcError {
     /// The constraints admit no solution: shown before any choice, or by exhausting the search.
     #[error("the tile constraints cannot be satisfied: {0}")]
@@ -45,4 +50,23 @@ pub enum WfcError {
     /// The rules or the problem are malformed.
     #[error("invalid WFC input: {0}")]
     Invalid(String),
+    /// The search would need more memory than [`MAX_SOLVER_BYTES`]; nothing was allocated.
+    #[error(
+        "grid = {width}x{height} with {tiles} tiles and {labels} edge labels needs {bytes} bytes \
+         of solver state, over the limit of {limit} bytes (4 GiB); use a smaller grid or fewer \
+         tiles",
+        limit = MAX_SOLVER_BYTES
+    )]
+    TooLarge {
+        /// Cells along x.
+        width: usize,
+        /// Cells along y.
+        height: usize,
+        /// Tiles in the rules.
+        tiles: usize,
+        /// Edge labels in the rules.
+        labels: usize,
+        /// Bytes the search would need.
+        bytes: u64,
+    },
 }

@@ -1,6 +1,7 @@
 //! Adjacency rules: a label per (tile, side) and which labels may face each other.
 
 use super::WfcError;
+pub use crate::geometry::Side;
 
 /// Number of sides of a grid cell. Side `d`: 0 = +x, 1 = +y, 2 = −x, 3 = −y.
 pub const SIDES: usize = 4;
@@ -45,15 +46,31 @@ impl Rules {
                     label[d].len()
                 )));
             }
-            if label[d].iter().any(|&l| l as usize >= n_labels) || compat[d].len() != n_labels {
+            if label[d].iter().any(|&l| l as usize >= n_labels)
+                || compat[d].len() != n_labels
+                || compat[d].iter().flatten().any(|&m| m as usize >= n_labels)
+            {
                 return Err(WfcError::Invalid(format!("side {d}: label out of range")));
             }
+        }
+        // the lists facing each side, sorted, for the symmetry test
+        let sorted: [Vec<Vec<u32>>; SIDES] = std::array::from_fn(|d| {
+            compat[d]
+                .iter()
+                .map(|list| {
+                    let mut list = list.clone();
+                    list.sort_unstable();
+                    list
+                })
+                .collect()
+        });
+        for d in 0..SIDES {
             for (l, list) in compat[d].iter().enumerate() {
                 for &m in list {
-                    if m as usize >= n_labels {
-                        return Err(WfcError::Invalid(format!("side {d}: label out of range")));
-                    }
-                    if !compat[super::opposite(d)][m as usize].contains(&(l as u32)) {
+                    if sorted[super::opposite(d)][m as usize]
+                        .binary_search(&(l as u32))
+                        .is_err()
+                    {
                         return Err(WfcError::Invalid(format!(
                             "compatibility is not symmetric: label {l} on side {d} accepts {m}, \
                              but not the reverse"
@@ -76,17 +93,21 @@ impl Rules {
     /// ```
     /// use terraingen::wfc::{opposite, Rules};
     /// // two tiles that may only sit beside their own kind
-    /// let rules = Rules::from_predicate(2, |a, _d, b| a == b);
-    /// assert!(rules.compatible(0, 1, 0));
-    /// assert!(!rules.compatible(0, 1, 1));
+    /// use terraingen::wfc::Side;
+    /// let rules = Rules::from_predicate(2, |a, _side, b| a == b);
+    /// assert!(rules.compatible(0, Side::PosY, 0));
+    /// assert!(!rules.compatible(0, Side::PosY, 1));
     /// ```
-    pub fn from_predicate(n_tiles: usize, allowed: impl Fn(usize, usize, usize) -> bool) -> Rules {
+    pub fn from_predicate(n_tiles: usize, allowed: impl Fn(usize, Side, usize) -> bool) -> Rules {
         let label: [Vec<u32>; SIDES] = std::array::from_fn(|_| (0..n_tiles as u32).collect());
         let compat = std::array::from_fn(|d| {
             (0..n_tiles)
                 .map(|a| {
                     (0..n_tiles)
-                        .filter(|&b| allowed(a, d, b) && allowed(b, super::opposite(d), a))
+                        .filter(|&b| {
+                            let side = Side::ALL[d];
+                            allowed(a, side, b) && allowed(b, side.opposite(), a)
+                        })
                         .map(|b| b as u32)
                         .collect()
                 })
@@ -105,13 +126,14 @@ impl Rules {
         self.n_tiles
     }
 
-    /// Label of `tile` on side `d`.
-    pub fn label(&self, tile: usize, d: usize) -> u32 {
-        self.label[d][tile]
+    /// Label of `tile` on `side`.
+    pub fn label(&self, tile: usize, side: Side) -> u32 {
+        self.label[side.index()][tile]
     }
 
-    /// Whether `b` may be `a`'s neighbour on side `d`.
-    pub fn compatible(&self, a: usize, d: usize, b: usize) -> bool {
+    /// Whether `b` may be `a`'s neighbour on `side`.
+    pub fn compatible(&self, a: usize, side: Side, b: usize) -> bool {
+        let d = side.index();
         self.compat[d][self.label[d][a] as usize].contains(&self.label[super::opposite(d)][b])
     }
 }

@@ -108,6 +108,7 @@ pub fn solve(problem: &Problem, seed: u64, options: &SolveOptions) -> Result<Sol
             "weights must be one finite non-negative number per tile, with a finite sum".into(),
         ));
     }
+    check_memory(problem)?;
     let tables = Tables::new(rules);
     let mut base = State::new(problem, &tables);
     base.initial_propagation(problem)?;
@@ -153,6 +154,37 @@ enum Outcome {
     Solved,
     OutOfBudget,
     Exhausted,
+}
+
+/// Most bytes the solver's tables and its two search states (the propagated start and the
+/// attempt's working copy) may take: 4 GiB. Per cell a state holds a domain bitset (one bit
+/// per tile) and a 16-bit support count per side and label, so the size grows with
+/// cells × (tiles / 8 + 8 × labels); it is checked before anything is allocated.
+pub const MAX_SOLVER_BYTES: u64 = 4 << 30;
+
+/// Bytes [`solve`] needs for `problem` (see [`MAX_SOLVER_BYTES`]), in `f64` so that no size
+/// overflows.
+pub fn solver_bytes(problem: &Problem) -> f64 {
+    let (t, nl) = (problem.rules.n_tiles as f64, problem.rules.n_labels as f64);
+    let words = (t / 64.0).ceil();
+    let cells = problem.width as f64 * problem.height as f64;
+    let per_cell = words * 8.0 + SIDES as f64 * nl * 2.0 + 9.0;
+    let tables = SIDES as f64 * nl * (words * 8.0 + 2.0) + t * 16.0;
+    2.0 * cells * per_cell + tables
+}
+
+fn check_memory(problem: &Problem) -> Result<(), WfcError> {
+    let bytes = solver_bytes(problem);
+    if bytes <= MAX_SOLVER_BYTES as f64 {
+        return Ok(());
+    }
+    Err(WfcError::TooLarge {
+        width: problem.width,
+        height: problem.height,
+        tiles: problem.rules.n_tiles,
+        labels: problem.rules.n_labels,
+        bytes: bytes as u64,
+    })
 }
 
 /// Most tiles the solver takes: support counts are 16-bit.
@@ -659,16 +691,17 @@ impl<'r> State<'r> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::wfc::Side;
 
     fn check(rules: &Rules, s: &Solution) {
         for y in 0..s.height {
             for x in 0..s.width {
                 let a = s.tiles[y * s.width + x];
                 if x + 1 < s.width {
-                    assert!(rules.compatible(a, 0, s.tiles[y * s.width + x + 1]));
+                    assert!(rules.compatible(a, Side::PosX, s.tiles[y * s.width + x + 1]));
                 }
                 if y + 1 < s.height {
-                    assert!(rules.compatible(a, 1, s.tiles[(y + 1) * s.width + x]));
+                    assert!(rules.compatible(a, Side::PosY, s.tiles[(y + 1) * s.width + x]));
                 }
             }
         }
@@ -794,10 +827,10 @@ mod tests {
         };
         let (g, h) = ([1, 0, 2], [1, 2, 0]);
         let rules = Rules::from_predicate(6, |a, d, b| match d {
-            0 => b == compose(a, g),
-            2 => a == compose(b, g),
-            1 => b == compose(a, h),
-            _ => a == compose(b, h),
+            Side::PosX => b == compose(a, g),
+            Side::NegX => a == compose(b, g),
+            Side::PosY => b == compose(a, h),
+            Side::NegY => a == compose(b, h),
         });
         let p = Problem {
             rules: &rules,
@@ -822,8 +855,8 @@ mod tests {
     fn backtracking_finds_solutions_greedy_misses() {
         // 4 colours, neighbours must differ and also differ by exactly 1 mod 4 horizontally
         let rules = Rules::from_predicate(4, |a, d, b| match d {
-            0 => b == (a + 1) % 4,
-            2 => a == (b + 1) % 4,
+            Side::PosX => b == (a + 1) % 4,
+            Side::NegX => a == (b + 1) % 4,
             _ => a != b,
         });
         let p = Problem {

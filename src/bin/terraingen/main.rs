@@ -217,7 +217,7 @@ fn print_tiles(json: bool, dir: Option<&Path>, preview: Option<&Path>) -> Result
     }
     if json {
         let families: serde_json::Map<String, serde_json::Value> = lib
-            .families
+            .families()
             .iter()
             .map(|f| (f.name.clone(), f.count.into()))
             .collect();
@@ -226,7 +226,7 @@ fn print_tiles(json: bool, dir: Option<&Path>, preview: Option<&Path>) -> Result
         return Ok(());
     }
     let width = lib
-        .families
+        .families()
         .iter()
         .map(|f| f.name.len())
         .max()
@@ -236,7 +236,7 @@ fn print_tiles(json: bool, dir: Option<&Path>, preview: Option<&Path>) -> Result
         "{:<width$}  {:>5}  {:>6}  {:>7}  description",
         "family", "tiles", "weight", "dropped"
     );
-    for f in &lib.families {
+    for f in lib.families() {
         println!(
             "{:<width$}  {:>5}  {:>6}  {:>7}  {}",
             f.name, f.count, f.weight, f.duplicates, f.description

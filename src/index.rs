@@ -1,0 +1,328 @@
+//! The spatial index over a terrain's solids, and the exact vertical-line query it serves.
+//!
+//! [`SolidIndex`] buckets every solid by the tiles its bounding box covers. Overhang placement
+//! asks it for the ground under a footprint ([`SolidIndex::range_under`], exact for every solid
+//! kind), the site search for the ground under a robot's disc, and the maps, the voxel grid and
+//! the evaluation world for the solids a vertical line enters ([`SolidIndex::column`], through
+//! [`vertical_extent`]).
+
+use glam::{Vec2, Vec3};
+
+use crate::geometry::tolerance::{DEGENERATE, FLOOR_CONTACT, ON_EDGE, OVERLAP_AREA, SLIVER_AREA};
+use crate::geometry::{area, bounds, clip_convex, contains_convex, rect};
+use crate::solid::{cell_triangles, grid_point, Aabb, Shape, Solid, Tag};
+use crate::terrain::Terrain;
+
+/// The closed height interval `[low, high]` where the vertical line through `p` is inside
+/// `shape`, or `None` if it misses. Points on the boundary count as inside.
+pub fn vertical_extent(shape: &Shape, p: Vec2) -> Option<(f32, f32)> {
+    match shape {
+        Shape::AxisBox { min, max } => {
+            (p.x >= min.x && p.x <= max.x && p.y >= min.y && p.y <= max.y).then_some((min.z, max.z))
+        }
+        Shape::Prism {
+            footprint,
+            top,
+            bottom,
+        } => {
+            // fan triangles from vertex 0; the top is planar, so any triangle holding p gives
+            // the exact height by barycentric interpolation
+            let a = footprint[0];
+            (1..footprint.len() - 1).find_map(|i| {
+                let (b, c) = (footprint[i], footprint[i + 1]);
+                let w = barycentric(a, b, c, p)?;
+                Some((*bottom, w[0] * top[0] + w[1] * top[i] + w[2] * top[i + 1]))
+            })
+        }
+        Shape::Heightfield {
+            min,
+            max,
+            nx,
+            ny,
+            heights,
+            bottom,
+            flipped,
+        } => {
+            if p.x < min.x || p.x > max.x || p.y < min.y || p.y > max.y {
+                return None;
+            }
+            let fx = (p.x - min.x) / (max.x - min.x) * *nx as f32;
+            let fy = (p.y - min.y) / (max.y - min.y) * *ny as f32;
+            let i = (fx as usize).min(nx - 1);
+            let j = (fy as usize).min(ny - 1);
+            let w = nx + 1;
+            let tris = cell_triangles(i, j, *flipped);
+            tris.iter()
+                .find_map(|t| {
+                    let q = t.map(|(a, b)| grid_point(*min, *max, *nx, *ny, a, b));
+                    let wt = barycentric(q[0], q[1], q[2], p)?;
+                    let h = t.map(|(a, b)| heights[b * w + a]);
+                    Some(wt[0] * h[0] + wt[1] * h[1] + wt[2] * h[2])
+                })
+                // a point a rounding error outside both triangles: nearest vertex height
+                .or_else(|| {
+                    Some(
+                        heights
+                            [(fy.round() as usize).min(*ny) * w + (fx.round() as usize).min(*nx)],
+                    )
+                })
+                .map(|h| (*bottom, h))
+        }
+        Shape::Cuboid {
+            center,
+            half_extents,
+            rotation,
+        } => {
+            // slab test of the line p + t·z in the box frame
+            let inv = rotation.inverse();
+            let o = inv * (p.extend(0.0) - *center);
+            let d = inv * Vec3::Z;
+            let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
+            for k in 0..3 {
+                let (ok, dk, h) = (o[k], d[k], half_extents[k]);
+                if dk.abs() < DEGENERATE {
+                    if ok.abs() > h {
+                        return None;
+                    }
+                } else {
+                    let (t0, t1) = ((-h - ok) / dk, (h - ok) / dk);
+                    lo = lo.max(t0.min(t1));
+                    hi = hi.min(t0.max(t1));
+                }
+            }
+            (lo <= hi).then_some((lo, hi))
+        }
+    }
+}
+
+/// Barycentric weights of `p` in triangle `abc`, if `p` lies inside it (with a relative
+/// tolerance of [`ON_EDGE`] so that points on shared edges are found).
+fn barycentric(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> Option<[f32; 3]> {
+    let area = (b - a).perp_dot(c - a);
+    if area.abs() < DEGENERATE {
+        return None;
+    }
+    let wa = (b - p).perp_dot(c - p) / area;
+    let wb = (c - p).perp_dot(a - p) / area;
+    let wc = 1.0 - wa - wb;
+    let eps = -ON_EDGE;
+    (wa >= eps && wb >= eps && wc >= eps).then_some([wa, wb, wc])
+}
+
+/// A uniform 2D bucket grid over a terrain's solids, for vertical-line queries.
+#[derive(Debug, Clone)]
+pub struct SolidIndex<'a> {
+    solids: &'a [Solid],
+    cell: f32,
+    nx: usize,
+    ny: usize,
+    buckets: Vec<Vec<u32>>,
+    /// bounding box per solid, for a cheap rejection before the exact test
+    bounds: Vec<Aabb>,
+}
+
+/// Most (solid, bucket) entries a [`SolidIndex`] holds: 32 million (128 MB). Where solids
+/// spanning many tiles would need more, the buckets grow (2, 4, 8, ... tiles wide) until the
+/// entries fit; queries give the same answers at any bucket size.
+pub const MAX_INDEX_ENTRIES: usize = 32_000_000;
+
+impl<'a> SolidIndex<'a> {
+    /// Indexes every solid of `terrain` into buckets one tile wide (wider when that would
+    /// exceed [`MAX_INDEX_ENTRIES`]).
+    pub fn new(terrain: &'a Terrain) -> Self {
+        let tile = terrain.grid.tile_size;
+        let (w, h) = (terrain.grid.width.max(1), terrain.grid.height.max(1));
+        let boxes: Vec<Aabb> = terrain.solids.iter().map(|s| s.shape.aabb()).collect();
+        let mut factor = 1usize;
+        let (cell, nx, ny) = loop {
+            let (cell, nx, ny) = (tile * factor as f32, w.div_ceil(factor), h.div_ceil(factor));
+            let clampi = |v: f32, n: usize| ((v / cell).floor().max(0.0) as usize).min(n - 1);
+            let entries = boxes.iter().fold(0usize, |sum, b| {
+                let cols = clampi(b.max.x, nx) - clampi(b.min.x, nx).min(clampi(b.max.x, nx)) + 1;
+                let rows = clampi(b.max.y, ny) - clampi(b.min.y, ny).min(clampi(b.max.y, ny)) + 1;
+                sum.saturating_add(cols.saturating_mul(rows))
+            });
+            if entries <= MAX_INDEX_ENTRIES || (nx == 1 && ny == 1) {
+                break (cell, nx, ny);
+            }
+            factor *= 2;
+        };
+        let mut buckets = vec![Vec::new(); nx * ny];
+        let clampi = |v: f32, n: usize| ((v / cell).floor().max(0.0) as usize).min(n - 1);
+        for (k, b) in boxes.iter().enumerate() {
+            for j in clampi(b.min.y, ny)..=clampi(b.max.y, ny) {
+                for i in clampi(b.min.x, nx)..=clampi(b.max.x, nx) {
+                    buckets[j * nx + i].push(k as u32);
+                }
+            }
+        }
+        SolidIndex {
+            solids: &terrain.solids,
+            cell,
+            nx,
+            ny,
+            buckets,
+            bounds: boxes,
+        }
+    }
+
+    /// Calls `f(tag, low, high)` for every solid that the vertical line through `p` enters.
+    pub fn column(&self, p: Vec2, mut f: impl FnMut(Tag, f32, f32)) {
+        let clampi = |v: f32, n: usize| ((v / self.cell).floor().max(0.0) as usize).min(n - 1);
+        let (i, j) = (clampi(p.x, self.nx), clampi(p.y, self.ny));
+        for &k in &self.buckets[j * self.nx + i] {
+            let b = &self.bounds[k as usize];
+            if p.x < b.min.x || p.x > b.max.x || p.y < b.min.y || p.y > b.max.y {
+                continue;
+            }
+            let s = &self.solids[k as usize];
+            if let Some((lo, hi)) = vertical_extent(&s.shape, p) {
+                f(s.tag, lo, hi);
+            }
+        }
+    }
+
+    /// Top of the ground at `p` (ignoring overhangs), or `None` off the terrain.
+    pub fn floor(&self, p: Vec2) -> Option<f32> {
+        let mut top: Option<f32> = None;
+        self.column(p, |tag, _, hi| {
+            if tag == Tag::Ground {
+                top = Some(top.map_or(hi, |t| t.max(hi)));
+            }
+        });
+        top
+    }
+
+    /// Lowest overhang bottom at or above `floor` at `p`; `+∞` if nothing hangs above.
+    pub fn ceiling(&self, p: Vec2, floor: f32) -> f32 {
+        let mut c = f32::INFINITY;
+        self.column(p, |tag, lo, _| {
+            if tag == Tag::Overhang && lo >= floor - FLOOR_CONTACT {
+                c = c.min(lo);
+            }
+        });
+        c
+    }
+
+    /// The ground solids (with their bounding boxes) in the buckets that `[lo, hi]` touches,
+    /// in solid order; a solid spanning several buckets may come more than once.
+    pub(crate) fn ground_in(
+        &self,
+        lo: Vec2,
+        hi: Vec2,
+    ) -> impl Iterator<Item = (&'a Solid, &Aabb)> + '_ {
+        let clampi = |v: f32, n: usize| ((v / self.cell).floor().max(0.0) as usize).min(n - 1);
+        let (i0, i1) = (clampi(lo.x, self.nx), clampi(hi.x, self.nx));
+        let (j0, j1) = (clampi(lo.y, self.ny), clampi(hi.y, self.ny));
+        let solids: &'a [Solid] = self.solids;
+        (j0..=j1)
+            .flat_map(move |j| (i0..=i1).map(move |i| &self.buckets[j * self.nx + i]))
+            .flatten()
+            .map(move |&k| (&solids[k as usize], &self.bounds[k as usize]))
+            .filter(|(s, _)| s.tag == Tag::Ground)
+    }
+
+    /// Every ground solid of the terrain with its bounding box, in solid order.
+    pub(crate) fn ground(&self) -> impl Iterator<Item = (&'a Solid, &Aabb)> + '_ {
+        let solids: &'a [Solid] = self.solids;
+        solids
+            .iter()
+            .zip(&self.bounds)
+            .filter(|(s, _)| s.tag == Tag::Ground)
+    }
+
+    /// Highest ground top over the convex polygon `poly` (see [`SolidIndex::range_under`]).
+    pub(crate) fn max_under(&self, poly: &[Vec2]) -> Option<f32> {
+        self.range_under(poly).map(|r| r.1)
+    }
+
+    /// Lowest and highest ground top over the convex polygon `poly`, exact for every solid
+    /// kind (the polygon is clipped against each box, prism footprint and heightfield triangle
+    /// under it; a planar piece takes its extremes at the clipped vertices). `None` if no
+    /// ground lies under it.
+    pub fn range_under(&self, poly: &[Vec2]) -> Option<(f32, f32)> {
+        let (lo, hi) = bounds(poly);
+        let mut best: Option<(f32, f32)> = None;
+        let mut raise = |z: f32| best = Some(best.map_or((z, z), |(a, b)| (a.min(z), b.max(z))));
+        for (solid, bb) in self.ground_in(lo, hi) {
+            if bb.max.x <= lo.x || bb.min.x >= hi.x || bb.max.y <= lo.y || bb.min.y >= hi.y {
+                continue;
+            }
+            match &solid.shape {
+                Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
+                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
+                    if area(&clipped) > OVERLAP_AREA {
+                        raise(bb.max.z);
+                    }
+                }
+                Shape::Prism { footprint, top, .. } => {
+                    let clipped = clip_convex(poly, footprint);
+                    if area(&clipped) > OVERLAP_AREA {
+                        let plane = prism_plane(footprint, top);
+                        for p in clipped {
+                            raise(plane.x * p.x + plane.y * p.y + plane.z);
+                        }
+                    }
+                }
+                Shape::Heightfield {
+                    min,
+                    max,
+                    nx,
+                    ny,
+                    heights,
+                    flipped,
+                    ..
+                } => {
+                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
+                    if area(&clipped) <= OVERLAP_AREA {
+                        continue;
+                    }
+                    let (clo, chi) = bounds(&clipped);
+                    let cell = (*max - *min) / Vec2::new(*nx as f32, *ny as f32);
+                    let idx =
+                        |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
+                    let (i0, i1) = (
+                        idx(clo.x - min.x, cell.x, *nx),
+                        idx(chi.x - min.x, cell.x, *nx),
+                    );
+                    let (j0, j1) = (
+                        idx(clo.y - min.y, cell.y, *ny),
+                        idx(chi.y - min.y, cell.y, *ny),
+                    );
+                    for j in j0..=j1 {
+                        for i in i0..=i1 {
+                            for tri in cell_triangles(i, j, *flipped) {
+                                let fp = tri.map(|(a, b)| grid_point(*min, *max, *nx, *ny, a, b));
+                                let z = tri.map(|(a, b)| heights[b * (nx + 1) + a]);
+                                if fp.iter().all(|&q| contains_convex(poly, q)) {
+                                    // wholly under the footprint: its highest point is a vertex
+                                    z.iter().for_each(|&h| raise(h));
+                                    continue;
+                                }
+                                let part = clip_convex(&clipped, &fp);
+                                if area(&part) > SLIVER_AREA {
+                                    let pl = prism_plane(&fp, &z);
+                                    for q in part {
+                                        raise(pl.x * q.x + pl.y * q.y + pl.z);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
+/// Plane `z = a x + b y + c` through a prism's top, as `(a, b, c)`.
+pub(crate) fn prism_plane(footprint: &[Vec2], top: &[f32]) -> Vec3 {
+    let (p0, p1, p2) = (footprint[0], footprint[1], footprint[2]);
+    let (e1, e2) = (p1 - p0, p2 - p0);
+    let (d1, d2) = (top[1] - top[0], top[2] - top[0]);
+    let det = e1.perp_dot(e2);
+    let a = (d1 * e2.y - d2 * e1.y) / det;
+    let b = (e1.x * d2 - e2.x * d1) / det;
+    Vec3::new(a, b, top[0] - a * p0.x - b * p0.y)
+}
