@@ -257,9 +257,7 @@ impl Error {
     pub(crate) fn config(field: &str, value: impl std::fmt::Display, expected: &str) -> Error {
         let value = value.to_string();
         let value = match value.parse::<f64>() {
-            Ok(x) if x.is_finite() && x != 0.0 && !(1e-4..1e7).contains(&x.abs()) => {
-                format!("{x:e}")
-            }
+            Ok(x) => number(x, value),
             _ => value,
         };
         Error::Config {
@@ -305,11 +303,22 @@ pub(crate) fn range(field: &str, r: (f64, f64), min_lo: f64, max_hi: f64) -> Res
     if r.0.is_finite() && r.1.is_finite() && r.0 >= min_lo && r.0 <= r.1 && r.1 <= max_hi {
         Ok(())
     } else {
+        let [lo, hi] = [r.0, r.1].map(|x| number(x, x.to_string()));
         Err(Error::config(
             field,
-            format!("({}, {})", r.0, r.1),
+            format!("({lo}, {hi})"),
             &format!("(low, high) with {min_lo} <= low <= high <= {max_hi}, both finite"),
         ))
+    }
+}
+
+/// `text` (the display of `x`), or `x` in exponent form when it is very large or small
+/// (`1e-300`, not 300 digits).
+fn number(x: f64, text: String) -> String {
+    if x.is_finite() && x != 0.0 && !(1e-4..1e7).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        text
     }
 }
 

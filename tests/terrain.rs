@@ -669,6 +669,7 @@ fn every_config_number_has_a_finite_bound() {
     for (config, field) in cases {
         let s = config.validate().unwrap_err().to_string();
         assert!(s.contains(&format!("{field} = ")), "{field}: {s}");
+        assert!(s.len() < 300, "huge values are shown in exponent form: {s}");
     }
     // and the RON the issue quoted
     let e = Config::from_ron("(ground_bottom: -1e300)", "c.ron").unwrap_err();
