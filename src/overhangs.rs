@@ -233,6 +233,9 @@ impl OverhangConfig {
     /// ÷ 100 m², rounded), checked against [`MAX_OVERHANGS`]; with passability on, the
     /// clearance grid is checked against [`MAX_PASSABILITY_CELLS`] too.
     pub fn check_size(&self, extent: Vec2) -> Result<usize> {
+        if let Some(p) = &self.passability {
+            p.grid_cells(extent, "overhangs.passability")?;
+        }
         let wanted = (self.density * (extent.x * extent.y) as f64 / 100.0).round();
         if wanted.is_nan() || wanted > MAX_OVERHANGS as f64 {
             return Err(Error::too_large(
@@ -244,9 +247,6 @@ impl OverhangConfig {
                 ),
                 format!("{MAX_OVERHANGS} overhangs"),
             ));
-        }
-        if let Some(p) = &self.passability {
-            p.grid_cells(extent, "overhangs.passability")?;
         }
         Ok(wanted as usize)
     }

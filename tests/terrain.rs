@@ -510,6 +510,19 @@ fn a_clearance_grid_over_its_budget_is_refused_before_allocating() {
             && s.contains("25000000"),
         "{s}"
     );
+    // the example, with the default overhangs: the clearance grid is named first
+    let s = Config {
+        grid: (50, 50),
+        tile_size: 100.0,
+        ..Config::default()
+    }
+    .validate()
+    .unwrap_err()
+    .to_string();
+    assert!(
+        s.contains("overhangs.passability.resolution = 0.1 needs 2500000000 clearance cells"),
+        "{s}"
+    );
     // crossable() checks its own robot the same way
     let t = generate(
         library(),
