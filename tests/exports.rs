@@ -479,3 +479,97 @@ fn spawn_and_goal_discs_are_flat_and_free_on_a_1_cm_grid() {
     }
     assert!(checked > 100_000, "{checked}");
 }
+
+/// The files in `dir`, sorted.
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn non_finite_geometry_is_refused_by_every_writer_naming_the_file_and_the_object() {
+    let config = Config {
+        grid: (3, 3),
+        ground_bottom: -1e300,
+        ..Config::default()
+    };
+    let t = match generate(&TileLibrary::default(), &config, 1) {
+        // a config bound on ground_bottom refuses it even earlier, which is as good
+        Err(e) => {
+            assert!(e.to_string().contains("ground_bottom"), "{e}");
+            return;
+        }
+        Ok(t) => t,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let ex = Exporter::new(&t, &config, ExportOptions::default()).unwrap();
+    for (file, object) in [
+        ("t.obj", "mesh: vertex"),
+        ("t.stl", "mesh: vertex"),
+        ("t.ply", "mesh: vertex"),
+        ("t.glb", "mesh: vertex"),
+        ("t.usda", "mesh: vertex"),
+        ("t.urdf", "mesh: vertex"),
+        ("t.xml", "solid "),
+    ] {
+        let e = save(&ex, &dir.path().join(file)).unwrap_err().to_string();
+        let stem_file = if file == "t.urdf" { "t.obj" } else { file };
+        assert!(
+            e.contains(stem_file) && e.contains(object) && e.contains("-inf"),
+            "{file}: {e}"
+        );
+        assert!(
+            listing(dir.path()).is_empty(),
+            "{file}: {:?}",
+            listing(dir.path())
+        );
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn special_files_as_outputs_are_refused_never_opened_or_replaced() {
+    use std::os::unix::fs::FileTypeExt;
+    let (t, config) = terrain((2, 2), 3);
+    let ex = Exporter::new(&t, &config, ExportOptions::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("pipe.obj");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    // opening a FIFO for writing would block forever without a reader: a refusal must come
+    // without opening it (a hang here fails the test by the harness's timeout)
+    let refused = |e: terraingen::Error, target: &Path| {
+        let e = e.to_string();
+        assert!(
+            e.contains(&target.display().to_string())
+                && e.contains("not a regular file")
+                && e.contains("regular file or a new name"),
+            "{e}"
+        );
+    };
+    refused(save(&ex, &fifo).unwrap_err(), &fifo);
+    let null = Path::new("/dev/null");
+    refused(
+        terraingen::export::write_atomic(null, |w| std::io::Write::write_all(w, b"x")).unwrap_err(),
+        null,
+    );
+    assert!(std::fs::symlink_metadata(&fifo)
+        .unwrap()
+        .file_type()
+        .is_fifo());
+    assert!(std::fs::metadata("/dev/null")
+        .unwrap()
+        .file_type()
+        .is_char_device());
+    assert_eq!(listing(dir.path()), ["pipe.obj"], "no temporaries left");
+    let e = terraingen::export::write_atomic(&fifo, |w| std::io::Write::write_all(w, b"x"))
+        .unwrap_err();
+    assert!(e.to_string().contains("FIFO"), "{e}");
+}

@@ -42,6 +42,7 @@ const TRIANGLES: u32 = 4;
 /// would make `min`/`max` invalid) or the file would exceed the format's 4 GiB limit.
 pub fn write_glb(w: &mut dyn Write, mesh: &TerrainMesh) -> std::io::Result<()> {
     let invalid = |msg: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, msg);
+    super::check_finite(mesh)?;
     let mut bin: Vec<u8> = Vec::with_capacity(
         mesh.objects()
             .iter()
@@ -54,11 +55,7 @@ pub fn write_glb(w: &mut dyn Write, mesh: &TerrainMesh) -> std::io::Result<()> {
         if m.triangles.is_empty() {
             continue;
         }
-        let (min, max) = bounds(m).ok_or_else(|| {
-            invalid(format!(
-                "the {name} mesh has a vertex coordinate that is not finite"
-            ))
-        })?;
+        let (min, max) = bounds(m);
         let position = accessors.len();
         views.push(view(&bin, 12 * m.vertices.len(), ARRAY_BUFFER));
         for v in &m.vertices {
@@ -143,18 +140,15 @@ fn view(bin: &[u8], len: usize, target: u32) -> Value {
     json!({ "buffer": 0, "byteOffset": bin.len(), "byteLength": len, "target": target })
 }
 
-/// Per-axis minimum and maximum of the vertices, `None` if any coordinate is not finite.
-fn bounds(m: &TriMesh) -> Option<([f32; 3], [f32; 3])> {
+/// Per-axis minimum and maximum of the vertices (checked finite before).
+fn bounds(m: &TriMesh) -> ([f32; 3], [f32; 3]) {
     let mut min = glam::Vec3::INFINITY;
     let mut max = glam::Vec3::NEG_INFINITY;
     for v in &m.vertices {
-        if !v.is_finite() {
-            return None;
-        }
         min = min.min(*v);
         max = max.max(*v);
     }
-    Some((min.to_array(), max.to_array()))
+    (min.to_array(), max.to_array())
 }
 
 /// Pads `bytes` with `fill` to a multiple of 4.

@@ -131,6 +131,7 @@ fn solid_xml(
         Tag::Overhang => "overhang",
     };
     let geom = |b: &mut String| write!(b, "    <geom name=\"{class}_{k}\" class=\"{class}\"");
+    check_solid_finite(k, class, solid)?;
     match &solid.shape {
         Shape::AxisBox { min, max } => {
             let (c, h) = centre_half(*min, *max);
@@ -255,6 +256,70 @@ fn solid_xml(
     Ok(())
 }
 
+/// Fails with `InvalidInput` naming the solid (index and geom name) and the first of its
+/// numbers that is NaN or infinite.
+fn check_solid_finite(k: usize, class: &str, solid: &Solid) -> std::io::Result<()> {
+    const XYZ: [&str; 3] = ["x", "y", "z"];
+    const QUAT: [&str; 4] = ["x", "y", "z", "w"];
+    let object = format!("solid {k} ({class}_{k})");
+    match &solid.shape {
+        Shape::AxisBox { min, max } => {
+            super::ensure_finite(&object, [min.to_array(), max.to_array()].concat(), |i| {
+                format!("{} {}", ["min", "max"][i / 3], XYZ[i % 3])
+            })
+        }
+        Shape::Cuboid {
+            center,
+            half_extents,
+            rotation,
+        } => super::ensure_finite(
+            &object,
+            [
+                &center.to_array()[..],
+                &half_extents.to_array(),
+                &rotation.to_array(),
+            ]
+            .concat(),
+            |i| match i {
+                0..=2 => format!("centre {}", XYZ[i]),
+                3..=5 => format!("half extent {}", XYZ[i - 3]),
+                _ => format!("rotation {}", QUAT[(i - 6).min(3)]),
+            },
+        ),
+        Shape::Prism {
+            footprint,
+            top,
+            bottom,
+        } => {
+            let n = 2 * footprint.len();
+            let values = std::iter::once(*bottom)
+                .chain(footprint.iter().flat_map(|p| p.to_array()))
+                .chain(top.iter().copied());
+            super::ensure_finite(&object, values, |i| match i {
+                0 => "bottom".into(),
+                i if i <= n => format!("footprint vertex {} {}", (i - 1) / 2, XYZ[(i - 1) % 2]),
+                i => format!("top height {}", i - 1 - n),
+            })
+        }
+        Shape::Heightfield {
+            min,
+            max,
+            heights,
+            bottom,
+            ..
+        } => {
+            let values = [*bottom, min.x, min.y, max.x, max.y]
+                .into_iter()
+                .chain(heights.iter().copied());
+            super::ensure_finite(&object, values, |i| match i {
+                0 => "bottom".into(),
+                1..=4 => ["min x", "min y", "max x", "max y"][i - 1].into(),
+                i => format!("vertex height {}", i - 5),
+            })
+        }
+    }
+}
+
 /// Centre and half extents of the box `[min, max]`, computed in `f64` and rounded once.
 fn centre_half(min: Vec3, max: Vec3) -> (Vec3, Vec3) {
     let (a, b) = (min.as_dvec3(), max.as_dvec3());
@@ -326,168 +391,11 @@ pub(crate) fn xml_escape(s: &str) -> String {
     out
 }
 
-/// A minimal XML reader for the exporters' tests: elements, attributes, comments and the
-/// `<?xml?>` declaration; fails on unbalanced or malformed tags.
-#[cfg(test)]
-pub(crate) mod xml {
-    /// One element.
-    #[derive(Debug, Clone, PartialEq)]
-    pub struct Element {
-        pub name: String,
-        pub attrs: Vec<(String, String)>,
-        pub children: Vec<Element>,
-    }
-
-    impl Element {
-        /// Attribute `key`.
-        pub fn attr(&self, key: &str) -> Option<&str> {
-            self.attrs
-                .iter()
-                .find(|(k, _)| k == key)
-                .map(|(_, v)| v.as_str())
-        }
-
-        /// Children named `name`.
-        pub fn all(&self, name: &str) -> std::vec::IntoIter<&Element> {
-            let v: Vec<&Element> = self.children.iter().filter(|c| c.name == name).collect();
-            v.into_iter()
-        }
-
-        /// The first child named `name`.
-        pub fn child(&self, name: &str) -> Option<&Element> {
-            self.children.iter().find(|c| c.name == name)
-        }
-    }
-
-    fn unescape(s: &str) -> Result<String, String> {
-        let mut out = String::new();
-        let mut rest = s;
-        while let Some(p) = rest.find('&') {
-            out.push_str(&rest[..p]);
-            let end = rest[p..].find(';').ok_or("unterminated entity")? + p;
-            let ent = &rest[p + 1..end];
-            out.push(match ent {
-                "amp" => '&',
-                "lt" => '<',
-                "gt" => '>',
-                "quot" => '"',
-                "apos" => '\'',
-                _ if ent.starts_with("#x") => u32::from_str_radix(&ent[2..], 16)
-                    .ok()
-                    .and_then(char::from_u32)
-                    .ok_or("bad character reference")?,
-                _ if ent.starts_with('#') => ent[1..]
-                    .parse::<u32>()
-                    .ok()
-                    .and_then(char::from_u32)
-                    .ok_or("bad character reference")?,
-                _ => return Err(format!("unknown entity &{ent};")),
-            });
-            rest = &rest[end + 1..];
-        }
-        if rest.contains('<') {
-            return Err("'<' in text or attribute".into());
-        }
-        out.push_str(rest);
-        Ok(out)
-    }
-
-    /// Parses a document with one root element.
-    pub fn parse(doc: &str) -> Result<Element, String> {
-        let mut stack: Vec<Element> = vec![Element {
-            name: String::new(),
-            attrs: vec![],
-            children: vec![],
-        }];
-        let mut rest = doc;
-        loop {
-            let Some(p) = rest.find('<') else {
-                unescape(rest)?;
-                break;
-            };
-            unescape(&rest[..p])?;
-            rest = &rest[p..];
-            if let Some(r) = rest.strip_prefix("<!--") {
-                let end = r.find("-->").ok_or("unterminated comment")?;
-                if r[..end].contains("--") {
-                    return Err("'--' inside a comment".into());
-                }
-                rest = &r[end + 3..];
-            } else if let Some(r) = rest.strip_prefix("<?") {
-                let end = r.find("?>").ok_or("unterminated declaration")?;
-                rest = &r[end + 2..];
-            } else if let Some(r) = rest.strip_prefix("</") {
-                let end = r.find('>').ok_or("unterminated end tag")?;
-                let name = r[..end].trim();
-                let done = stack.pop().ok_or("end tag without start")?;
-                if done.name != name || stack.is_empty() {
-                    return Err(format!("</{name}> closes <{}>", done.name));
-                }
-                stack.last_mut().ok_or("no parent")?.children.push(done);
-                rest = &r[end + 1..];
-            } else {
-                let r = &rest[1..];
-                let end = r.find('>').ok_or("unterminated tag")?;
-                let (body, selfclose) = match r[..end].strip_suffix('/') {
-                    Some(b) => (b, true),
-                    None => (&r[..end], false),
-                };
-                let body = body.trim_end();
-                let name_end = body.find(|c: char| c.is_whitespace()).unwrap_or(body.len());
-                let name = &body[..name_end];
-                if name.is_empty()
-                    || !name
-                        .chars()
-                        .all(|c| c.is_alphanumeric() || "_:-.".contains(c))
-                {
-                    return Err(format!("bad element name {name:?}"));
-                }
-                let mut attrs = Vec::new();
-                let mut a = body[name_end..].trim_start();
-                while !a.is_empty() {
-                    let eq = a.find('=').ok_or("attribute without value")?;
-                    let key = a[..eq].trim().to_string();
-                    let v = a[eq + 1..].trim_start();
-                    let q = v.chars().next().ok_or("missing quote")?;
-                    if q != '"' && q != '\'' {
-                        return Err("unquoted attribute".into());
-                    }
-                    let close = v[1..].find(q).ok_or("unterminated attribute")? + 1;
-                    if attrs.iter().any(|(k, _): &(String, String)| *k == key) {
-                        return Err(format!("duplicate attribute {key}"));
-                    }
-                    attrs.push((key, unescape(&v[1..close])?));
-                    a = v[close + 1..].trim_start();
-                }
-                let el = Element {
-                    name: name.to_string(),
-                    attrs,
-                    children: vec![],
-                };
-                if selfclose {
-                    stack.last_mut().ok_or("no parent")?.children.push(el);
-                } else {
-                    stack.push(el);
-                }
-                rest = &r[end + 1..];
-            }
-        }
-        if stack.len() != 1 {
-            return Err(format!("<{}> is never closed", stack[stack.len() - 1].name));
-        }
-        let mut root = stack.pop().ok_or("empty")?;
-        if root.children.len() != 1 {
-            return Err(format!("{} root elements", root.children.len()));
-        }
-        root.children.pop().ok_or_else(|| "no root".to_string())
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use super::xml::{parse, Element};
     use super::*;
     use crate::export::test_support::terrain;
+    use crate::export::test_xml::{parse, Element};
     use glam::{Quat, Vec2};
 
     fn nums(s: &str) -> Vec<f64> {
@@ -899,6 +807,73 @@ mod tests {
         let e = write_mjcf(&mut Vec::new(), &t, "x").unwrap_err();
         assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
         assert!(e.to_string().contains("solid 6"), "{e}");
+    }
+
+    #[test]
+    fn non_finite_numbers_are_refused_naming_the_solid_and_the_number() {
+        let base = handmade();
+        type Spoil = fn(&mut Shape);
+        let cases: [(usize, Spoil, &str); 5] = [
+            (
+                0,
+                |s| {
+                    if let Shape::AxisBox { min, .. } = s {
+                        min.z = f32::NEG_INFINITY;
+                    }
+                },
+                "min z is -inf",
+            ),
+            (
+                1,
+                |s| {
+                    if let Shape::Cuboid { rotation, .. } = s {
+                        rotation.w = f32::NAN;
+                    }
+                },
+                "rotation w is NaN",
+            ),
+            (
+                2,
+                |s| {
+                    if let Shape::Prism { top, .. } = s {
+                        top[1] = f32::INFINITY;
+                    }
+                },
+                "top height 1 is inf",
+            ),
+            // the case of ground_bottom = -1e300: the heightfield's base reaches -inf
+            (
+                3,
+                |s| {
+                    if let Shape::Heightfield { bottom, .. } = s {
+                        *bottom = -1e300_f64 as f32;
+                    }
+                },
+                "bottom is -inf",
+            ),
+            (
+                4,
+                |s| {
+                    if let Shape::Heightfield { heights, .. } = s {
+                        heights[5] = f32::NAN;
+                    }
+                },
+                "vertex height 5 is NaN",
+            ),
+        ];
+        for (k, spoil, text) in cases {
+            let mut t = base.clone();
+            spoil(&mut t.solids[k].shape);
+            let mut out = Vec::new();
+            let e = write_mjcf(&mut out, &t, "x").unwrap_err();
+            assert_eq!(e.kind(), std::io::ErrorKind::InvalidInput);
+            let e = e.to_string();
+            assert!(
+                e.contains(&format!("solid {k} (")) && e.contains(text),
+                "{e}"
+            );
+            assert!(out.is_empty());
+        }
     }
 
     #[test]

@@ -20,12 +20,16 @@ pub struct ObjOptions {
 }
 
 /// Writes `mesh` as OBJ text to `w`. `header` lines are written as `#` comments first.
+///
+/// Fails with [`std::io::ErrorKind::InvalidInput`], writing nothing, if a vertex coordinate is
+/// not finite (OBJ would print `inf` or `NaN`, which readers reject or misread).
 pub fn write_obj(
     w: &mut dyn Write,
     mesh: &TerrainMesh,
     options: ObjOptions,
     header: &[String],
 ) -> std::io::Result<()> {
+    super::check_finite(mesh)?;
     for line in header {
         writeln!(w, "# {line}")?;
     }
@@ -69,4 +73,30 @@ pub fn save_obj(
     header: &[String],
 ) -> Result<()> {
     super::write_atomic(path, |w| write_obj(w, mesh, options, header))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::export::test_support::small_mesh;
+
+    #[test]
+    fn obj_refuses_non_finite_vertices_naming_the_mesh_and_vertex_and_writes_nothing() {
+        for (bad, text) in [(f32::NEG_INFINITY, "-inf"), (f32::NAN, "NaN")] {
+            let mut mesh = small_mesh();
+            mesh.ground.vertices[2].z = bad;
+            let mut out = Vec::new();
+            let e = write_obj(&mut out, &mesh, ObjOptions::default(), &[]).unwrap_err();
+            assert_eq!(e.kind(), std::io::ErrorKind::InvalidInput);
+            let e = e.to_string();
+            assert!(
+                e.contains("ground mesh") && e.contains("vertex 2 z") && e.contains(text),
+                "{e}"
+            );
+            assert!(out.is_empty(), "nothing written before the refusal");
+        }
+        let mut out = Vec::new();
+        write_obj(&mut out, &small_mesh(), ObjOptions::default(), &[]).unwrap();
+        assert!(!String::from_utf8(out).unwrap().contains("inf"));
+    }
 }

@@ -15,8 +15,25 @@ use image::{ExtendedColorType, ImageEncoder};
 use super::npy::write_npy;
 use crate::maps::{GridMap, VoxelGrid};
 
+/// Fails with `InvalidInput` naming the cell if a map value is NaN or `−∞`: a height is
+/// finite, and only "nothing above" (a ceiling or clearance) is `+∞`.
+fn check_map(map: &GridMap) -> std::io::Result<()> {
+    let values = map
+        .data
+        .iter()
+        .map(|&v| if v == f32::INFINITY { 0.0 } else { v });
+    let nx = map.nx.max(1);
+    super::ensure_finite("the map", values, |k| {
+        format!("cell (ix {}, iy {})", k % nx, k / nx)
+    })
+}
+
 /// Writes a 2D map as a `(ny, nx)` `float32` array.
+///
+/// Fails with [`std::io::ErrorKind::InvalidInput`] if a value is NaN or `−∞` (`+∞`, "nothing
+/// above", is kept).
 pub fn write_map_npy(w: &mut dyn Write, map: &GridMap) -> std::io::Result<()> {
+    check_map(map)?;
     write_npy(w, &[map.ny, map.nx], &map.data)
 }
 
@@ -34,8 +51,12 @@ pub fn png_encoding(map: &GridMap) -> (f64, f64) {
     (lo as f64, scale)
 }
 
-/// Writes a 2D map as a 16-bit grayscale PNG, north up, encoded with [`png_encoding`].
+/// Writes a 2D map as a 16-bit grayscale PNG, north up, encoded with [`png_encoding`]; `+∞`
+/// becomes 65535.
+///
+/// Fails with [`std::io::ErrorKind::InvalidInput`] if a value is NaN or `−∞`.
 pub fn write_map_png(w: &mut dyn Write, map: &GridMap) -> std::io::Result<()> {
+    check_map(map)?;
     let (offset, scale) = png_encoding(map);
     let mut bytes = Vec::with_capacity(map.nx * map.ny * 2);
     for row in (0..map.ny).rev() {
@@ -87,5 +108,28 @@ mod tests {
         }
         assert_eq!(img.get_pixel(2, 0).0[0], 65535);
         assert_eq!(img.get_pixel(0, 1).0[0], 0);
+    }
+
+    #[test]
+    fn maps_with_nan_or_minus_infinity_are_refused_and_plus_infinity_is_kept() {
+        let mut map = GridMap {
+            origin: Vec2::ZERO,
+            resolution: 0.5,
+            nx: 3,
+            ny: 2,
+            data: vec![0.0, 0.1, f32::INFINITY, 1.0, 1.1, 1.2],
+        };
+        write_map_npy(&mut Vec::new(), &map).unwrap();
+        write_map_png(&mut Vec::new(), &map).unwrap();
+        for bad in [f32::NAN, f32::NEG_INFINITY] {
+            map.data[4] = bad;
+            for write in [write_map_npy, write_map_png] {
+                let mut out = Vec::new();
+                let e = write(&mut out, &map).unwrap_err();
+                assert_eq!(e.kind(), std::io::ErrorKind::InvalidInput);
+                assert!(e.to_string().contains("cell (ix 1, iy 1)"), "{e}");
+                assert!(out.is_empty(), "nothing is written");
+            }
+        }
     }
 }

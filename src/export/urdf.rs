@@ -64,8 +64,8 @@ pub fn write_urdf(w: &mut dyn Write, name: &str, mesh_file: &str) -> std::io::Re
 
 #[cfg(test)]
 mod tests {
-    use super::super::mjcf::xml::{parse, Element};
     use super::*;
+    use crate::export::test_xml::{parse, Element};
 
     fn urdf(name: &str, mesh: &str) -> Element {
         let mut out = Vec::new();
