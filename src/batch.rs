@@ -25,11 +25,28 @@ use serde::{Deserialize, Serialize};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::export::bundle::{Artifact, ExportOptions, Exporter, WrittenFile};
-use crate::export::write_atomic;
+use crate::export::{remove_temporaries, write_atomic};
 use crate::generate::Generator;
 use crate::levels::{difficulty, graded};
 use crate::rng;
 use crate::tiles::TileLibrary;
+
+/// The most terrains a batch may have: each one is a manifest entry held in memory while the
+/// batch runs and when shard manifests are merged.
+pub const MAX_COUNT: usize = 100_000_000;
+
+/// The most difficulty levels a batch may have: each level prepares its own generator.
+pub const MAX_LEVELS: usize = 1000;
+
+/// [`Error::TooLarge`] for the batch parameter `what` = `value`, which needs `value` `unit`.
+fn too_large(what: &str, value: usize, unit: &str, limit: usize) -> Error {
+    Error::TooLarge {
+        what: what.into(),
+        value: value.to_string(),
+        needed: format!("{value} {unit}"),
+        limit: format!("{limit} {unit}"),
+    }
+}
 
 /// The seed of terrain `index` of a batch with seed `seed`.
 pub fn terrain_seed(seed: u64, index: usize) -> u64 {
@@ -181,15 +198,22 @@ impl<'a> Batch<'a> {
         shard: Shard,
         dir: &Path,
     ) -> Result<Self> {
-        if spec.count == 0 || spec.count > 100_000_000 {
-            return Err(Error::config(
+        if spec.count == 0 {
+            return Err(Error::config("count", 0, "1 to 100000000 terrains"));
+        }
+        if spec.count > MAX_COUNT {
+            return Err(too_large(
                 "count",
                 spec.count,
-                "1 to 100000000 terrains",
+                "manifest entries",
+                MAX_COUNT,
             ));
         }
-        if spec.levels == 0 || spec.levels > 1000 {
-            return Err(Error::config("levels", spec.levels, "1 to 1000"));
+        if spec.levels == 0 {
+            return Err(Error::config("levels", 0, "1 to 1000"));
+        }
+        if spec.levels > MAX_LEVELS {
+            return Err(too_large("levels", spec.levels, "generators", MAX_LEVELS));
         }
         if spec.artifacts.is_empty() {
             return Err(Error::config("formats", "(none)", "at least one format"));
@@ -355,30 +379,22 @@ impl<'a> Batch<'a> {
 
     /// Removes temporary files that a killed run left for terrains in `todo` and for this
     /// shard's manifest (only this shard writes those, so a shard running beside it is not
-    /// disturbed).
+    /// disturbed), and those of dead local processes.
     fn remove_stale_temporaries(&self, todo: &[usize]) {
-        let Ok(listing) = std::fs::read_dir(&self.dir) else {
-            return;
-        };
         let todo: std::collections::BTreeSet<usize> = todo.iter().copied().collect();
-        for item in listing.flatten() {
-            let name = item.file_name().to_string_lossy().into_owned();
-            // this shard's own manifest, torn while being written
-            if name.starts_with(&format!(".{}.tmp-", self.shard.manifest_name())) {
-                let _ = std::fs::remove_file(item.path());
-                continue;
-            }
-            let index = name
-                .strip_prefix(".terrain_")
-                .filter(|rest| rest.contains(".tmp-"))
-                .and_then(|rest| {
-                    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
-                    digits.parse::<usize>().ok()
-                });
-            if index.is_some_and(|k| todo.contains(&k)) {
-                let _ = std::fs::remove_file(item.path());
-            }
-        }
+        let manifest = self.shard.manifest_name();
+        remove_temporaries(&self.dir, |t| {
+            let index = t
+                .target
+                .strip_prefix("terrain_")
+                .map(|rest| {
+                    rest.chars()
+                        .take_while(char::is_ascii_digit)
+                        .collect::<String>()
+                })
+                .and_then(|digits| digits.parse::<usize>().ok());
+            t.target == manifest || index.is_some_and(|k| todo.contains(&k)) || t.writer_is_dead()
+        });
     }
 
     /// The batch's parameters.

@@ -81,13 +81,17 @@ pub enum Error {
         message: String,
     },
     /// A policy (an ONNX file or a built-in name) cannot be loaded or run, or does not fit the
-    /// I/O contract.
-    #[error("policy {policy}: {message}")]
+    /// I/O contract; `kind` says which, for a caller to match.
+    #[cfg(feature = "eval")]
+    #[error("policy {policy}: {at}{kind}")]
     Policy {
         /// The policy as given (`builtin:NAME` or a file path).
         policy: String,
+        /// Where in an evaluation it failed (empty at load; boxed to keep `Error` small).
+        at: Box<crate::eval::policy::PolicyAt>,
         /// What is wrong and what would be accepted.
-        message: String,
+        #[source]
+        kind: crate::eval::policy::PolicyErrorKind,
     },
     /// Writing an output file failed; no partial file was left behind.
     #[error("cannot write {path}: {cause}")]
@@ -96,6 +100,18 @@ pub enum Error {
         path: PathBuf,
         /// The cause.
         cause: std::io::Error,
+    },
+    /// A size that the user controls exceeds a documented budget; checked before allocating.
+    #[error("{what} = {value} needs {needed}, over the limit of {limit}")]
+    TooLarge {
+        /// The input at fault (a flag, config field, file or model input).
+        what: String,
+        /// Its value as given.
+        value: String,
+        /// The size it would need (cells, bytes, elements, episodes, ...).
+        needed: String,
+        /// The documented limit.
+        limit: String,
     },
 }
 

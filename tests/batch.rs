@@ -237,3 +237,57 @@ fn levels_grade_from_easy_to_the_full_ranges() {
         "{max_riser:?}"
     );
 }
+
+/// Batch sizes over their documented limits are refused as `TooLarge` naming the value and
+/// the limit, before any folder or generator is made.
+#[test]
+fn oversized_batches_are_refused_before_anything_is_made() {
+    use terraingen::batch::{Batch, BatchSpec, Shard, MAX_COUNT, MAX_LEVELS};
+    use terraingen::export::bundle::{Artifact, ExportOptions};
+    let library = terraingen::TileLibrary::default();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("b");
+    let spec = |count: usize, levels: usize| BatchSpec {
+        count,
+        seed: 1,
+        levels,
+        artifacts: vec![Artifact::Obj],
+        options: ExportOptions::default(),
+        config: terraingen::Config::default(),
+    };
+    for (count, levels, what, limit) in [
+        (usize::MAX, 1, "count", MAX_COUNT),
+        (MAX_COUNT + 1, 1, "count", MAX_COUNT),
+        (10, MAX_LEVELS + 1, "levels", MAX_LEVELS),
+        (10, usize::MAX, "levels", MAX_LEVELS),
+    ] {
+        let e = Batch::new(&library, spec(count, levels), Shard::ALL, &out)
+            .err()
+            .expect("refused");
+        let text = e.to_string();
+        let value = if what == "count" { count } else { levels };
+        assert!(
+            matches!(e, terraingen::Error::TooLarge { .. })
+                && text.contains(&format!("{what} = {value}"))
+                && text.contains(&limit.to_string()),
+            "{text}"
+        );
+        assert!(!out.exists(), "nothing made");
+    }
+}
+
+/// Resuming removes the temporaries a killed run left for the terrains it redoes, through
+/// the one shared clean-up: a leftover of terrain 1 goes, an unrelated hidden file stays.
+#[test]
+fn resume_removes_leftover_temporaries_of_redone_terrains() {
+    let dir = tempfile::tempdir().unwrap();
+    batch(dir.path(), "b", &[]);
+    let b = dir.path().join("b");
+    std::fs::remove_file(b.join("terrain_000001.obj")).unwrap();
+    let leftover = b.join(".terrain_000001.obj.tmp-4000000-0-1");
+    std::fs::write(&leftover, "torn").unwrap();
+    std::fs::write(b.join(".keep"), "mine").unwrap();
+    batch(dir.path(), "b", &[]);
+    assert!(!leftover.exists());
+    assert!(b.join(".keep").exists() && b.join("terrain_000001.obj").exists());
+}

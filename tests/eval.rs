@@ -396,3 +396,32 @@ fn an_onnx_model_sending_lows_command_gives_lows_table() {
         assert_eq!(f[2], f[3], "{line}");
     }
 }
+
+/// `eval --trials 18446744073709551615` used to panic with "capacity overflow": the episode
+/// count (trials × courses × policies) is checked against its limit before any allocation.
+#[test]
+fn huge_trial_counts_are_refused_before_allocating() {
+    let cfg = EvalConfig::default();
+    let builder = CourseBuilder::new(library(), &cfg.courses).unwrap();
+    let courses: Vec<Course> = courses::grid(&cfg.courses)[..2]
+        .iter()
+        .map(|s| builder.build(s).unwrap())
+        .collect();
+    let policies = sources(&POLICIES[..2], &cfg);
+    let limit = terraingen::eval::table::MAX_EPISODES;
+    for trials in [usize::MAX, limit / 4 + 1] {
+        let e = evaluate(&courses, &policies, &cfg, trials, 1, &|| {}).expect_err("refused");
+        let text = e.to_string();
+        assert!(
+            matches!(e, terraingen::Error::TooLarge { .. })
+                && text.contains(&format!("trials = {trials}"))
+                && text.contains("2 courses × 2 policies")
+                && text.contains(&limit.to_string()),
+            "{text}"
+        );
+    }
+    let e = evaluate(&courses, &policies, &cfg, 0, 1, &|| {})
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("trials"), "{e}");
+}

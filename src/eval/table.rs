@@ -135,8 +135,38 @@ impl Table {
     }
 }
 
+/// The most episodes one evaluation may run (trials × courses × policies): each episode's
+/// result is kept in the table, and at about 100 µs of robot time per step a million
+/// episodes is already days of computing.
+pub const MAX_EPISODES: usize = 1_000_000;
+
+/// The number of episodes of `trials` trials of `policies` policies on `courses` courses,
+/// checked before anything is allocated: at least one trial, at most [`MAX_EPISODES`]
+/// episodes ([`Error::TooLarge`] names the trials, the product and the limit).
+pub fn episode_count(courses: usize, policies: usize, trials: usize) -> Result<usize> {
+    if trials == 0 {
+        return Err(Error::config("trials", 0, "at least 1"));
+    }
+    let product = courses
+        .checked_mul(policies)
+        .and_then(|n| n.checked_mul(trials));
+    match product {
+        Some(n) if n <= MAX_EPISODES => Ok(n),
+        _ => Err(Error::TooLarge {
+            what: "trials".into(),
+            value: trials.to_string(),
+            needed: format!(
+                "{} episodes ({trials} trials × {courses} courses × {policies} policies)",
+                product.map_or_else(|| format!("more than {}", usize::MAX), |n| n.to_string())
+            ),
+            limit: format!("{MAX_EPISODES} episodes"),
+        }),
+    }
+}
+
 /// Runs every policy on every course `trials` times, in parallel on the current rayon pool;
-/// `progress` is called once per finished episode.
+/// `progress` is called once per finished episode. Fails before any work if the number of
+/// episodes is 0 or over [`MAX_EPISODES`] ([`episode_count`]).
 pub fn evaluate(
     courses: &[Course],
     policies: &[std::sync::Arc<dyn PolicySource>],
@@ -146,9 +176,7 @@ pub fn evaluate(
     progress: &(dyn Fn() + Sync),
 ) -> Result<Table> {
     cfg.validate()?;
-    if trials == 0 {
-        return Err(Error::config("trials", 0, "at least 1"));
-    }
+    episode_count(courses.len(), policies.len(), trials)?;
     let worlds = courses
         .iter()
         .map(|c| World::new(&c.terrain))
@@ -172,10 +200,15 @@ pub fn evaluate(
             );
             progress();
             r.map_err(|e| match e {
-                Error::Policy { policy, message } => Error::Policy {
+                Error::Policy {
                     policy,
-                    message: format!("on course {} trial {t}: {message}", courses[c].spec.name()),
-                },
+                    mut at,
+                    kind,
+                } => {
+                    at.course = Some(courses[c].spec.name());
+                    at.trial = Some(t);
+                    Error::Policy { policy, at, kind }
+                }
                 e => e,
             })
         })
@@ -222,5 +255,57 @@ fn summarise(course: usize, policy: usize, episodes: Vec<EpisodeResult>) -> Cell
             .filter(|e| e.trunk_contact_steps > 0)
             .count(),
         episodes,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn episode_counts_are_checked_against_the_limit_without_overflow() {
+        assert_eq!(episode_count(3, 2, 10).unwrap(), 60);
+        assert_eq!(episode_count(0, 2, 10).unwrap(), 0);
+        assert_eq!(episode_count(1, 1, MAX_EPISODES).unwrap(), MAX_EPISODES);
+        for (c, p, t) in [
+            (1, 1, MAX_EPISODES + 1),
+            (usize::MAX, 2, 3),
+            (3, 3, usize::MAX),
+        ] {
+            let e = episode_count(c, p, t).unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("trials = {t}")) && e.contains(&MAX_EPISODES.to_string()),
+                "{e}"
+            );
+        }
+        assert!(episode_count(3, 3, usize::MAX)
+            .unwrap_err()
+            .to_string()
+            .contains("more than"));
+        assert!(episode_count(1, 1, 0).is_err());
+    }
+
+    #[test]
+    fn observation_sizes_over_their_budgets_are_too_large() {
+        let mut cfg = EvalConfig::default();
+        cfg.observations.rays.count = usize::MAX;
+        let e = cfg.validate().unwrap_err();
+        assert!(matches!(e, Error::TooLarge { .. }), "{e}");
+        assert!(e.to_string().contains("observations.rays.count"), "{e}");
+        let mut cfg = EvalConfig::default();
+        cfg.observations.height_scan.points = vec![usize::MAX, 2];
+        cfg.observations.height_scan.radii = vec![0.1, 0.2];
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("height_scan.points") && e.contains("more than"),
+            "{e}"
+        );
+        let mut cfg = EvalConfig::default();
+        cfg.observations.voxels.dims = [1 << 30, 1 << 30, 1 << 30];
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("voxels.dims") && e.contains("16777216 cells"),
+            "{e}"
+        );
     }
 }

@@ -49,6 +49,9 @@ impl Default for HeightScanConfig {
     }
 }
 
+/// Most values a height scan may have (four feet × all ring points).
+pub const MAX_SCAN_POINTS: usize = 1 << 16;
+
 impl HeightScanConfig {
     /// Number of values: four feet × all ring points.
     pub fn len(&self) -> usize {
@@ -60,9 +63,25 @@ impl HeightScanConfig {
         self.len() == 0
     }
 
-    /// Checks that there is one radius per ring, radii are finite and ≥ 0 and `max_height`
-    /// is finite and > 0.
+    /// Checks that there is one radius per ring, at most [`MAX_SCAN_POINTS`] values in all,
+    /// radii are finite and ≥ 0 and `max_height` is finite and > 0.
     pub fn validate(&self) -> crate::Result<()> {
+        let values = self
+            .points
+            .iter()
+            .try_fold(0usize, |n, &p| n.checked_add(p))
+            .and_then(|n| n.checked_mul(4));
+        if values.is_none_or(|n| n > MAX_SCAN_POINTS) {
+            return Err(crate::Error::TooLarge {
+                what: "observations.height_scan.points".into(),
+                value: format!("{:?}", self.points),
+                needed: values.map_or_else(
+                    || "more than 2^64 values".into(),
+                    |n| format!("{n} values (4 feet × the ring points)"),
+                ),
+                limit: format!("{MAX_SCAN_POINTS} values"),
+            });
+        }
         if self.radii.len() != self.points.len() {
             return Err(crate::Error::config(
                 "observations.height_scan.radii",

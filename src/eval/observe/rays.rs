@@ -40,9 +40,21 @@ impl Default for RayConfig {
     }
 }
 
+/// Most rays a scan may have (each is a ray cast per policy step and a value of the `rays`
+/// observation).
+pub const MAX_RAYS: usize = 1 << 16;
+
 impl RayConfig {
-    /// Checks that `max_range` is finite and > 0.
+    /// Checks that `count` is at most [`MAX_RAYS`] and `max_range` is finite and > 0.
     pub fn validate(&self) -> crate::Result<()> {
+        if self.count > MAX_RAYS {
+            return Err(crate::Error::TooLarge {
+                what: "observations.rays.count".into(),
+                value: self.count.to_string(),
+                needed: format!("{} ray casts per step", self.count),
+                limit: format!("{MAX_RAYS} rays"),
+            });
+        }
         crate::config::positive("observations.rays.max_range", self.max_range)
     }
 }

@@ -60,11 +60,13 @@ impl VoxelConfig {
         crate::config::positive("observations.voxels.size", self.size)?;
         let cells = self.dims.iter().try_fold(1usize, |n, &d| n.checked_mul(d));
         if cells.is_none_or(|n| n > MAX_VOXELS) {
-            return Err(crate::Error::config(
-                "observations.voxels.dims",
-                format!("{:?}", self.dims),
-                &format!("at most {MAX_VOXELS} cells in all"),
-            ));
+            return Err(crate::Error::TooLarge {
+                what: "observations.voxels.dims".into(),
+                value: format!("{:?}", self.dims),
+                needed: cells
+                    .map_or_else(|| "more than 2^64 cells".into(), |n| format!("{n} cells")),
+                limit: format!("{MAX_VOXELS} cells"),
+            });
         }
         if !self.origin.is_finite() {
             return Err(crate::Error::config(

@@ -21,7 +21,8 @@
 //! computed.
 //!
 //! Everything is checked at load ([`Error::Policy`] says what is wrong and what would be
-//! accepted); the observations a policy reads ([`Needs`]) follow from its inputs. The optimized
+//! accepted, its [`PolicyErrorKind`] which kind of fault it is; a hidden state over
+//! [`MAX_HIDDEN_ELEMENTS`] or a file over [`MAX_MODEL_BYTES`] is [`Error::TooLarge`]); the observations a policy reads ([`Needs`]) follow from its inputs. The optimized
 //! plan is shared by all episodes; each [`PolicySource::instance`] has its own tract state and
 //! hidden state. A non-finite command value is an error naming the step.
 
@@ -33,10 +34,22 @@ use tract_onnx::pb;
 use tract_onnx::pb::tensor_shape_proto::dimension::Value as DimValue;
 use tract_onnx::prelude::*;
 
-use super::{Context, Policy, PolicySource};
+use super::{Context, Policy, PolicyAt, PolicyErrorKind, PolicySource, TractStage};
 use crate::eval::observe::{Needs, Observation, ObservationConfig};
 use crate::eval::robot::Command;
 use crate::{Error, Result};
+
+/// Most bytes an ONNX policy file may have (checked before reading it).
+pub const MAX_MODEL_BYTES: u64 = 1 << 31;
+
+/// Most elements of a tensor whose size the model's constants fix (initializers, and the
+/// outputs of `ConstantOfShape`, `Expand`, `Tile` with a constant shape): 2^26 (256 MiB of
+/// f32), checked before tract reads the model.
+pub const MAX_TENSOR_ELEMENTS: u64 = 1 << 26;
+
+/// Most elements the hidden state `h_in` may have (the product of its dimensions): each
+/// episode holds it and its `h_out`, and every step copies it.
+pub const MAX_HIDDEN_ELEMENTS: usize = 1 << 22;
 
 /// The input names the contract accepts, for error messages.
 pub const INPUT_NAMES: &str = "voxels, height_scan, rays, proprio, h_in";
@@ -207,96 +220,104 @@ impl OnnxPolicy {
     /// it is reported under is `path` as given.
     pub fn load(path: &Path, obs: &ObservationConfig) -> Result<OnnxPolicy> {
         let name = path.display().to_string();
-        let fail = |message: String| Error::Policy {
-            policy: name.clone(),
-            message,
-        };
-        let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read the file: {e}")))?;
+        let fail = |kind: PolicyErrorKind| kind.of(name.clone());
+        let contract = |message: String| fail(PolicyErrorKind::Contract { message });
+        let bytes = read_model(path, &name)?;
         let onnx = tract_onnx::onnx().with_ignore_value_info(true);
-        let proto = onnx
-            .proto_model_for_read(&mut bytes.as_slice())
-            .map_err(|e| {
-                fail(format!(
-                    "not a valid ONNX model: the file does not decode as an ONNX ModelProto ({}); \
-                 expected a model file as written by torch.onnx.export",
-                    brief(&e)
-                ))
+        let proto =
+            guarded_decode(|| onnx.proto_model_for_read(&mut bytes.as_slice())).map_err(|e| {
+                fail(PolicyErrorKind::Invalid {
+                    message: format!(
+                        "the file does not decode as an ONNX ModelProto ({}); expected a model \
+                         file as written by torch.onnx.export",
+                        brief(&e)
+                    ),
+                    cause: Some(e.into()),
+                })
             })?;
         let graph = proto.graph.as_ref().ok_or_else(|| {
-            fail(
-                "not a valid ONNX model: it has no graph; expected a model file as written by \
-                  torch.onnx.export"
+            fail(PolicyErrorKind::Invalid {
+                message: "it has no graph; expected a model file as written by torch.onnx.export"
                     .into(),
-            )
+                cause: None,
+            })
         })?;
-        let inputs = check_inputs(graph, obs).map_err(&fail)?;
+        check_constant_sizes(graph, &name).map_err(|e| match e {
+            SizeFault::Invalid(message) => fail(PolicyErrorKind::Invalid {
+                message,
+                cause: None,
+            }),
+            SizeFault::TooLarge(e) => e,
+        })?;
+        let inputs = check_inputs(graph, obs).map_err(&contract)?;
         let hidden = inputs
             .iter()
             .find(|i| i.slot == Slot::Hidden)
             .map(|i| i.shape.clone());
-        check_outputs(graph, hidden.as_deref()).map_err(&fail)?;
+        if let Some(shape) = &hidden {
+            check_hidden_budget(shape, &name)?;
+        }
+        check_outputs(graph, hidden.as_deref()).map_err(|e| match e {
+            OutputFault::Contract(message) => contract(message),
+            OutputFault::Corrupt(message) => fail(PolicyErrorKind::Invalid {
+                message,
+                cause: None,
+            }),
+        })?;
 
         let dir = path.parent().and_then(|d| d.to_str());
-        let parsed = onnx
-            .parse(&proto, dir)
-            .map_err(|e| fail(format!("tract cannot read the model: {}", brief(&e))))?;
+        let parsed = guarded(TractStage::Read, || onnx.parse(&proto, dir)).map_err(&fail)?;
         if !parsed.unresolved_inputs.is_empty() {
-            return Err(fail(format!(
-                "the model reads values that no node, input or initializer defines: {} \
-                 (a corrupt or incomplete model)",
-                parsed.unresolved_inputs.join(", ")
-            )));
+            return Err(fail(PolicyErrorKind::Invalid {
+                message: format!(
+                    "the model reads values that no node, input or initializer defines: {} \
+                     (a corrupt or incomplete model)",
+                    parsed.unresolved_inputs.join(", ")
+                ),
+                cause: None,
+            }));
         }
         let mut model = parsed.model;
-        let tract_err =
-            |e: TractError| fail(format!("tract cannot set up the model: {}", brief(&e)));
-        let names = input_names(&model).map_err(tract_err)?;
+        let names = input_names(&model).map_err(|e| fail(unsupported(TractStage::SetUp, e)))?;
         for (ix, input_name) in names.iter().enumerate() {
-            let input = find_input(&inputs, input_name).map_err(&fail)?;
-            model
-                .set_input_fact(ix, f32::fact(input.shape.as_slice()).into())
-                .map_err(tract_err)?;
+            let input = find_input(&inputs, input_name).map_err(&contract)?;
+            let fact = f32::fact(input.shape.as_slice()).into();
+            guarded(TractStage::SetUp, || model.set_input_fact(ix, fact)).map_err(&fail)?;
         }
         let outputs: &[&str] = if hidden.is_some() {
             &[COMMAND, H_OUT]
         } else {
             &[COMMAND]
         };
-        model.select_outputs_by_name(outputs).map_err(tract_err)?;
-        let typed = model.into_typed().map_err(|e| {
-            fail(format!(
-                "tract cannot analyse the model with the contract's input shapes: {}",
-                brief(&e)
-            ))
-        })?;
-        check_output_fact(&typed, 0, COMMAND, &[1, 6]).map_err(&fail)?;
+        guarded(TractStage::SetUp, || model.select_outputs_by_name(outputs)).map_err(&fail)?;
+        let typed = guarded(TractStage::Analyse, || model.into_typed()).map_err(&fail)?;
+        check_output_fact(&typed, 0, COMMAND, &[1, 6]).map_err(&contract)?;
         if let Some(shape) = &hidden {
-            check_output_fact(&typed, 1, H_OUT, shape).map_err(&fail)?;
+            check_output_fact(&typed, 1, H_OUT, shape).map_err(&contract)?;
         }
-        let optimized = typed
-            .into_optimized()
-            .map_err(|e| fail(format!("tract cannot optimize the model: {}", brief(&e))))?;
-        let plan = optimized.into_runnable().map_err(|e| {
-            fail(format!(
-                "tract cannot make the model runnable: {}",
-                brief(&e)
-            ))
-        })?;
+        let optimized = guarded(TractStage::Optimize, || typed.into_optimized()).map_err(&fail)?;
+        let plan =
+            guarded(TractStage::MakeRunnable, || optimized.into_runnable()).map_err(&fail)?;
 
         // the plan's inputs, in its order (the optimizer keeps the source nodes)
-        let names = input_names(plan.model()).map_err(tract_err)?;
+        let names =
+            input_names(plan.model()).map_err(|e| fail(unsupported(TractStage::SetUp, e)))?;
         let inputs = names
             .iter()
             .map(|n| find_input(&inputs, n).cloned())
             .collect::<std::result::Result<Vec<Input>, String>>()
-            .map_err(&fail)?;
+            .map_err(&contract)?;
         let needs = Needs {
             voxels: inputs.iter().any(|i| i.slot == Slot::Voxels),
             height_scan: inputs.iter().any(|i| i.slot == Slot::HeightScan),
             rays: inputs.iter().any(|i| i.slot == Slot::Rays),
         };
         let h0 = match &hidden {
-            Some(shape) => Some(Tensor::zero::<f32>(shape).map_err(tract_err)?.into()),
+            Some(shape) => Some(
+                Tensor::zero::<f32>(shape)
+                    .map_err(|e| fail(unsupported(TractStage::SetUp, e)))?
+                    .into(),
+            ),
             None => None,
         };
         Ok(OnnxPolicy {
@@ -429,6 +450,186 @@ fn check_dims(
     ))
 }
 
+/// [`PolicyErrorKind::Unsupported`] for tract's error `e` at `stage`.
+fn unsupported(stage: TractStage, e: TractError) -> PolicyErrorKind {
+    PolicyErrorKind::Unsupported {
+        stage,
+        detail: brief(&e),
+        cause: e.into(),
+    }
+}
+
+/// The text of a caught panic's payload.
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".into())
+}
+
+/// Runs one call into tract at `stage`, turning its error, or a panic inside tract (it
+/// asserts on some malformed models instead of returning an error), into
+/// [`PolicyErrorKind::Unsupported`]. The panic's message is also printed by the panic hook.
+fn guarded<T>(
+    stage: TractStage,
+    f: impl FnOnce() -> TractResult<T>,
+) -> std::result::Result<T, PolicyErrorKind> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(unsupported(stage, e)),
+        Err(payload) => {
+            let text = format!("tract panicked: {}", panic_text(payload.as_ref()));
+            Err(PolicyErrorKind::Unsupported {
+                stage,
+                detail: text.clone(),
+                cause: text.into(),
+            })
+        }
+    }
+}
+
+/// Decodes the protobuf like [`guarded`], a panic becoming an error.
+fn guarded_decode<T>(f: impl FnOnce() -> TractResult<T>) -> TractResult<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|payload| {
+        Err(TractError::msg(format!(
+            "decoder panicked: {}",
+            panic_text(payload.as_ref())
+        )))
+    })
+}
+
+/// Why the model's constant sizes are refused.
+enum SizeFault {
+    /// A shape holds a negative dimension, or a tensor's data does not fit its dims.
+    Invalid(String),
+    /// A tensor would be over [`MAX_TENSOR_ELEMENTS`].
+    TooLarge(Error),
+}
+
+/// The integers of a constant int64 tensor (from `int64_data` or little-endian `raw_data`).
+fn int64_values(t: &pb::TensorProto) -> Option<Vec<i64>> {
+    if t.data_type != pb::tensor_proto::DataType::Int64 as i32 {
+        return None;
+    }
+    if !t.int64_data.is_empty() {
+        return Some(t.int64_data.clone());
+    }
+    Some(
+        t.raw_data
+            .chunks_exact(8)
+            .map(|c| i64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect(),
+    )
+}
+
+/// Checks, before tract sees the model, the sizes its constants fix: every initializer's and
+/// `Constant`'s dims, and the shapes given as constants to `ConstantOfShape`, `Expand` and
+/// `Tile` (tract computes constant parts of a graph while analysing it, so a constant
+/// `ConstantOfShape([2^31])` would allocate 8 GB there). Each must be non-negative with at
+/// most [`MAX_TENSOR_ELEMENTS`] elements.
+fn check_constant_sizes(graph: &pb::GraphProto, name: &str) -> std::result::Result<(), SizeFault> {
+    let mut constants: Vec<(&str, &pb::TensorProto)> = graph
+        .initializer
+        .iter()
+        .map(|t| (t.name.as_str(), t))
+        .collect();
+    for n in graph.node.iter().filter(|n| n.op_type == "Constant") {
+        if let (Some(out), Some(t)) = (
+            n.output.first(),
+            n.attribute.iter().find_map(|a| a.t.as_ref()),
+        ) {
+            constants.push((out.as_str(), t));
+        }
+    }
+    let volume = |what: String, dims: &[i64]| -> std::result::Result<(), SizeFault> {
+        if let Some(d) = dims.iter().find(|d| **d < 0) {
+            return Err(SizeFault::Invalid(format!(
+                "{what} has a negative dimension {d} in {}; dimensions are at least 0",
+                shape_text(dims)
+            )));
+        }
+        let n = dims.iter().try_fold(1u64, |n, &d| n.checked_mul(d as u64));
+        match n {
+            Some(n) if n <= MAX_TENSOR_ELEMENTS => Ok(()),
+            _ => Err(SizeFault::TooLarge(Error::TooLarge {
+                what: format!("{what} of policy {name}"),
+                value: format!("shape {}", shape_text(dims)),
+                needed: n.map_or_else(
+                    || "more than 2^64 elements".into(),
+                    |n| format!("{n} elements"),
+                ),
+                limit: format!("{MAX_TENSOR_ELEMENTS} elements"),
+            })),
+        }
+    };
+    for (cname, t) in &constants {
+        volume(format!("constant `{cname}`"), &t.dims)?;
+    }
+    for n in &graph.node {
+        let shape_input = match n.op_type.as_str() {
+            "ConstantOfShape" => n.input.first(),
+            "Expand" | "Tile" => n.input.get(1),
+            _ => None,
+        };
+        let Some(input) = shape_input else { continue };
+        let values = constants
+            .iter()
+            .find(|(c, _)| c == input)
+            .and_then(|(_, t)| int64_values(t));
+        if let Some(dims) = values {
+            // a negative entry means "keep" to Expand and is refused by tract elsewhere; only
+            // ConstantOfShape reads the values as dimensions outright
+            if n.op_type == "ConstantOfShape" || dims.iter().all(|d| *d >= 0) {
+                volume(format!("the {} `{}` output", n.op_type, n.name), &dims)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Reads the model file: a regular file of at most [`MAX_MODEL_BYTES`] (a FIFO or device would
+/// block or never end).
+fn read_model(path: &Path, name: &str) -> Result<Vec<u8>> {
+    let fail = |e: std::io::Error| PolicyErrorKind::Read(e).of(name);
+    let meta = std::fs::metadata(path).map_err(fail)?;
+    if !meta.is_file() {
+        return Err(PolicyErrorKind::NotFound { exists: true }.of(name));
+    }
+    if meta.len() > MAX_MODEL_BYTES {
+        return Err(Error::TooLarge {
+            what: format!("policy file {name}"),
+            value: format!("{} bytes", meta.len()),
+            needed: format!("{} bytes in memory", meta.len()),
+            limit: format!("{MAX_MODEL_BYTES} bytes"),
+        });
+    }
+    use std::io::Read;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_MODEL_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(fail)?;
+    Ok(bytes)
+}
+
+/// Refuses a hidden state of more than [`MAX_HIDDEN_ELEMENTS`] elements, before anything of
+/// its size is allocated.
+fn check_hidden_budget(shape: &[usize], name: &str) -> Result<()> {
+    let elements = shape.iter().try_fold(1usize, |n, &d| n.checked_mul(d));
+    match elements {
+        Some(n) if n <= MAX_HIDDEN_ELEMENTS => Ok(()),
+        _ => Err(Error::TooLarge {
+            what: format!("input `{H_IN}` of policy {name}"),
+            value: format!("shape {}", shape_text(shape)),
+            needed: elements.map_or_else(
+                || format!("more than {} elements", usize::MAX),
+                |n| format!("{n} elements"),
+            ),
+            limit: format!("{MAX_HIDDEN_ELEMENTS} elements"),
+        }),
+    }
+}
+
 /// The concrete shape of `h_in`: fixed dimensions as declared, symbolic ones 1.
 fn hidden_shape(dims: Option<Vec<Dim>>) -> std::result::Result<Vec<usize>, String> {
     let dims = dims.ok_or_else(|| {
@@ -446,12 +647,20 @@ fn hidden_shape(dims: Option<Vec<Dim>>) -> std::result::Result<Vec<usize>, Strin
         .collect()
 }
 
+/// Why the declared outputs are refused.
+enum OutputFault {
+    /// They do not fit the contract.
+    Contract(String),
+    /// An output is computed by nothing (a corrupt or incomplete model).
+    Corrupt(String),
+}
+
 /// Checks the declared outputs: `command` present, `h_out` present iff `h_in` is, their
 /// declared types and shapes, and that every output is computed by something.
 fn check_outputs(
     graph: &pb::GraphProto,
     hidden: Option<&[usize]>,
-) -> std::result::Result<(), String> {
+) -> std::result::Result<(), OutputFault> {
     let defined: HashSet<&str> = graph
         .node
         .iter()
@@ -465,11 +674,19 @@ fn check_outputs(
         .iter()
         .find(|o| !defined.contains(o.name.as_str()))
     {
-        return Err(format!(
+        return Err(OutputFault::Corrupt(format!(
             "output `{}` is computed by no node (a corrupt or incomplete model)",
             o.name
-        ));
+        )));
     }
+    check_output_contract(graph, hidden).map_err(OutputFault::Contract)
+}
+
+/// Checks that `command` is declared, `h_out` iff `h_in`, with their declared types and shapes.
+fn check_output_contract(
+    graph: &pb::GraphProto,
+    hidden: Option<&[usize]>,
+) -> std::result::Result<(), String> {
     let names: Vec<&str> = graph.output.iter().map(|o| o.name.as_str()).collect();
     let find = |n: &str| graph.output.iter().find(|o| o.name == n);
     let command = find(COMMAND).ok_or_else(|| {
@@ -543,10 +760,8 @@ impl PolicySource for OnnxPolicy {
     }
 
     fn instance(&self) -> Result<Box<dyn Policy>> {
-        let state = self.shared.plan.spawn().map_err(|e| Error::Policy {
-            policy: self.shared.name.clone(),
-            message: format!("tract cannot start a session: {}", brief(&e)),
-        })?;
+        let state = guarded(TractStage::StartSession, || self.shared.plan.spawn())
+            .map_err(|kind| kind.of(self.shared.name.clone()))?;
         Ok(Box::new(OnnxInstance {
             shared: Arc::clone(&self.shared),
             state,
@@ -563,11 +778,21 @@ struct OnnxInstance {
 }
 
 impl OnnxInstance {
-    fn fail(&self, step: usize, message: String) -> Error {
+    /// The error of `kind` at policy step `step`.
+    fn fail(&self, step: usize, kind: PolicyErrorKind) -> Error {
         Error::Policy {
             policy: self.shared.name.clone(),
-            message: format!("step {step}: {message}"),
+            at: Box::new(PolicyAt {
+                step: Some(step),
+                ..PolicyAt::default()
+            }),
+            kind,
         }
+    }
+
+    /// A contract failure at step `step`.
+    fn contract(&self, step: usize, message: String) -> Error {
+        self.fail(step, PolicyErrorKind::Contract { message })
     }
 }
 
@@ -584,7 +809,7 @@ impl Policy for OnnxInstance {
                 Some(data) => {
                     let n: usize = input.shape.iter().product();
                     if data.len() != n {
-                        return Err(self.fail(
+                        return Err(self.contract(
                             step,
                             format!(
                                 "the {} observation has {} values; the model's input takes {} \
@@ -598,22 +823,21 @@ impl Policy for OnnxInstance {
                     }
                     // one copy, straight into tract's aligned buffer
                     Tensor::from_shape(&input.shape, data)
-                        .map_err(|e| self.fail(step, brief(&e)))?
+                        .map_err(|e| self.contract(step, brief(&e)))?
                         .into()
                 }
                 None => match &self.hidden {
                     Some(h) => h.clone(),
-                    None => return Err(self.fail(step, format!("no hidden state for `{H_IN}`"))),
+                    None => {
+                        return Err(self.contract(step, format!("no hidden state for `{H_IN}`")))
+                    }
                 },
             };
             values.push(value);
         }
-        let mut outputs = self.state.run(values).map_err(|e| {
-            self.fail(
-                step,
-                format!("tract failed to run the model: {}", brief(&e)),
-            )
-        })?;
+        let state = &mut self.state;
+        let mut outputs =
+            guarded(TractStage::Run, || state.run(values)).map_err(|kind| self.fail(step, kind))?;
         let command: [f32; 6] = outputs
             .first()
             .and_then(|t| {
@@ -624,15 +848,17 @@ impl Policy for OnnxInstance {
                     .try_into()
                     .ok()
             })
-            .ok_or_else(|| self.fail(step, format!("output `{COMMAND}` is not six f32 values")))?;
-        if let Some(i) = command.iter().position(|x| !x.is_finite()) {
+            .ok_or_else(|| {
+                self.contract(step, format!("output `{COMMAND}` is not six f32 values"))
+            })?;
+        if let Some(index) = command.iter().position(|x| !x.is_finite()) {
             return Err(self.fail(
                 step,
-                format!(
-                    "output `{COMMAND}` has a non-finite value {} at index {i} ({}); expected six \
-                     finite numbers",
-                    command[i], COMMAND_FIELDS[i]
-                ),
+                PolicyErrorKind::NonFinite {
+                    index,
+                    field: COMMAND_FIELDS[index],
+                    value: command[index],
+                },
             ));
         }
         if self.hidden.is_some() {
