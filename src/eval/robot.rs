@@ -29,7 +29,7 @@
 use glam::{Quat, Vec2, Vec3};
 use rapier3d::parry::query::ShapeCastOptions;
 use rapier3d::parry::shape::Cuboid;
-use rapier3d::prelude::{ColliderHandle, Pose, QueryFilter};
+use rapier3d::prelude::{ColliderHandle, Pose, QueryFilter, QueryPipeline};
 use serde::{Deserialize, Serialize};
 
 use super::world::World;
@@ -124,12 +124,27 @@ impl RobotConfig {
         Ok(cfg)
     }
 
-    /// Checks every value's range.
+    /// Checks every value's range: the trunk, the body heights, the gains and limits, and
+    /// the step model, in that order (the first fault is reported).
     pub fn validate(&self) -> Result<()> {
+        self.validate_trunk()?;
+        self.validate_heights()?;
+        self.validate_gains_and_limits()?;
+        self.validate_step_model()
+    }
+
+    /// The trunk's three sizes are finite and > 0.
+    fn validate_trunk(&self) -> Result<()> {
         let (l, w, h) = self.trunk;
         positive("robot.trunk.length", l)?;
         positive("robot.trunk.width", w)?;
-        positive("robot.trunk.height", h)?;
+        positive("robot.trunk.height", h)
+    }
+
+    /// `height_range` is ordered and above half the trunk's height, and every body height
+    /// (initial, `high`'s, `low`'s) lies in it.
+    fn validate_heights(&self) -> Result<()> {
+        let h = self.trunk.2;
         let (lo, hi) = self.height_range;
         if !(lo.is_finite() && hi.is_finite() && lo > h * 0.5 && lo <= hi) {
             return Err(Error::config(
@@ -151,6 +166,12 @@ impl RobotConfig {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// The step gain, speed, tilt and rate limits, lags, fall thresholds, skin and walking
+    /// speed are finite and > 0.
+    fn validate_gains_and_limits(&self) -> Result<()> {
         for (field, x) in [
             ("robot.step_gain", self.step_gain),
             ("robot.max_speed.x", self.max_speed.0),
@@ -171,6 +192,11 @@ impl RobotConfig {
         ] {
             positive(field, x)?;
         }
+        Ok(())
+    }
+
+    /// `step_zero_height` is finite.
+    fn validate_step_model(&self) -> Result<()> {
         if !self.step_zero_height.is_finite() {
             return Err(Error::config(
                 "robot.step_zero_height",
@@ -390,7 +416,8 @@ impl<'c> Robot<'c> {
         self.cfg
     }
 
-    /// Advances the robot by `dt` seconds following `command`.
+    /// Advances the robot by `dt` seconds following `command`, in the phases of the module
+    /// docs: set points, yaw, horizontal motion, ground, vertical motion and tilt.
     pub fn step(&mut self, world: &World, command: Command, dt: f32) -> StepEvents {
         let cfg = self.cfg;
         let cmd = command.clamped(cfg);
@@ -399,50 +426,125 @@ impl<'c> Robot<'c> {
         let s = &mut self.state;
         s.command = cmd;
         s.time += dt;
-
-        // 1. set points with first-order lag and rate limits
-        let lag = |x: f32, target: f32, tau: f32, max_rate: f32| {
-            let step = (target - x) * (dt / tau).min(1.0);
-            x + step.clamp(-max_rate * dt, max_rate * dt)
+        let (roll, pitch) = track_set_points(cfg, s, cmd, dt);
+        let probe = Probe::new(cfg, world);
+        probe.turn(s, dt, &mut ev);
+        probe.slide(cfg, world, s, dt, &mut ev);
+        let Some(ground) = find_ground(cfg, world, s) else {
+            ev.fell = true;
+            return ev;
         };
-        let v_target = Vec2::new(cmd.vx, cmd.vy);
-        let dv = (v_target - s.planar_velocity) * (dt / cfg.velocity_lag).min(1.0);
-        s.planar_velocity += dv.clamp_length_max(cfg.max_acceleration * dt);
-        s.yaw_rate = lag(s.yaw_rate, cmd.yaw_rate, cfg.velocity_lag, f32::INFINITY);
-        s.height_setpoint = lag(
-            s.height_setpoint,
-            cmd.height,
-            cfg.height_lag,
-            cfg.max_height_rate,
-        );
-        let roll = lag(s.roll, cmd.roll, cfg.attitude_lag, cfg.max_tilt_rate);
-        let pitch = lag(s.pitch, cmd.pitch, cfg.attitude_lag, cfg.max_tilt_rate);
+        if old.ground - ground > cfg.max_drop {
+            ev.fell = true;
+        }
+        s.ground = ground;
+        probe.move_vertically(s, ground, &mut ev);
+        probe.tilt(s, roll, pitch, &mut ev);
+        s.velocity = (s.position - old.position) / dt;
+        s.angular_velocity =
+            Vec3::new(s.roll - old.roll, s.pitch - old.pitch, s.yaw - old.yaw) / dt;
+        ev
+    }
+}
 
-        let half = cfg.half_extents();
-        let trunk = Cuboid::new(half);
-        let queries = world.queries(QueryFilter::new());
-        let touching = |p: Vec3, yaw: f32, roll: f32, pitch: f32| {
-            let pose = Pose::from_parts(p, attitude(yaw, roll, pitch));
-            queries.intersect_shape(pose, &trunk).next().is_some()
-        };
+/// Step phase 1: the set points follow the clamped command with first-order lags and rate
+/// limits. Returns the roll and pitch to try (applied by [`Probe::tilt`] if the tilted trunk
+/// stays clear).
+fn track_set_points(cfg: &RobotConfig, s: &mut RobotState, cmd: Command, dt: f32) -> (f32, f32) {
+    let lag = |x: f32, target: f32, tau: f32, max_rate: f32| {
+        let step = (target - x) * (dt / tau).min(1.0);
+        x + step.clamp(-max_rate * dt, max_rate * dt)
+    };
+    let v_target = Vec2::new(cmd.vx, cmd.vy);
+    let dv = (v_target - s.planar_velocity) * (dt / cfg.velocity_lag).min(1.0);
+    s.planar_velocity += dv.clamp_length_max(cfg.max_acceleration * dt);
+    s.yaw_rate = lag(s.yaw_rate, cmd.yaw_rate, cfg.velocity_lag, f32::INFINITY);
+    s.height_setpoint = lag(
+        s.height_setpoint,
+        cmd.height,
+        cfg.height_lag,
+        cfg.max_height_rate,
+    );
+    let roll = lag(s.roll, cmd.roll, cfg.attitude_lag, cfg.max_tilt_rate);
+    let pitch = lag(s.pitch, cmd.pitch, cfg.attitude_lag, cfg.max_tilt_rate);
+    (roll, pitch)
+}
 
-        // 2. yaw, if the turned trunk stays clear
+/// Step phase 4: the ground under the new position ([`ground_mean`] from the trunk's bottom
+/// down to `leg_reach` below the last ground); `None` is a fall.
+fn find_ground(cfg: &RobotConfig, world: &World, s: &RobotState) -> Option<f32> {
+    let from = s.position.z - cfg.half_extents().z;
+    let reach = (from - s.ground).max(0.0) + cfg.leg_reach;
+    let probe = Vec3::new(s.position.x, s.position.y, from);
+    ground_mean(cfg, world, probe, s.yaw, reach)
+}
+
+/// The trunk's shape and the world's queries, shared by the phases of one step that test or
+/// cast the trunk.
+struct Probe<'w> {
+    trunk: Cuboid,
+    queries: QueryPipeline<'w>,
+    options: ShapeCastOptions,
+}
+
+impl<'w> Probe<'w> {
+    fn new(cfg: &RobotConfig, world: &'w World) -> Probe<'w> {
+        Probe {
+            trunk: Cuboid::new(cfg.half_extents()),
+            queries: world.queries(QueryFilter::new()),
+            options: ShapeCastOptions {
+                max_time_of_impact: 1.0,
+                target_distance: cfg.skin,
+                stop_at_penetration: false,
+                compute_impact_geometry_on_penetration: true,
+            },
+        }
+    }
+
+    /// Whether the trunk at `p` with this attitude intersects the world.
+    fn touching(&self, p: Vec3, yaw: f32, roll: f32, pitch: f32) -> bool {
+        let pose = Pose::from_parts(p, attitude(yaw, roll, pitch));
+        self.queries
+            .intersect_shape(pose, &self.trunk)
+            .next()
+            .is_some()
+    }
+
+    /// The trunk's pose at `p` with the state's attitude.
+    fn trunk_pose(s: &RobotState, p: Vec3) -> Pose {
+        let mut pose = Pose::from_parts(Vec3::ZERO, s.orientation());
+        pose.translation = p;
+        pose
+    }
+
+    /// Step phase 2: the yaw turns, if the turned trunk stays clear.
+    fn turn(&self, s: &mut RobotState, dt: f32, ev: &mut StepEvents) {
         let yaw = s.yaw + s.yaw_rate * dt;
         if s.yaw_rate != 0.0 {
-            if touching(s.position, yaw, s.roll, s.pitch) {
+            if self.touching(s.position, yaw, s.roll, s.pitch) {
                 ev.trunk_contact = true;
             } else {
                 s.yaw = yaw;
             }
         }
+    }
 
-        // 3. horizontal motion by shape casts, sliding
+    /// Step phase 3: the horizontal motion, by shape casts of the trunk and the legs, sliding
+    /// along what they hit (up to three contacts).
+    fn slide(
+        &self,
+        cfg: &RobotConfig,
+        world: &World,
+        s: &mut RobotState,
+        dt: f32,
+        ev: &mut StepEvents,
+    ) {
         let motion = (Quat::from_rotation_z(s.yaw) * s.planar_velocity.extend(0.0)) * dt;
         let legs = legs(cfg, s.position, s.yaw, s.ground);
         let standing_on: Vec<ColliderHandle> = legs
             .as_ref()
             .map(|(pose, shape)| {
-                queries
+                self.queries
                     .intersect_shape(*pose, shape)
                     .map(|(h, _)| h)
                     .collect()
@@ -451,30 +553,24 @@ impl<'c> Robot<'c> {
         let not_under =
             |h: ColliderHandle, _: &rapier3d::prelude::Collider| !standing_on.contains(&h);
         let leg_queries = world.queries(QueryFilter::new().predicate(&not_under));
-        let options = ShapeCastOptions {
-            max_time_of_impact: 1.0,
-            target_distance: cfg.skin,
-            stop_at_penetration: false,
-            compute_impact_geometry_on_penetration: true,
-        };
-        let trunk_pose = Pose::from_parts(Vec3::ZERO, s.orientation());
         let mut applied = Vec3::ZERO;
         let mut remaining = motion;
         for _ in 0..3 {
             if remaining.length_squared() < 1e-12 {
                 break;
             }
-            let at = s.position + applied;
+            let pose = Self::trunk_pose(s, s.position + applied);
             let mut hit: Option<(f32, Vec3, bool)> = None;
-            let mut pose = trunk_pose;
-            pose.translation = at;
-            if let Some((_, h)) = queries.cast_shape(&pose, remaining, &trunk, options) {
+            if let Some((_, h)) =
+                self.queries
+                    .cast_shape(&pose, remaining, &self.trunk, self.options)
+            {
                 hit = Some((h.time_of_impact, h.normal1, true));
             }
             if let Some((lp, shape)) = &legs {
                 let mut lp = *lp;
                 lp.translation += applied;
-                if let Some((_, h)) = leg_queries.cast_shape(&lp, remaining, shape, options) {
+                if let Some((_, h)) = leg_queries.cast_shape(&lp, remaining, shape, self.options) {
                     if hit.is_none_or(|(t, _, _)| h.time_of_impact < t) {
                         hit = Some((h.time_of_impact, h.normal1, false));
                     }
@@ -502,29 +598,20 @@ impl<'c> Robot<'c> {
             }
         }
         s.position += Vec3::new(applied.x, applied.y, 0.0);
+    }
 
-        // 4. ground under the new position
-        let from = s.position.z - half.z;
-        let reach = (from - s.ground).max(0.0) + cfg.leg_reach;
-        let probe = Vec3::new(s.position.x, s.position.y, from);
-        let ground = ground_mean(cfg, world, probe, s.yaw, reach);
-        let Some(ground) = ground else {
-            ev.fell = true;
-            return ev;
-        };
-        if old.ground - ground > cfg.max_drop {
-            ev.fell = true;
-        }
-        s.ground = ground;
-
-        // 5. vertical: towards ground + set point, stopped by overhangs when rising
+    /// Step phase 5a: vertically towards `ground` + the height set point; rising, the trunk
+    /// is cast upwards and stops under an overhang.
+    fn move_vertically(&self, s: &mut RobotState, ground: f32, ev: &mut StepEvents) {
         let target = ground + s.height_setpoint;
         let dz = target - s.position.z;
         if dz > 0.0 {
-            let mut pose = trunk_pose;
-            pose.translation = s.position;
+            let pose = Self::trunk_pose(s, s.position);
             let up = Vec3::new(0.0, 0.0, dz);
-            match queries.cast_shape(&pose, up, &trunk, options) {
+            match self
+                .queries
+                .cast_shape(&pose, up, &self.trunk, self.options)
+            {
                 Some((_, h)) => {
                     ev.trunk_contact = true;
                     s.position.z += dz * h.time_of_impact.clamp(0.0, 1.0);
@@ -535,18 +622,18 @@ impl<'c> Robot<'c> {
             s.position.z = target;
         }
         s.body_height = s.position.z - ground;
+    }
+
+    /// Step phase 5b: roll and pitch change only if the tilted trunk stays clear.
+    fn tilt(&self, s: &mut RobotState, roll: f32, pitch: f32, ev: &mut StepEvents) {
         if (roll, pitch) != (s.roll, s.pitch) {
-            if touching(s.position, s.yaw, roll, pitch) {
+            if self.touching(s.position, s.yaw, roll, pitch) {
                 ev.trunk_contact = true;
             } else {
                 s.roll = roll;
                 s.pitch = pitch;
             }
         }
-        s.velocity = (s.position - old.position) / dt;
-        s.angular_velocity =
-            Vec3::new(s.roll - old.roll, s.pitch - old.pitch, s.yaw - old.yaw) / dt;
-        ev
     }
 }
 
