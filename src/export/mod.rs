@@ -174,30 +174,41 @@ fn temp_path(path: &Path) -> PathBuf {
     ))
 }
 
-/// A temporary file's name taken apart: the target's file name, the writer's process id and
-/// the tag of the space that id is valid in (absent in names from other OSes).
+/// A temporary file's name taken apart: the target's file name and, when the name has this
+/// version's full form, the writer's process id and the tag of the space that id is valid in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct TempName<'a> {
     /// The file name of the target the temporary would have become.
     pub target: &'a str,
-    /// The writing process.
-    pub pid: u32,
-    /// [`pid_space`] of the writer.
+    /// The writing process (`None` for a name of another form, e.g. an older version's).
+    pub pid: Option<u32>,
+    /// [`pid_space`] of the writer (`None` if unknown).
     pub space: Option<u32>,
 }
 
 impl<'a> TempName<'a> {
-    /// Parses `.{target}.tmp-{pid}-{count}-{nanos}[-{space}]`; `None` for any other name.
+    /// Parses `.{target}.tmp-{rest}`, `None` for any other name; the writer is known when
+    /// `rest` is `{pid}-{count}-{nanos}[-{space}]`.
     pub(crate) fn parse(name: &'a str) -> Option<TempName<'a>> {
         let rest = name.strip_prefix('.')?;
         let at = rest.rfind(TMP_MARK)?;
         let (target, tail) = (&rest[..at], &rest[at + TMP_MARK.len()..]);
+        if target.is_empty() {
+            return None;
+        }
+        let (pid, space) = Self::writer(tail).unzip();
+        Some(TempName {
+            target,
+            pid,
+            space: space.flatten(),
+        })
+    }
+
+    /// The pid and space tag of `{pid}-{count}-{nanos}[-{space}]`.
+    fn writer(tail: &str) -> Option<(u32, Option<u32>)> {
         let parts: Vec<&str> = tail.split('-').collect();
         let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
-        if target.is_empty()
-            || !(3..=4).contains(&parts.len())
-            || !parts[..3].iter().all(|p| digits(p))
-        {
+        if !(3..=4).contains(&parts.len()) || !parts[..3].iter().all(|p| digits(p)) {
             return None;
         }
         let space = match parts.get(3) {
@@ -205,21 +216,20 @@ impl<'a> TempName<'a> {
             Some(_) => return None,
             None => None,
         };
-        Some(TempName {
-            target,
-            pid: parts[0].parse().ok()?,
-            space,
-        })
+        Some((parts[0].parse().ok()?, space))
     }
 
     /// Whether the writer is known to be gone: it ran in this process's PID space (same boot,
     /// same PID namespace) and no process with its id exists now. Always `false` off Linux.
     pub(crate) fn writer_is_dead(&self) -> bool {
+        let Some(pid) = self.pid else {
+            return false;
+        };
         cfg!(target_os = "linux")
             && self.space.is_some()
             && self.space == pid_space()
-            && self.pid != std::process::id()
-            && !Path::new(&format!("/proc/{}", self.pid)).exists()
+            && pid != std::process::id()
+            && !Path::new(&format!("/proc/{pid}")).exists()
     }
 }
 
@@ -470,7 +480,10 @@ mod tests {
         let tmp = staging.pending[0].0.clone();
         assert!(tmp.exists() && live().contains(&tmp));
         let parsed = TempName::parse(tmp.file_name().unwrap().to_str().unwrap()).unwrap();
-        assert_eq!((parsed.target, parsed.pid), ("a.obj", std::process::id()));
+        assert_eq!(
+            (parsed.target, parsed.pid),
+            ("a.obj", Some(std::process::id()))
+        );
         assert!(!parsed.writer_is_dead(), "this process is alive");
         staging.commit().unwrap();
         assert!(!tmp.exists() && !live().contains(&tmp));
@@ -491,26 +504,29 @@ mod tests {
         let name = p.file_name().unwrap().to_str().unwrap();
         let t = TempName::parse(name).unwrap();
         assert_eq!(t.target, "x.tmp-1-2-3.obj");
-        assert_eq!(t.pid, std::process::id());
+        assert_eq!(t.pid, Some(std::process::id()));
         assert_eq!(t.space, pid_space());
+        for other in ["x.obj", ".x.obj", ".tmp-1-2-3", "x.obj.tmp-1-2-3"] {
+            assert_eq!(TempName::parse(other), None, "{other}");
+        }
+        // other forms of the tail: the target is known, the writer is not
         for other in [
-            "x.obj",
-            ".x.obj",
             ".x.obj.tmp-",
             ".x.obj.tmp-12-3",
             ".x.obj.tmp-12-3-4-zz",
             ".x.obj.tmp-a-3-4",
-            ".tmp-1-2-3",
             ".x.obj.tmp-1-2-3-0000000g",
             ".x.obj.tmp-99999999999-2-3",
         ] {
-            assert_eq!(TempName::parse(other), None, "{other}");
+            let t = TempName::parse(other).unwrap();
+            assert_eq!((t.target, t.pid, t.space), ("x.obj", None, None), "{other}");
+            assert!(!t.writer_is_dead());
         }
         assert_eq!(
             TempName::parse(".x.obj.tmp-12-3-4"),
             Some(TempName {
                 target: "x.obj",
-                pid: 12,
+                pid: Some(12),
                 space: None
             })
         );
