@@ -93,13 +93,17 @@ pub enum Error {
         message: String,
     },
     /// A policy (an ONNX file or a built-in name) cannot be loaded or run, or does not fit the
-    /// I/O contract.
-    #[error("policy {policy}: {message}")]
+    /// I/O contract; `kind` says which, for a caller to match.
+    #[cfg(feature = "eval")]
+    #[error("policy {policy}: {at}{kind}")]
     Policy {
         /// The policy as given (`builtin:NAME` or a file path).
         policy: String,
+        /// Where in an evaluation it failed (empty at load; boxed to keep `Error` small).
+        at: Box<crate::eval::policy::PolicyAt>,
         /// What is wrong and what would be accepted.
-        message: String,
+        #[source]
+        kind: crate::eval::policy::PolicyErrorKind,
     },
     /// Writing an output file failed; no partial file was left behind (the cause is the
     /// error's source).
