@@ -97,6 +97,18 @@ pub enum Error {
         /// The cause.
         cause: std::io::Error,
     },
+    /// A size that the user controls exceeds a documented budget; checked before allocating.
+    #[error("{what} = {value} needs {needed}, over the limit of {limit}")]
+    TooLarge {
+        /// The input at fault (a flag, config field, file or model input).
+        what: String,
+        /// Its value as given.
+        value: String,
+        /// The size it would need (cells, bytes, elements, episodes, ...).
+        needed: String,
+        /// The documented limit.
+        limit: String,
+    },
 }
 
 /// Parses RON text (with `implicit_some`, so optional fields take a bare value) into `T`;

@@ -219,6 +219,15 @@ impl Artifact {
         })
     }
 
+    /// The files written along with this one, named after the same stem: a URDF references
+    /// its OBJ, so the OBJ comes along.
+    pub fn companions(self) -> &'static [Artifact] {
+        match self {
+            Artifact::Urdf => &[Artifact::Obj],
+            _ => &[],
+        }
+    }
+
     /// The file name for stem `stem` in a folder export.
     pub fn file_name(self, stem: &str) -> String {
         match self {
@@ -438,9 +447,7 @@ impl<'a> Exporter<'a> {
     ) -> Result<Vec<WrittenFile>> {
         let mut want: Vec<Artifact> = artifacts.to_vec();
         self.options.validate(&want, self.config)?;
-        if want.contains(&Artifact::Urdf) {
-            want.push(Artifact::Obj);
-        }
+        want.extend(artifacts.iter().flat_map(|a| a.companions()));
         want.sort();
         want.dedup();
         let with_meta = want.contains(&Artifact::Meta);
@@ -555,11 +562,13 @@ pub fn save(exporter: &Exporter, path: &Path) -> Result<Vec<WrittenFile>> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let mut targets = vec![(artifact, path.to_path_buf())];
     exporter.options.validate(&[artifact], exporter.config)?;
-    if artifact == Artifact::Urdf {
-        targets.insert(0, (Artifact::Obj, dir.join(Artifact::Obj.file_name(&stem))));
-    }
+    let mut targets: Vec<(Artifact, std::path::PathBuf)> = artifact
+        .companions()
+        .iter()
+        .map(|&c| (c, dir.join(c.file_name(&stem))))
+        .collect();
+    targets.push((artifact, path.to_path_buf()));
     let mut staging = Staging::default();
     let mut files = Vec::new();
     for (a, target) in targets {

@@ -9,11 +9,12 @@ use rayon::prelude::*;
 use terraingen::courses::{
     self, Background, CourseBuilder, CourseKind, CourseParams, CourseSpec, Manifest, ManifestEntry,
 };
-use terraingen::export::bundle::{ExportOptions, Exporter};
+use terraingen::export::bundle::{Artifact, ExportOptions, Exporter};
 use terraingen::export::Staging;
-use terraingen::TileLibrary;
+use terraingen::Config;
 
-use crate::{check_name, in_new_dir, print_files, ExportArgs, Output};
+use crate::flags::{flag_error, parse_name, parse_seed, ExportArgs};
+use crate::output::{count, in_new_dir, print_files, Output};
 
 /// Options of `terraingen course`.
 #[derive(Args, Debug)]
@@ -39,23 +40,33 @@ pub struct CourseArgs {
     /// columns, the start and the goal tiles stay flat).
     #[arg(long, default_value = "flat")]
     background: Background,
-    /// Seed of a rough background.
-    #[arg(long, default_value_t = 0)]
+    /// Seed of a rough background (an unsigned integer).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true, value_parser = parse_seed)]
     seed: u64,
     /// Course geometry and sweeps (RON); every field may be left out to keep its default.
     #[arg(long, value_name = "FILE.ron")]
     params: Option<PathBuf>,
-    /// Output file, format by extension, or a folder (ending in / or existing) for --formats;
-    /// with --all, the folder.
+    /// Load the tile families of a rough background from this folder of *.ron files instead
+    /// of the built-in library.
+    #[arg(long, value_name = "DIR")]
+    tiles: Option<PathBuf>,
+    /// Output file, format by extension, or a folder (ending in / or existing) for --formats
+    /// (default obj,meta); default out/ (one course) or out/courses/ (--all, always a folder).
     #[arg(long, short, value_name = "FILE|DIR/")]
-    out: PathBuf,
+    out: Option<PathBuf>,
     /// File name stem inside an --out folder (default: the course's name, e.g.
     /// obstacle_0.20).
-    #[arg(long, value_name = "STEM", conflicts_with = "all")]
+    #[arg(long, value_name = "STEM", conflicts_with = "all", value_parser = parse_name)]
     name: Option<String>,
     #[command(flatten)]
     export: ExportArgs,
 }
+
+/// `--out` of one course when not given.
+const DEFAULT_OUT: &str = "out/";
+
+/// `--out` of `--all` when not given.
+const DEFAULT_OUT_ALL: &str = "out/courses/";
 
 /// Runs `terraingen course`.
 pub fn run(args: &CourseArgs) -> Result<()> {
@@ -64,29 +75,37 @@ pub fn run(args: &CourseArgs) -> Result<()> {
         Some(p) => CourseParams::load(p)?,
         None => CourseParams::default(),
     };
-    let library = TileLibrary::default();
-    let builder = CourseBuilder::new(&library, &params)?;
     let spec = |kind, value| CourseSpec {
         kind,
         value,
         background: args.background,
         seed: args.seed,
     };
-    let options = args.export.options();
+    // the export budgets depend only on the courses' extent
+    let extent = Config {
+        grid: params.grid,
+        tile_size: params.tile_size,
+        ..Config::default()
+    };
     match (args.kind, args.value) {
         (Some(kind), Some(value)) if !args.all => {
+            let field = format!("{kind} value");
+            params
+                .check_value(kind, value)
+                .map_err(|e| flag_error(e, &[(field.as_str(), "--value")]))?;
             let spec = spec(kind, value);
             let name = args.name.clone().unwrap_or_else(|| spec.name());
-            check_name(&name)?;
-            let output = Output::new(&args.out, args.export.formats.is_some())?;
-            let artifacts = args.export.artifacts("all")?;
+            let out = args.out.as_deref().unwrap_or(Path::new(DEFAULT_OUT));
+            let output = Output::new(out, &args.export)?;
+            let options = args.export.checked_options(output.artifacts(), &extent)?;
+            let library = crate::load_library(args.tiles.as_deref())?;
+            let builder = CourseBuilder::new(&library, &params)?;
             let course = builder.build(&spec)?;
             let exporter = Exporter::new(&course.terrain, &course.config, options)?;
-            let files = output.write(&exporter, &artifacts, &name)?;
+            let files = output.write(&exporter, &name)?;
             let (s, g) = (course.start, course.goal);
             println!(
-                "course {}: start ({}, {}, {}), goal ({}, {}, {}), {} solids, {} triangles, \
-                 {:.2} s",
+                "course {}: start ({}, {}, {}), goal ({}, {}, {}), {}, {}, {:.2} s",
                 spec.name(),
                 s.x,
                 s.y,
@@ -94,8 +113,8 @@ pub fn run(args: &CourseArgs) -> Result<()> {
                 g.x,
                 g.y,
                 g.z,
-                course.terrain.solids.len(),
-                exporter.mesh().triangle_count(),
+                count(course.terrain.solids.len(), "solid", "solids"),
+                count(exporter.mesh().triangle_count(), "triangle", "triangles"),
                 start.elapsed().as_secs_f64()
             );
             output.print(&files);
@@ -106,11 +125,14 @@ pub fn run(args: &CourseArgs) -> Result<()> {
                 .filter(|s| args.kind.is_none_or(|k| k == s.kind))
                 .map(|s| spec(s.kind, s.value))
                 .collect();
-            let output = Output::new(&args.out, true)?;
-            let artifacts = args.export.artifacts("obj,meta")?;
+            let out = args.out.as_deref().unwrap_or(Path::new(DEFAULT_OUT_ALL));
+            let output = Output::folder(out, &args.export)?;
+            let options = args.export.checked_options(output.artifacts(), &extent)?;
+            let library = crate::load_library(args.tiles.as_deref())?;
+            let builder = CourseBuilder::new(&library, &params)?;
             let dir = output.dir();
             let manifest = in_new_dir(dir, || {
-                write_all(&builder, &params, &specs, &artifacts, options, dir)
+                write_all(&builder, &params, &specs, output.artifacts(), options, dir)
             })?;
             let files: Vec<_> = manifest
                 .courses
@@ -118,9 +140,9 @@ pub fn run(args: &CourseArgs) -> Result<()> {
                 .flat_map(|c| c.files.iter().cloned())
                 .collect();
             println!(
-                "{} courses, {} files, {:.2} s; manifest {}",
-                manifest.courses.len(),
-                files.len(),
+                "{}, {}, {:.2} s; manifest {}",
+                count(manifest.courses.len(), "course", "courses"),
+                count(files.len(), "file", "files"),
                 start.elapsed().as_secs_f64(),
                 dir.join(MANIFEST).display()
             );
@@ -138,7 +160,7 @@ fn write_all(
     builder: &CourseBuilder,
     params: &CourseParams,
     specs: &[CourseSpec],
-    artifacts: &[terraingen::export::bundle::Artifact],
+    artifacts: &[Artifact],
     options: ExportOptions,
     dir: &Path,
 ) -> Result<Manifest> {

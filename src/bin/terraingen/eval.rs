@@ -4,14 +4,14 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
-use terraingen::courses::{self, Background, CourseBuilder, CourseKind, CourseSpec};
+use terraingen::courses::{self, Background, CourseBuilder, CourseSpec};
 use terraingen::eval::policy::{self, PolicySource};
 use terraingen::eval::{evaluate, report, EvalConfig};
-use terraingen::TileLibrary;
 
-use crate::{in_new_dir, progress_bar, thread_pool};
+use crate::flags::{parse_jobs, parse_kinds, parse_seed, parse_trials, Kinds};
+use crate::output::{count, in_new_dir, print_file, progress_bar, thread_pool};
 
 /// Options of `terraingen eval`.
 #[derive(Args, Debug)]
@@ -25,23 +25,28 @@ pub struct EvalArgs {
     )]
     policies: Vec<String>,
     /// Which course sweeps: all, or a comma-separated list of overhanging, obstacle, combined.
-    #[arg(long, value_name = "LIST", default_value = "all")]
-    courses: String,
+    #[arg(long, value_name = "LIST", default_value = "all", value_parser = parse_kinds)]
+    courses: Kinds,
     /// The ground around the features: flat, or rough (WFC ground from --seed, the same for
     /// every course).
     #[arg(long, default_value = "flat")]
     background: Background,
-    /// Episodes per course and policy.
-    #[arg(long, default_value_t = 10)]
+    /// Load the tile families of a rough background from this folder of *.ron files instead
+    /// of the built-in library.
+    #[arg(long, value_name = "DIR")]
+    tiles: Option<PathBuf>,
+    /// Episodes per course and policy, 1 to 10000.
+    #[arg(long, default_value_t = 10, value_parser = parse_trials)]
     trials: usize,
-    /// Seed of the trials (start offsets, sensor noise, rough backgrounds).
-    #[arg(long, default_value_t = 0)]
+    /// Seed of the trials (start offsets, sensor noise, rough backgrounds), an unsigned
+    /// integer.
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true, value_parser = parse_seed)]
     seed: u64,
     /// Output folder for results.md, results.csv, results.json and heatmap.png.
-    #[arg(long, value_name = "DIR", default_value = "out/eval")]
+    #[arg(long, short, value_name = "DIR", default_value = "out/eval")]
     out: PathBuf,
-    /// Worker threads (default: one per core).
-    #[arg(long)]
+    /// Worker threads, 1 to 1024 (default: one per core).
+    #[arg(long, short, value_name = "J", value_parser = parse_jobs)]
     jobs: Option<usize>,
     /// Robot, observation, episode and course parameters (RON; see --print-config).
     #[arg(long, value_name = "FILE")]
@@ -49,23 +54,6 @@ pub struct EvalArgs {
     /// Print the full default evaluation config as RON and exit.
     #[arg(long)]
     print_config: bool,
-}
-
-/// The course kinds named by `--courses`.
-fn parse_kinds(list: &str) -> Result<Vec<CourseKind>> {
-    if list.trim() == "all" {
-        return Ok(CourseKind::ALL.to_vec());
-    }
-    let mut kinds = Vec::new();
-    for name in list.split(',').map(str::trim) {
-        let kind: CourseKind = name
-            .parse()
-            .with_context(|| format!("--courses {list}: give all, or a comma-separated list"))?;
-        if !kinds.contains(&kind) {
-            kinds.push(kind);
-        }
-    }
-    Ok(kinds)
 }
 
 /// Runs `terraingen eval`.
@@ -78,17 +66,14 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         println!("{}", cfg.to_ron());
         return Ok(());
     }
-    if args.trials == 0 {
-        bail!("--trials 0: give at least 1 episode per cell");
-    }
     let started = Instant::now();
-    let kinds = parse_kinds(&args.courses)?;
+    let kinds = &args.courses.0;
     let policies = args
         .policies
         .iter()
         .map(|p| policy::load(p, &cfg.observations))
         .collect::<terraingen::Result<Vec<Arc<dyn PolicySource>>>>()?;
-    let library = TileLibrary::default();
+    let library = crate::load_library(args.tiles.as_deref())?;
     let builder = CourseBuilder::new(&library, &cfg.courses)?;
     let specs: Vec<CourseSpec> = courses::grid(&cfg.courses)
         .into_iter()
@@ -121,13 +106,14 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     print!("{}", report::markdown(&table, &cfg));
     println!();
     for (name, bytes) in files {
-        println!("{}  {bytes} bytes", args.out.join(name).display());
+        print_file(&args.out.join(name), bytes);
     }
     println!(
-        "{total} episodes ({} courses × {} policies × {} trials) in {:.1} s",
-        courses.len(),
-        policies.len(),
-        args.trials,
+        "{} ({} × {} × {}) in {:.1} s",
+        count(total, "episode", "episodes"),
+        count(courses.len(), "course", "courses"),
+        count(policies.len(), "policy", "policies"),
+        count(args.trials, "trial", "trials"),
         started.elapsed().as_secs_f64()
     );
     Ok(())
