@@ -814,22 +814,8 @@ fn the_preview_is_listed_with_its_size() {
 #[test]
 fn eval_takes_short_flags_tiles_and_counts_its_words() {
     let dir = tempfile::tempdir().unwrap();
-    let o = run(
-        &[
-            "eval",
-            "--policy",
-            "builtin:high",
-            "--courses",
-            "obstacle",
-            "--trials",
-            "1",
-            "-o",
-            "e",
-            "-j",
-            "1",
-        ],
-        dir.path(),
-    );
+    // -o and -j as in batch
+    let o = run(common::SMALL_EVAL, dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(dir.path().join("e/results.md").is_file());
     let out = String::from_utf8(o.stdout).unwrap();

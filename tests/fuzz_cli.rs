@@ -82,19 +82,7 @@ const BASES: &[&[&str]] = &[
     &["config"],
     &["merge", "b"],
     &["eval", "--print-config"],
-    &[
-        "eval",
-        "--policy",
-        "builtin:high",
-        "--courses",
-        "obstacle",
-        "--trials",
-        "1",
-        "-o",
-        "e",
-        "-j",
-        "1",
-    ],
+    common::SMALL_EVAL,
 ];
 
 /// Flags whose removal would make a run large (the default grid, every course, more trials):

@@ -6,6 +6,21 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+/// A small evaluation: one policy, one trial on each obstacle course, into `e/`, one thread.
+pub const SMALL_EVAL: &[&str] = &[
+    "eval",
+    "--policy",
+    "builtin:high",
+    "--courses",
+    "obstacle",
+    "--trials",
+    "1",
+    "-o",
+    "e",
+    "-j",
+    "1",
+];
+
 /// The binary under test.
 pub fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_terraingen"))

@@ -28,8 +28,9 @@ use terraingen::{Config, TileLibrary};
 
 /// Procedural terrains with overhangs for legged robots in confined spaces.
 ///
-/// Exit codes: 0 done; 1 an input file, config, tile library or a write failed; 2 the command
-/// line is wrong (found before any work); 130/143 interrupted by SIGINT/SIGTERM.
+/// Exit codes: 0 done; 1 an input (config, tile library, policy file) was refused or a write
+/// failed; 2 the command line is wrong (found before any work, named by its flag); 130/143
+/// stopped by SIGINT/SIGTERM (temporary files removed).
 #[derive(Parser, Debug)]
 #[command(name = "terraingen", version, args_conflicts_with_subcommands = true)]
 struct Cli {
@@ -49,7 +50,7 @@ enum Command {
         /// Load the families from this folder of *.ron files instead of the built-in library.
         #[arg(long, value_name = "DIR")]
         tiles: Option<PathBuf>,
-        /// Also render one picture per family, DIR/<family>.png, with all its tiles.
+        /// Also render one picture per family, `DIR/<family>.png`, with all its tiles.
         #[arg(long, value_name = "DIR")]
         preview: Option<PathBuf>,
     },
