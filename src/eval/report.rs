@@ -11,7 +11,7 @@ use serde::Serialize;
 use super::table::{Cell, EvalConfig, Table};
 use crate::courses::{value_text, CourseKind};
 use crate::export::Staging;
-use crate::preview::{draw_text, fill_rect, frame, ramp, text_width, write_png, Colour, INK};
+use crate::preview::draw::{draw_text, fill_rect, frame, ramp, text_width, write_png, Colour, INK};
 use crate::Result;
 
 /// The files [`write()`] creates, in order.

@@ -1,63 +1,26 @@
-//! Preview pictures: a top-down map of a terrain that shows at a glance where the confined
-//! spaces are, and contact sheets of the tile families.
-//!
-//! [`render`] draws the ground as shaded relief (a terrain colour ramp over the floor height,
-//! shaded by a hillshade lit from the north-west at 45°), tints every place with an
-//! overhang above it by its clearance (red where it is lowest, through yellow, to cyan at
-//! [`CLEARANCE_HIGH`] and above) with a dark outline around each covered region, and marks the
-//! spawn area, spawn points (green discs) and goal points (magenta targets). A header names the
-//! seed and size; a legend strip below the map holds a scale bar, the colour bars and a key to
-//! the markers. North is up: image row 0 is the largest y. Text uses a small built-in 5 × 7
-//! bitmap font (digits, lower-case letters, a few signs).
-//!
-//! [`tile_sheet`] draws every tile of one family as a thumbnail with the same colours, over the
-//! whole library's height range so that sheets of different families compare; [`save_png`] and
-//! [`save_tile_sheets`] write PNG files atomically. All output is deterministic: the same input
-//! gives the same PNG bytes.
-
-use std::path::{Path, PathBuf};
+//! The terrain preview: lays out the map, header and legend ([`Layout`]), draws the shaded
+//! relief with overhangs tinted by clearance, the spawn area, spawn and goal markers, and the
+//! legend strip (scale bar, colour bars, marker key).
 
 use glam::Vec2;
-use image::codecs::png::PngEncoder;
-use image::{ExtendedColorType, ImageEncoder, Rgb, RgbImage};
+use image::RgbImage;
 use rayon::prelude::*;
 
-use crate::config::Config;
-use crate::error::{Error, Result};
-use crate::export::write_atomic;
+use super::draw::{
+    draw_text, fill_rect, fmt_num, frame, lerp, ring, scaled, text_width, to_rgb, Colour, RampFn,
+    INK,
+};
+use super::{
+    clearance_colour, height_colour, hillshade, ramp_range, shade, PreviewOptions, BACKGROUND,
+    CLEARANCE_HIGH, CLEARANCE_LOW, HEADER_H, LEGEND_H, MAX_MAP_SIDE, MAX_MARGIN,
+};
 use crate::maps::{vertical_extent, ElevationMap, GridMap};
 use crate::sites::Sites;
 use crate::solid::{Shape, Tag};
 use crate::terrain::Terrain;
-use crate::tiles::{TileLibrary, TileShape};
 
-/// Colour of margins, legends and the gaps of a tile sheet.
-pub const BACKGROUND: Rgb<u8> = Rgb([246, 245, 240]);
-/// Clearance drawn in the reddest colour (and anything lower), metres.
-pub const CLEARANCE_LOW: f32 = 0.3;
-/// Clearance drawn in the cyan colour (and anything higher), metres.
-pub const CLEARANCE_HIGH: f32 = 1.0;
-/// Edge of one tile thumbnail on a tile sheet, pixels.
-pub const THUMB: u32 = 64;
-/// Gap between (and around) tile thumbnails, pixels.
-pub const GAP: u32 = 4;
-/// Height of the label strip at the top of a tile sheet, pixels.
-pub const LABEL_H: u32 = 26;
-/// Height of the header line above the map, pixels (when the legend is drawn).
-pub const HEADER_H: u32 = 26;
-/// Height of the legend strip below the map, pixels (when the legend is drawn).
-pub const LEGEND_H: u32 = 68;
-/// Longest side of the map part of a preview, pixels; a larger `pixels_per_metre` is reduced.
-pub const MAX_MAP_SIDE: u32 = 8192;
-/// Largest margin, pixels.
-pub const MAX_MARGIN: u32 = 256;
-
-/// Text colour.
-pub(crate) const INK: [f32; 3] = [34.0, 34.0, 38.0];
 /// Opacity of the clearance tint over the ground.
 const OVERHANG_ALPHA: f32 = 0.6;
-/// Vertical exaggeration of the hillshade.
-const RELIEF_EXAGGERATION: f32 = 1.5;
 /// Scale of the legend and header text (a 5 × 7 glyph becomes 10 × 14 pixels).
 const TEXT_SCALE: u32 = 2;
 /// Length of a legend colour bar, pixels.
@@ -72,191 +35,6 @@ const SPAWN_DARK: [f32; 3] = [14.0, 56.0, 24.0];
 /// Goal points: ring and cross, and the halo around them.
 const GOAL: [f32; 3] = [226.0, 18.0, 110.0];
 const HALO: [f32; 3] = [255.0, 255.0, 255.0];
-
-/// How a preview is drawn.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PreviewOptions {
-    /// Pixels per metre of terrain (a non-finite or non-positive value means the default, 20;
-    /// the map is at most [`MAX_MAP_SIDE`] pixels on its longer side).
-    pub pixels_per_metre: f32,
-    /// Blank border around everything, pixels (at most [`MAX_MARGIN`]).
-    pub margin: u32,
-    /// Draw the header line and the legend strip (scale bar, colour bars, marker key).
-    pub legend: bool,
-}
-
-impl Default for PreviewOptions {
-    fn default() -> Self {
-        PreviewOptions {
-            pixels_per_metre: 20.0,
-            margin: 8,
-            legend: true,
-        }
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// Colours
-
-pub(crate) type Colour = [f32; 3];
-
-/// A colour ramp over t ∈ [0, 1].
-type RampFn<'a> = &'a dyn Fn(f32) -> Colour;
-
-pub(crate) fn lerp(a: Colour, b: Colour, s: f32) -> Colour {
-    [
-        a[0] + (b[0] - a[0]) * s,
-        a[1] + (b[1] - a[1]) * s,
-        a[2] + (b[2] - a[2]) * s,
-    ]
-}
-
-fn scaled(c: Colour, f: f32) -> Colour {
-    [c[0] * f, c[1] * f, c[2] * f]
-}
-
-fn to_rgb(c: Colour) -> [u8; 3] {
-    // `as u8` saturates (and maps NaN to 0), so no value can panic here; + 0.5 rounds
-    [(c[0] + 0.5) as u8, (c[1] + 0.5) as u8, (c[2] + 0.5) as u8]
-}
-
-/// Piecewise-linear colour ramp through `stops` (positions ascending in [0, 1]).
-pub(crate) fn ramp(stops: &[(f32, Colour)], t: f32) -> Colour {
-    let t = if t.is_finite() {
-        t.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    for w in stops.windows(2) {
-        let ((t0, c0), (t1, c1)) = (w[0], w[1]);
-        if t <= t1 {
-            return lerp(c0, c1, ((t - t0) / (t1 - t0)).clamp(0.0, 1.0));
-        }
-    }
-    stops[stops.len() - 1].1
-}
-
-/// Ground colour at relative height `t` ∈ [0, 1]: muted slate (pits) → sage → sand → clay →
-/// pale stone, unsaturated so that the clearance tints stand out.
-fn height_colour(t: f32) -> Colour {
-    const STOPS: [(f32, Colour); 6] = [
-        (0.0, [58.0, 72.0, 110.0]),
-        (0.22, [78.0, 124.0, 128.0]),
-        (0.42, [124.0, 160.0, 112.0]),
-        (0.62, [196.0, 190.0, 138.0]),
-        (0.82, [176.0, 132.0, 98.0]),
-        (1.0, [238.0, 232.0, 224.0]),
-    ];
-    ramp(&STOPS, t)
-}
-
-/// Tint for an overhang `clearance` metres above the floor: red → orange → yellow → cyan.
-fn clearance_colour(clearance: f32) -> Colour {
-    const STOPS: [(f32, Colour); 4] = [
-        (0.0, [224.0, 26.0, 28.0]),
-        (0.35, [255.0, 136.0, 0.0]),
-        (0.65, [255.0, 228.0, 40.0]),
-        (1.0, [30.0, 214.0, 240.0]),
-    ];
-    ramp(
-        &STOPS,
-        (clearance - CLEARANCE_LOW) / (CLEARANCE_HIGH - CLEARANCE_LOW),
-    )
-}
-
-/// Illumination of a surface with gradient `(dz/dx, dz/dy)` lit from the north-west at 45°
-/// elevation, relative to level ground: 1 on level ground, up to √2 facing the light, 0 facing
-/// away from it. Slopes steeper than 45° (after the vertical exaggeration) are shaded as 45°,
-/// so that the near-vertical faces of steps light up or darken fully instead of catching as
-/// little light as level ground.
-fn hillshade(dzdx: f32, dzdy: f32) -> f32 {
-    // unit vector toward the light: azimuth north-west (−x, +y), elevation 45°
-    const L: [f32; 3] = [-0.5, 0.5, std::f32::consts::FRAC_1_SQRT_2];
-    let (mut gx, mut gy) = (dzdx * RELIEF_EXAGGERATION, dzdy * RELIEF_EXAGGERATION);
-    let steep = (gx * gx + gy * gy).sqrt();
-    if steep > 1.0 {
-        (gx, gy) = (gx / steep, gy / steep);
-    }
-    let d = (-gx * L[0] - gy * L[1] + L[2]) / (gx * gx + gy * gy + 1.0).sqrt();
-    let f = d / L[2];
-    if f.is_finite() {
-        f.clamp(0.0, std::f32::consts::SQRT_2)
-    } else {
-        1.0
-    }
-}
-
-/// Applies illumination `f` (see [`hillshade`]) to `c`: slopes facing away are darkened (to
-/// 30 % at worst), slopes facing the light are blended toward white, so that step edges read
-/// on either side and on dark or light ground.
-fn shade(c: Colour, f: f32) -> Colour {
-    if f < 1.0 {
-        scaled(c, 0.3 + 0.7 * f)
-    } else {
-        lerp(c, [255.0; 3], (1.4 * (f - 1.0)).min(0.6))
-    }
-}
-
-/// The height interval the ramp spans: `(lo, hi)` widened to at least 1 mm.
-fn ramp_range(lo: f32, hi: f32) -> (f32, f32) {
-    if !(lo.is_finite() && hi.is_finite()) {
-        (0.0, 1.0)
-    } else if hi - lo < 1e-3 {
-        (lo - 0.5, hi + 0.5)
-    } else {
-        (lo, hi)
-    }
-}
-
-/// Shaded-relief colour of a surface at height `h` with gradient `(dzdx, dzdy)`.
-fn relief(h: f32, dzdx: f32, dzdy: f32, (lo, hi): (f32, f32)) -> Colour {
-    shade(height_colour((h - lo) / (hi - lo)), hillshade(dzdx, dzdy))
-}
-
-// ---------------------------------------------------------------------------------------------
-// Drawing primitives (all clipped to the image)
-
-fn put(img: &mut RgbImage, x: i64, y: i64, c: Colour) {
-    if x >= 0 && y >= 0 && x < img.width() as i64 && y < img.height() as i64 {
-        img.put_pixel(x as u32, y as u32, Rgb(to_rgb(c)));
-    }
-}
-
-pub(crate) fn fill_rect(img: &mut RgbImage, x: i64, y: i64, w: i64, h: i64, c: Colour) {
-    let (x0, y0) = (x.max(0), y.max(0));
-    let (x1, y1) = (
-        (x + w).min(img.width() as i64),
-        (y + h).min(img.height() as i64),
-    );
-    let px = Rgb(to_rgb(c));
-    for yy in y0..y1 {
-        for xx in x0..x1 {
-            img.put_pixel(xx as u32, yy as u32, px);
-        }
-    }
-}
-
-/// Outline of the rectangle `[x, x + w) × [y, y + h)`, `t` pixels thick, drawn inside it.
-pub(crate) fn frame(img: &mut RgbImage, x: i64, y: i64, w: i64, h: i64, t: i64, c: Colour) {
-    fill_rect(img, x, y, w, t, c);
-    fill_rect(img, x, y + h - t, w, t, c);
-    fill_rect(img, x, y, t, h, c);
-    fill_rect(img, x + w - t, y, t, h, c);
-}
-
-/// Pixels whose centre lies within `r_out` of the centre of pixel `(cx, cy)` but not within
-/// `r_in`.
-fn ring(img: &mut RgbImage, cx: i64, cy: i64, r_in: f32, r_out: f32, c: Colour) {
-    let r = r_out.ceil() as i64;
-    for dy in -r..=r {
-        for dx in -r..=r {
-            let d = ((dx * dx + dy * dy) as f32).sqrt();
-            if d <= r_out && d > r_in {
-                put(img, cx + dx, cy + dy, c);
-            }
-        }
-    }
-}
 
 /// A spawn marker: a green disc of radius `r` with a dark rim, centred on pixel `(cx, cy)`.
 fn spawn_marker(img: &mut RgbImage, cx: i64, cy: i64, r: f32) {
@@ -274,103 +52,6 @@ fn goal_marker(img: &mut RgbImage, cx: i64, cy: i64, r: f32) {
     ring(img, cx, cy, r - 2.6, r + 0.4, GOAL);
     fill_rect(img, cx - arm, cy - 1, 2 * arm + 1, 3, GOAL);
     fill_rect(img, cx - 1, cy - arm, 3, 2 * arm + 1, GOAL);
-}
-
-// ---------------------------------------------------------------------------------------------
-// Text: a 5 × 7 bitmap font
-
-/// The glyph of `c`: 5 columns, 7 rows above the baseline and 2 for descenders, one byte per
-/// row (bit 4 = leftmost column). Upper case is drawn as lower case; characters without a
-/// glyph are drawn as `?`.
-fn glyph(c: char) -> [u8; 9] {
-    match c.to_ascii_lowercase() {
-        ' ' => [0; 9],
-        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E, 0x00, 0x00],
-        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E, 0x00, 0x00],
-        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F, 0x00, 0x00],
-        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E, 0x00, 0x00],
-        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02, 0x00, 0x00],
-        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E, 0x00, 0x00],
-        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E, 0x00, 0x00],
-        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08, 0x00, 0x00],
-        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E, 0x00, 0x00],
-        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C, 0x00, 0x00],
-        '.' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C, 0x00, 0x00],
-        ',' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C, 0x04, 0x08],
-        ':' => [0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x0C, 0x00, 0x00, 0x00],
-        '-' => [0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00, 0x00, 0x00],
-        '+' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00, 0x00, 0x00],
-        '_' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1F, 0x00, 0x00],
-        '(' => [0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02, 0x00, 0x00],
-        ')' => [0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08, 0x00, 0x00],
-        '/' => [0x00, 0x01, 0x02, 0x04, 0x08, 0x10, 0x00, 0x00, 0x00],
-        '<' => [0x02, 0x04, 0x08, 0x10, 0x08, 0x04, 0x02, 0x00, 0x00],
-        '>' => [0x08, 0x04, 0x02, 0x01, 0x02, 0x04, 0x08, 0x00, 0x00],
-        'a' => [0x00, 0x00, 0x0E, 0x01, 0x0F, 0x11, 0x0F, 0x00, 0x00],
-        'b' => [0x10, 0x10, 0x16, 0x19, 0x11, 0x11, 0x1E, 0x00, 0x00],
-        'c' => [0x00, 0x00, 0x0E, 0x10, 0x10, 0x11, 0x0E, 0x00, 0x00],
-        'd' => [0x01, 0x01, 0x0D, 0x13, 0x11, 0x11, 0x0F, 0x00, 0x00],
-        'e' => [0x00, 0x00, 0x0E, 0x11, 0x1F, 0x10, 0x0E, 0x00, 0x00],
-        'f' => [0x06, 0x09, 0x08, 0x1C, 0x08, 0x08, 0x08, 0x00, 0x00],
-        'g' => [0x00, 0x00, 0x0F, 0x11, 0x11, 0x11, 0x0F, 0x01, 0x0E],
-        'h' => [0x10, 0x10, 0x16, 0x19, 0x11, 0x11, 0x11, 0x00, 0x00],
-        'i' => [0x04, 0x00, 0x0C, 0x04, 0x04, 0x04, 0x0E, 0x00, 0x00],
-        'j' => [0x02, 0x00, 0x06, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C],
-        'k' => [0x10, 0x10, 0x12, 0x14, 0x18, 0x14, 0x12, 0x00, 0x00],
-        'l' => [0x0C, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E, 0x00, 0x00],
-        'm' => [0x00, 0x00, 0x1A, 0x15, 0x15, 0x11, 0x11, 0x00, 0x00],
-        'n' => [0x00, 0x00, 0x16, 0x19, 0x11, 0x11, 0x11, 0x00, 0x00],
-        'o' => [0x00, 0x00, 0x0E, 0x11, 0x11, 0x11, 0x0E, 0x00, 0x00],
-        'p' => [0x00, 0x00, 0x1E, 0x11, 0x11, 0x11, 0x1E, 0x10, 0x10],
-        'q' => [0x00, 0x00, 0x0F, 0x11, 0x11, 0x11, 0x0F, 0x01, 0x01],
-        'r' => [0x00, 0x00, 0x16, 0x19, 0x10, 0x10, 0x10, 0x00, 0x00],
-        's' => [0x00, 0x00, 0x0E, 0x10, 0x0E, 0x01, 0x1E, 0x00, 0x00],
-        't' => [0x08, 0x08, 0x1C, 0x08, 0x08, 0x09, 0x06, 0x00, 0x00],
-        'u' => [0x00, 0x00, 0x11, 0x11, 0x11, 0x13, 0x0D, 0x00, 0x00],
-        'v' => [0x00, 0x00, 0x11, 0x11, 0x11, 0x0A, 0x04, 0x00, 0x00],
-        'w' => [0x00, 0x00, 0x11, 0x11, 0x15, 0x15, 0x0A, 0x00, 0x00],
-        'x' => [0x00, 0x00, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x00, 0x00],
-        'y' => [0x00, 0x00, 0x11, 0x11, 0x11, 0x11, 0x0F, 0x01, 0x0E],
-        'z' => [0x00, 0x00, 0x1F, 0x02, 0x04, 0x08, 0x1F, 0x00, 0x00],
-        _ => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04, 0x00, 0x00],
-    }
-}
-
-/// Width of `s` drawn at `scale`, pixels (glyphs 5 wide with 1 column between them).
-pub(crate) fn text_width(s: &str, scale: u32) -> u32 {
-    let n = s.chars().count() as u32;
-    (n * 6 * scale).saturating_sub(scale)
-}
-
-/// Draws `s` with its top-left corner at `(x, y)`; glyphs are 7 · `scale` pixels tall above
-/// the baseline, descenders reach 2 · `scale` below it.
-pub(crate) fn draw_text(img: &mut RgbImage, x: i64, y: i64, s: &str, scale: u32, c: Colour) {
-    let sc = scale as i64;
-    for (k, ch) in s.chars().enumerate() {
-        let gx = x + k as i64 * 6 * sc;
-        for (row, bits) in glyph(ch).iter().enumerate() {
-            for col in 0..5 {
-                if bits & (0x10 >> col) != 0 {
-                    fill_rect(img, gx + col * sc, y + row as i64 * sc, sc, sc, c);
-                }
-            }
-        }
-    }
-}
-
-/// A length or height for a label: at most two decimals, trailing zeros dropped.
-fn fmt_num(x: f32) -> String {
-    let s = format!("{x:.2}");
-    let s = if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.')
-    } else {
-        &s
-    };
-    if s == "-0" {
-        "0".into()
-    } else {
-        s.into()
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -892,148 +573,14 @@ fn draw_legend(img: &mut RgbImage, lay: &Layout) {
     }
 }
 
-/// Writes `image` as a PNG file (atomically: a failed write leaves no partial file).
-pub fn save_png(path: impl AsRef<Path>, image: &RgbImage) -> Result<()> {
-    write_atomic(path, |w| write_png(w, image))
-}
-
-/// Encodes `image` as PNG into `w`.
-pub fn write_png(w: &mut dyn std::io::Write, image: &RgbImage) -> std::io::Result<()> {
-    PngEncoder::new(w)
-        .write_image(
-            image.as_raw(),
-            image.width(),
-            image.height(),
-            ExtendedColorType::Rgb8,
-        )
-        .map_err(std::io::Error::other)
-}
-
-// ---------------------------------------------------------------------------------------------
-// Tile sheets
-
-/// Columns and rows of a sheet of `n` thumbnails: `ceil(√n)` columns (at least 1).
-fn sheet_grid(n: usize) -> (usize, usize) {
-    let mut cols = (n as f64).sqrt().ceil() as usize;
-    while cols * cols < n {
-        cols += 1;
-    }
-    let cols = cols.max(1);
-    (cols, n.div_ceil(cols))
-}
-
-/// One tile as a `THUMB × THUMB` thumbnail (north up), row-major RGB, coloured over the
-/// height interval `range` and shaded as on a tile `tile_size` metres wide.
-fn thumbnail(shape: &TileShape, range: (f32, f32), tile_size: f32) -> Vec<[u8; 3]> {
-    let n = THUMB as usize;
-    // heights at pixel centres with a one-pixel border (clamped into the tile by `top`)
-    let m = n + 2;
-    let heights: Vec<f32> = (0..m * m)
-        .map(|k| {
-            let (i, j) = ((k % m) as f64 - 1.0, (k / m) as f64 - 1.0);
-            let u = (i + 0.5) / n as f64;
-            let v = 1.0 - (j + 0.5) / n as f64;
-            shape.top(u, v) as f32
-        })
-        .collect();
-    let d = 2.0 * tile_size / n as f32;
-    let at = |i: usize, j: usize| heights[j * m + i];
-    (0..n * n)
-        .map(|k| {
-            let (i, j) = (k % n + 1, k / n + 1);
-            let dzdx = (at(i + 1, j) - at(i - 1, j)) / d;
-            // row j − 1 is north of row j
-            let dzdy = (at(i, j - 1) - at(i, j + 1)) / d;
-            to_rgb(relief(at(i, j), dzdx, dzdy, range))
-        })
-        .collect()
-}
-
-/// Renders every tile of the family called `family` as a thumbnail on one sheet, in library
-/// order, `ceil(√n)` columns of [`THUMB`]-pixel tiles with [`GAP`]-pixel gaps (also around
-/// them), under a [`LABEL_H`]-pixel strip naming the family and its tile count. Colours and
-/// shading are those of [`render`], over the whole library's height range, shaded as on tiles
-/// of the default size. `None` if the library has no such family.
-pub fn tile_sheet(library: &TileLibrary, family: &str) -> Option<RgbImage> {
-    library.families.iter().find(|f| f.name == family)?;
-    let tiles: Vec<usize> = library.family_tiles(family).collect();
-    let (cols, rows) = sheet_grid(tiles.len());
-    let step = THUMB + GAP;
-    let width = cols as u32 * step + GAP;
-    let height = LABEL_H + rows as u32 * step + GAP;
-    let mut img = RgbImage::from_pixel(width, height, BACKGROUND);
-
-    let (lo, hi) = library.height_range();
-    let range = ramp_range(lo as f32, hi as f32);
-    let tile_size = Config::default().tile_size as f32;
-    let thumbs: Vec<Vec<[u8; 3]>> = tiles
-        .par_iter()
-        .map(|&t| thumbnail(&library.tiles[t].shape, range, tile_size))
-        .collect();
-    for (k, thumb) in thumbs.iter().enumerate() {
-        let x0 = GAP + (k % cols) as u32 * step;
-        let y0 = LABEL_H + GAP + (k / cols) as u32 * step;
-        for (p, c) in thumb.iter().enumerate() {
-            let (x, y) = (p as u32 % THUMB, p as u32 / THUMB);
-            img.put_pixel(x0 + x, y0 + y, Rgb(*c));
-        }
-    }
-
-    let n = tiles.len();
-    let mut label = format!("{family}   {n} tile{}", if n == 1 { "" } else { "s" });
-    let room = width.saturating_sub(2 * GAP);
-    let scale = if text_width(&label, 2) <= room { 2 } else { 1 };
-    while text_width(&label, scale) > room && label.pop().is_some() {}
-    let ty = (LABEL_H - 9 * scale) as i64 / 2;
-    draw_text(&mut img, GAP as i64, ty, &label, scale, INK);
-    Some(img)
-}
-
-/// A family name made safe as a file name: anything but ASCII letters, digits, `_` and `-`
-/// becomes `_`.
-fn file_stem(name: &str) -> String {
-    let s: String = name
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    if s.is_empty() {
-        "_".into()
-    } else {
-        s
-    }
-}
-
-/// Writes one tile sheet per family as `DIR/<family>.png` (creating `dir`; characters other
-/// than ASCII letters, digits, `_` and `-` in a name become `_`) and returns the paths in
-/// family order.
-pub fn save_tile_sheets(library: &TileLibrary, dir: impl AsRef<Path>) -> Result<Vec<PathBuf>> {
-    let dir = dir.as_ref();
-    std::fs::create_dir_all(dir).map_err(|cause| Error::Write {
-        path: dir.to_path_buf(),
-        cause,
-    })?;
-    let mut paths = Vec::with_capacity(library.families.len());
-    for family in &library.families {
-        let Some(sheet) = tile_sheet(library, &family.name) else {
-            continue;
-        };
-        let path = dir.join(format!("{}.png", file_stem(&family.name)));
-        save_png(&path, &sheet)?;
-        paths.push(path);
-    }
-    Ok(paths)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Config;
     use crate::generate;
+    use crate::preview::draw::glyph;
+    use crate::preview::{height_colour, save_png, tile_sheet};
+    use crate::tiles::TileLibrary;
     use glam::Vec3;
 
     fn terrain(w: usize, h: usize, seed: u64) -> (Terrain, ElevationMap) {
@@ -1192,57 +739,6 @@ mod tests {
     }
 
     #[test]
-    fn hillshade_lights_slopes_facing_north_west() {
-        assert_eq!(hillshade(0.0, 0.0), 1.0);
-        // z = x faces west, z = −y faces north: both toward the light
-        assert!(hillshade(1.0, 0.0) > 1.1 && hillshade(0.0, -1.0) > 1.1);
-        assert!(hillshade(-1.0, 0.0) < 0.9 && hillshade(0.0, 1.0) < 0.9);
-        assert!(hillshade(f32::NAN, 0.0).is_finite());
-    }
-
-    #[test]
-    fn tile_sheet_has_a_thumbnail_per_tile_and_background_gaps() {
-        let lib = TileLibrary::default();
-        assert!(tile_sheet(&lib, "no_such_family").is_none());
-        assert_eq!(sheet_grid(0), (1, 0));
-        assert_eq!(sheet_grid(1), (1, 1));
-        assert_eq!(sheet_grid(5), (3, 2));
-        assert_eq!(sheet_grid(152), (13, 12));
-        let step = THUMB + GAP;
-        for (family, cols, rows) in [("flat", 5, 5), ("mound", 4, 3)] {
-            let n = lib.family_tiles(family).count();
-            assert_eq!(sheet_grid(n), (cols, rows));
-            let sheet = tile_sheet(&lib, family).unwrap();
-            let (w, h) = (cols as u32 * step + GAP, LABEL_H + rows as u32 * step + GAP);
-            assert_eq!(sheet.dimensions(), (w, h), "{family}");
-            let mut tile_px = 0;
-            for y in LABEL_H..h {
-                for x in 0..w {
-                    let (c, r) = (x / step, (y - LABEL_H) / step);
-                    let gap = x % step < GAP || (y - LABEL_H) % step < GAP;
-                    let slot = (r * cols as u32 + c) as usize;
-                    let p = *sheet.get_pixel(x, y);
-                    if gap || slot >= n {
-                        assert_eq!(p, BACKGROUND, "{family} ({x}, {y})");
-                    } else if p != BACKGROUND {
-                        tile_px += 1;
-                    }
-                }
-            }
-            assert!(
-                tile_px as u32 > n as u32 * THUMB * THUMB * 9 / 10,
-                "{family}"
-            );
-            // the label strip has text in it
-            let ink = (0..LABEL_H)
-                .flat_map(|y| (0..w).map(move |x| (x, y)))
-                .filter(|&(x, y)| *sheet.get_pixel(x, y) != BACKGROUND)
-                .count();
-            assert!(ink > 50, "{family}: {ink}");
-        }
-    }
-
-    #[test]
     fn same_input_gives_identical_png_bytes() {
         let dir = tempfile::tempdir().unwrap();
         let lib = TileLibrary::default();
@@ -1267,33 +763,6 @@ mod tests {
         assert!(bytes[0].0.starts_with(b"\x89PNG\r\n\x1a\n"));
         let back = image::load_from_memory(&bytes[0].0).unwrap();
         assert_eq!(back.to_rgb8(), last);
-    }
-
-    #[test]
-    fn tile_sheets_are_saved_per_family_in_order() {
-        let dir = tempfile::tempdir().unwrap();
-        let out = dir.path().join("sheets/new");
-        let lib = TileLibrary::default();
-        let paths = save_tile_sheets(&lib, &out).unwrap();
-        let names: Vec<String> = paths
-            .iter()
-            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
-            .collect();
-        let expected: Vec<String> = lib
-            .families
-            .iter()
-            .map(|f| format!("{}.png", f.name))
-            .collect();
-        assert_eq!(names, expected);
-        for p in &paths {
-            assert!(p.starts_with(&out));
-            assert!(std::fs::read(p).unwrap().starts_with(b"\x89PNG"));
-        }
-        assert_eq!(file_stem("../a b"), "___a_b");
-        // a file where the folder should be
-        let blocked = dir.path().join("file");
-        std::fs::write(&blocked, "x").unwrap();
-        assert!(save_tile_sheets(&lib, &blocked).is_err());
     }
 
     #[test]
