@@ -2,15 +2,19 @@
 //! crate version), what it contains (tile names per cell, overhangs, spawn and goal points,
 //! bounds) and how to read the rasters (origin, resolution, axis order, PNG height encoding),
 //! plus the list of files written with their sizes.
+//!
+//! [`Metadata::new`] builds the document from plain values ([`Contents`]): whoever holds the
+//! terrain and its derived maps (the exporter in [`super::bundle`]) gathers them.
 
 use glam::{Vec2, Vec3};
 use serde::Serialize;
 
-use super::bundle::{Artifact, ExportOptions, Exporter, WrittenFile};
+use super::artifact::{Artifact, ExportOptions, WrittenFile};
 use super::raster::png_encoding;
 use crate::config::Config;
-use crate::error::Result;
-use crate::terrain::{Overhang, TerrainStats};
+use crate::maps::{ElevationMap, GridMap, VoxelGrid};
+use crate::sites::Sites;
+use crate::terrain::{Overhang, Terrain, TerrainStats};
 
 /// Format identifier of the metadata document.
 pub const SCHEMA: &str = "terraingen.terrain/1";
@@ -135,6 +139,52 @@ const MAP_LAYOUT: &str = "a[iy][ix] is sampled at x = origin[0] + (ix + 0.5) * r
                           the resolution does not divide the terrain's extent, the last column \
                           or row reaches past the edge and is sampled at the edge";
 
+/// The values the metadata describes. Rasters and voxels need only be given when their files
+/// were written ([`Contents::needs`]); they are described only then.
+#[derive(Debug, Clone, Copy)]
+pub struct Contents<'a> {
+    /// The terrain.
+    pub terrain: &'a Terrain,
+    /// The config it was generated with.
+    pub config: &'a Config,
+    /// The options the files were written with.
+    pub options: &'a ExportOptions,
+    /// Its spawn and goal points.
+    pub sites: &'a Sites,
+    /// Its heightmap and ceiling, if a heightmap or clearance file was written.
+    pub maps: Option<&'a ElevationMap>,
+    /// Its clearance map, if written.
+    pub clearance: Option<&'a GridMap>,
+    /// Its voxel grid, if written.
+    pub voxels: Option<&'a VoxelGrid>,
+}
+
+/// Which derived products the metadata of `files` describes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Needs {
+    /// The elevation maps (a heightmap or clearance file was written).
+    pub maps: bool,
+    /// The clearance map.
+    pub clearance: bool,
+    /// The voxel grid.
+    pub voxels: bool,
+}
+
+impl Contents<'_> {
+    /// The derived products the metadata of `files` describes, so that only those are
+    /// computed.
+    pub fn needs(files: &[WrittenFile]) -> Needs {
+        let has = |a| files.iter().any(|f| f.artifact == a);
+        Needs {
+            maps: has(Artifact::HeightmapNpy)
+                || has(Artifact::HeightmapPng)
+                || has(Artifact::ClearanceNpy),
+            clearance: has(Artifact::ClearanceNpy),
+            voxels: has(Artifact::VoxelsNpy),
+        }
+    }
+}
+
 fn file_of(files: &[WrittenFile], a: Artifact) -> Option<String> {
     files
         .iter()
@@ -143,22 +193,13 @@ fn file_of(files: &[WrittenFile], a: Artifact) -> Option<String> {
 }
 
 impl<'a> Metadata<'a> {
-    /// Builds the document for `exporter`'s terrain and the `files` written with it.
-    pub fn new(exporter: &'a Exporter, files: &[WrittenFile]) -> Result<Self> {
-        let t = exporter.terrain();
-        let sites = exporter.sites()?;
+    /// Builds the document for `contents` and the `files` written with it.
+    pub fn new(contents: &Contents<'a>, files: &[WrittenFile]) -> Self {
+        let t = contents.terrain;
+        let sites = contents.sites;
         let has = |a| files.iter().any(|f| f.artifact == a);
-        // the rasters are described only when written (and only then computed)
-        let rasters = [
-            Artifact::HeightmapNpy,
-            Artifact::HeightmapPng,
-            Artifact::ClearanceNpy,
-        ];
-        let maps = match rasters.iter().any(|&a| has(a)) {
-            true => Some(exporter.maps()?),
-            false => None,
-        };
-        let heightmap = maps.filter(|_| has(Artifact::HeightmapNpy) || has(Artifact::HeightmapPng)).map(|maps| {
+        // the rasters are described only when written
+        let heightmap = contents.maps.filter(|_| has(Artifact::HeightmapNpy) || has(Artifact::HeightmapPng)).map(|maps| {
             let (offset, scale) = png_encoding(&maps.floor);
             MapInfo {
                 npy: file_of(files, Artifact::HeightmapNpy),
@@ -175,11 +216,7 @@ impl<'a> Metadata<'a> {
                 png_layout: Some("16-bit grayscale seen from above, north up: image row 0 is the maximum y, column 0 the minimum x"),
             }
         });
-        let clearance = match has(Artifact::ClearanceNpy) {
-            true => Some(exporter.clearance()?),
-            false => None,
-        };
-        let clearance = clearance.map(|c| {
+        let clearance = contents.clearance.filter(|_| has(Artifact::ClearanceNpy)).map(|c| {
             MapInfo {
                 npy: file_of(files, Artifact::ClearanceNpy),
                 png: None,
@@ -195,9 +232,8 @@ impl<'a> Metadata<'a> {
                 png_layout: None,
             }
         });
-        let voxels = if has(Artifact::VoxelsNpy) {
-            let v = exporter.voxels()?;
-            Some(VoxelInfo {
+        let voxels = contents.voxels.filter(|_| has(Artifact::VoxelsNpy)).map(|v| {
+            VoxelInfo {
                 npy: file_of(files, Artifact::VoxelsNpy).unwrap_or_default(),
                 dtype: "uint8",
                 shape: v.dims,
@@ -205,19 +241,17 @@ impl<'a> Metadata<'a> {
                 origin: v.origin,
                 voxel_size: v.size,
                 occupied: v.occupied(),
-            })
-        } else {
-            None
-        };
+            }
+        });
         let b = t.bounds();
-        Ok(Metadata {
+        Metadata {
             schema: SCHEMA,
             generator: "terraingen",
             version: env!("CARGO_PKG_VERSION"),
             seed: t.seed,
             frame: Frame {
                 units: "metres",
-                up: if exporter.options().y_up {
+                up: if contents.options.y_up {
                     "+z (x east, y north), except the OBJ, written y up as (x, z, -y); the GLB \
                      keeps z-up vertices under a root node that turns them to glTF's +y up"
                 } else {
@@ -228,8 +262,8 @@ impl<'a> Metadata<'a> {
                 rotations: "quaternions [x, y, z, w]; rpy = [roll, pitch, yaw] radians, rotation = yaw * pitch * roll",
             },
             bounds: [b.min, b.max],
-            config: exporter.config(),
-            export_options: *exporter.options(),
+            config: contents.config,
+            export_options: *contents.options,
             grid: GridInfo {
                 width: t.grid.width,
                 height: t.grid.height,
@@ -245,6 +279,6 @@ impl<'a> Metadata<'a> {
             clearance,
             voxels,
             files: files.to_vec(),
-        })
+        }
     }
 }

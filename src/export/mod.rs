@@ -4,6 +4,7 @@
 //! never leaves a partial file. [`bundle`] picks formats by name or extension and writes
 //! several at once; the other modules are one format each.
 
+pub mod artifact;
 pub mod bundle;
 pub mod glb;
 pub mod meta;
