@@ -49,7 +49,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{Config, FixedCell};
 use crate::error::{Error, Result};
-use crate::export::bundle::WrittenFile;
+use crate::export::bundle::{ExportOptions, Exporter, WrittenFile};
+use crate::export::meta::CourseInfo;
 use crate::generate::{spawn_cell, Generator};
 use crate::solid::{Shape, Solid, Tag};
 use crate::terrain::{Overhang, OverhangKind, Terrain};
@@ -510,19 +511,9 @@ impl CourseSpec {
     }
 }
 
-/// What a course placed, in world coordinates (metres, Z up).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Feature {
-    /// The obstacle box on the ground (minimum and maximum corner), if any.
-    pub obstacle: Option<[Vec3; 2]>,
-    /// The overhanging box (minimum and maximum corner), if any.
-    pub overhang: Option<[Vec3; 2]>,
-    /// Free height from the reference height up to the overhang's bottom, if there is one.
-    pub clearance: Option<f32>,
-    /// Height of the surface a robot stands on at the feature's centre: 0 (Overhanging), the
-    /// obstacle's top (Obstacle, Combined).
-    pub reference_height: f32,
-}
+/// What a course placed, in world coordinates (metres, Z up): the record the metadata of
+/// a course's files carries.
+pub use crate::export::meta::CourseFeature as Feature;
 
 /// A built course: an ordinary terrain with its start, goal and feature.
 #[derive(Debug, Clone, PartialEq)]
@@ -539,6 +530,30 @@ pub struct Course {
     pub goal: Vec3,
     /// What stands between them.
     pub feature: Feature,
+}
+
+impl Course {
+    /// The course's own parameters as its metadata carries them: the same values as its
+    /// [`ManifestEntry`].
+    pub fn info(&self) -> CourseInfo {
+        let s = self.spec;
+        CourseInfo {
+            kind: s.kind.name().to_string(),
+            value: s.value,
+            background: s.background.name().to_string(),
+            seed: s.seed,
+            name: s.name(),
+            start: self.start,
+            goal: self.goal,
+            feature: self.feature,
+        }
+    }
+
+    /// An exporter of the course: its files carry its start and goal as the spawn and goal
+    /// points (metadata and preview) and its [`Course::info`] in the metadata.
+    pub fn exporter(&self, options: ExportOptions) -> Result<Exporter<'_>> {
+        Ok(Exporter::new(&self.terrain, &self.config, options)?.with_course(self.info()))
+    }
 }
 
 /// Builds courses of one library and params, preparing the solver rules only once.

@@ -11,9 +11,13 @@ use common::stderr;
 use glam::Vec2;
 use terraingen::courses::{
     self, Background, Course, CourseBuilder, CourseKind, CourseParams, CourseSpec, Manifest,
+    ManifestEntry,
 };
-use terraingen::export::bundle::{ExportOptions, Exporter, Format};
+use terraingen::export::bundle::{Artifact, ExportOptions, Exporter, Format};
+use terraingen::export::meta::CourseInfo;
 use terraingen::maps::{ElevationMap, GridMap};
+use terraingen::preview::{self, PreviewOptions};
+use terraingen::sites::{find_sites, Sites};
 use terraingen::{OverhangKind, Shape, Tag, TileLibrary};
 
 const RES: f32 = 0.05;
@@ -330,6 +334,94 @@ fn every_export_format_writes_a_course() {
     assert!(!meta["spawns"].as_array().unwrap().is_empty());
 }
 
+/// The `course` object of a course's metadata, checked against the course it was written
+/// from and against its manifest entry: the same kind, value, background, seed, name, start,
+/// goal and feature; the spawn and goal points are the course's start and goal.
+fn check_course_metadata(meta: &serde_json::Value, course: &Course, entry: &ManifestEntry) {
+    let name = course.spec.name();
+    let info: CourseInfo = serde_json::from_value(meta["course"].clone())
+        .unwrap_or_else(|e| panic!("{name}: no course object in the metadata: {e}"));
+    assert_eq!(info, course.info(), "{name}");
+    assert_eq!(info.kind, course.spec.kind.name(), "{name}");
+    assert_eq!(info.value, course.spec.value, "{name}");
+    assert_eq!(info.background, course.spec.background.name(), "{name}");
+    assert_eq!(info.seed, course.spec.seed, "{name}");
+    assert_eq!(
+        (info.start, info.goal),
+        (course.start, course.goal),
+        "{name}"
+    );
+    assert_eq!(info.feature, course.feature, "{name}");
+    // the manifest entry, field by field, as written (JSON text values, not only Rust ones)
+    let text = serde_json::to_string(entry).unwrap();
+    let mut want: serde_json::Value = serde_json::from_str(&text).unwrap();
+    want.as_object_mut().unwrap().remove("files");
+    assert_eq!(meta["course"], want, "{name}: metadata vs manifest entry");
+    assert_eq!(meta["spawns"], serde_json::json!([want["start"]]), "{name}");
+    assert_eq!(meta["goals"], serde_json::json!([want["goal"]]), "{name}");
+}
+
+#[test]
+fn a_course_writes_its_own_start_goal_and_feature() {
+    let dir = tempfile::tempdir().unwrap();
+    for spec in [
+        CourseSpec::flat(CourseKind::Obstacle, 0.2),
+        CourseSpec::flat(CourseKind::Overhanging, 0.45),
+        CourseSpec {
+            kind: CourseKind::Combined,
+            value: 0.3,
+            background: Background::Rough,
+            seed: 5,
+        },
+    ] {
+        let c = builder().build(&spec).unwrap();
+        let exporter = c.exporter(ExportOptions::default()).unwrap();
+        let stem = spec.name();
+        let files = exporter
+            .write(&[Artifact::Preview, Artifact::Meta], dir.path(), &stem)
+            .unwrap();
+        let meta: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(dir.path().join(format!("{stem}.json"))).unwrap(),
+        )
+        .unwrap();
+        check_course_metadata(&meta, &c, &ManifestEntry::new(&c, files));
+        // the preview marks the course's start and goal, not the generic sites
+        let maps = ElevationMap::new(&c.terrain, RES).unwrap();
+        let own = Sites {
+            spawns: vec![c.start],
+            goals: vec![c.goal],
+        };
+        let png = |sites: &Sites| {
+            let mut b = Vec::new();
+            let img = preview::render(&c.terrain, &maps, sites, &PreviewOptions::default());
+            preview::write_png(&mut b, &img).unwrap();
+            b
+        };
+        let written = std::fs::read(dir.path().join(format!("{stem}_preview.png"))).unwrap();
+        assert_eq!(
+            written,
+            png(&own),
+            "{stem}: preview of the course's start and goal"
+        );
+        let generic = find_sites(&c.terrain, &c.config.sites);
+        assert_ne!(
+            generic, own,
+            "{stem}: the generic sites differ from the course's"
+        );
+        assert_ne!(written, png(&generic), "{stem}");
+        // a plain exporter of the same terrain keeps the generic sites and has no course
+        let plain = Exporter::new(&c.terrain, &c.config, ExportOptions::default()).unwrap();
+        assert!(plain.course().is_none());
+        assert_eq!(plain.sites().unwrap(), &generic);
+        let doc = serde_json::to_value(plain.metadata(&[]).unwrap()).unwrap();
+        assert!(
+            doc.get("course").is_none(),
+            "{stem}: {:?}",
+            doc.get("course")
+        );
+    }
+}
+
 // ---- the command line ----
 
 /// Runs `terraingen course` with `args` in `dir`.
@@ -383,6 +475,40 @@ fn cli_writes_one_course() {
 }
 
 #[test]
+fn cli_course_files_carry_the_printed_start_and_goal() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        &[
+            "--kind",
+            "obstacle",
+            "--value",
+            "0.2",
+            "--formats",
+            "meta,preview",
+            "--out",
+            "cf/",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8(o.stdout).unwrap();
+    assert!(out.contains("goal (6.5, 3.5, 0)"), "{out}");
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("cf/obstacle_0.20.json")).unwrap())
+            .unwrap();
+    assert_eq!(meta["goals"], serde_json::json!([[6.5, 3.5, 0.0]]));
+    assert_eq!(meta["spawns"], serde_json::json!([[0.5, 3.5, 0.0]]));
+    assert_eq!(meta["course"]["kind"], "obstacle");
+    assert_eq!(meta["course"]["feature"]["reference_height"], 0.2);
+    let c = builder()
+        .build(&CourseSpec::flat(CourseKind::Obstacle, 0.2))
+        .unwrap();
+    let files = vec![];
+    check_course_metadata(&meta, &c, &ManifestEntry::new(&c, files));
+    assert!(dir.path().join("cf/obstacle_0.20_preview.png").is_file());
+}
+
+#[test]
 fn cli_writes_the_whole_grid_with_a_manifest() {
     let dir = tempfile::tempdir().unwrap();
     let o = run(&["--all", "--out", "all"], dir.path());
@@ -400,6 +526,17 @@ fn cli_writes_the_whole_grid_with_a_manifest() {
             assert_eq!(len, f.bytes, "{}", f.path);
         }
         assert_eq!(e.goal.x - e.start.x, 6.0);
+        let meta: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(folder.join(format!("{}.json", e.name))).unwrap(),
+        )
+        .unwrap();
+        let spec = CourseSpec {
+            kind: e.kind,
+            value: e.value,
+            background: e.background,
+            seed: e.seed,
+        };
+        check_course_metadata(&meta, &builder().build(&spec).unwrap(), e);
     }
     assert_eq!(std::fs::read_dir(&folder).unwrap().count(), 61);
     // one kind only, other formats

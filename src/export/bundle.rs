@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use super::artifact::{Artifact, ExportOptions, WrittenFile};
-use super::meta::{Contents, Metadata};
+use super::meta::{Contents, CourseInfo, Metadata};
 use super::{glb, mjcf, obj, ply, raster, stl, urdf, usda, Staging};
 use crate::config::Config;
 use crate::error::{Error, Result};
@@ -157,6 +157,7 @@ pub struct Exporter<'a> {
     clearance: OnceLock<GridMap>,
     voxels: OnceLock<VoxelGrid>,
     sites: OnceLock<Sites>,
+    course: Option<CourseInfo>,
 }
 
 impl<'a> Exporter<'a> {
@@ -172,7 +173,25 @@ impl<'a> Exporter<'a> {
             clearance: OnceLock::new(),
             voxels: OnceLock::new(),
             sites: OnceLock::new(),
+            course: None,
         })
+    }
+
+    /// Marks the terrain as the benchmark course `course`: its start and goal become the
+    /// spawn and goal points (in the metadata and the preview, instead of those
+    /// [`find_sites`] would pick), and the metadata carries `course` itself.
+    pub fn with_course(mut self, course: CourseInfo) -> Self {
+        self.sites = OnceLock::from(Sites {
+            spawns: vec![course.start],
+            goals: vec![course.goal],
+        });
+        self.course = Some(course);
+        self
+    }
+
+    /// The course these exports are, if [`Exporter::with_course`] said so.
+    pub fn course(&self) -> Option<&CourseInfo> {
+        self.course.as_ref()
     }
 
     /// The metadata of `files`, computing only the derived products it describes.
@@ -194,6 +213,7 @@ impl<'a> Exporter<'a> {
             } else {
                 None
             },
+            course: self.course.as_ref(),
         };
         Ok(Metadata::new(&contents, files))
     }

@@ -1,13 +1,15 @@
 //! The metadata JSON written beside a terrain's files: what produced it (seed, full config,
 //! crate version), what it contains (tile names per cell, overhangs, spawn and goal points,
 //! bounds) and how to read the rasters (origin, resolution, axis order, PNG height encoding),
-//! plus the list of files written with their sizes.
+//! plus the list of files written with their sizes. The metadata of a benchmark course also
+//! carries the course's own start, goal and feature ([`CourseInfo`]), so a simulator can run
+//! the course from its files alone.
 //!
 //! [`Metadata::new`] builds the document from plain values ([`Contents`]): whoever holds the
 //! terrain and its derived maps (the exporter in [`super::bundle`]) gathers them.
 
 use glam::{Vec2, Vec3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::artifact::{Artifact, ExportOptions, WrittenFile};
 use super::raster::png_encoding;
@@ -42,10 +44,14 @@ pub struct Metadata<'a> {
     pub grid: GridInfo<'a>,
     /// The spawn area, minimum and maximum x, y corner.
     pub spawn_area: [Vec2; 2],
-    /// Spawn points on flat ground with room to stand (x, y, ground z).
+    /// Spawn points on flat ground with room to stand (x, y, ground z); for a course, its
+    /// start.
     pub spawns: Vec<Vec3>,
-    /// Goal points, same test, in the east column of tiles.
+    /// Goal points, same test, in the east column of tiles; for a course, its goal.
     pub goals: Vec<Vec3>,
+    /// The benchmark course these files are, if they are one (left out otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub course: Option<&'a CourseInfo>,
     /// The overhangs as placed.
     pub overhangs: &'a [Overhang],
     /// Generation counters.
@@ -139,6 +145,42 @@ const MAP_LAYOUT: &str = "a[iy][ix] is sampled at x = origin[0] + (ix + 0.5) * r
                           the resolution does not divide the terrain's extent, the last column \
                           or row reaches past the edge and is sampled at the edge";
 
+/// A benchmark course's own parameters, the same values as its entry in the manifest of
+/// `terraingen course --all` (without the file list).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CourseInfo {
+    /// Which course: `overhanging`, `obstacle` or `combined`.
+    pub kind: String,
+    /// Its value: the clearance (overhanging, combined) or the obstacle height, metres.
+    pub value: f64,
+    /// Its ground: `flat` or `rough`.
+    pub background: String,
+    /// Seed of a rough background.
+    pub seed: u64,
+    /// Its name, the stem of its files.
+    pub name: String,
+    /// Where the robot starts (x, y, ground height); it faces +x.
+    pub start: Vec3,
+    /// Where it must go.
+    pub goal: Vec3,
+    /// What stands between them.
+    pub feature: CourseFeature,
+}
+
+/// What a course placed between its start and goal, in world coordinates (metres, Z up).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CourseFeature {
+    /// The obstacle box on the ground (minimum and maximum corner), if any.
+    pub obstacle: Option<[Vec3; 2]>,
+    /// The overhanging box (minimum and maximum corner), if any.
+    pub overhang: Option<[Vec3; 2]>,
+    /// Free height from the reference height up to the overhang's bottom, if there is one.
+    pub clearance: Option<f32>,
+    /// Height of the surface a robot stands on at the feature's centre: 0 (Overhanging), the
+    /// obstacle's top (Obstacle, Combined).
+    pub reference_height: f32,
+}
+
 /// The values the metadata describes. Rasters and voxels need only be given when their files
 /// were written ([`Contents::needs`]); they are described only then.
 #[derive(Debug, Clone, Copy)]
@@ -157,6 +199,8 @@ pub struct Contents<'a> {
     pub clearance: Option<&'a GridMap>,
     /// Its voxel grid, if written.
     pub voxels: Option<&'a VoxelGrid>,
+    /// The course it is, if any.
+    pub course: Option<&'a CourseInfo>,
 }
 
 /// Which derived products the metadata of `files` describes.
@@ -273,6 +317,7 @@ impl<'a> Metadata<'a> {
             spawn_area: t.spawn,
             spawns: sites.spawns.clone(),
             goals: sites.goals.clone(),
+            course: contents.course,
             overhangs: &t.overhangs,
             stats: t.stats,
             heightmap,

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use terraingen::courses::{
     self, Background, CourseBuilder, CourseKind, CourseParams, CourseSpec, Manifest, ManifestEntry,
 };
-use terraingen::export::bundle::{ExportOptions, Exporter};
+use terraingen::export::bundle::ExportOptions;
 use terraingen::export::Staging;
 use terraingen::TileLibrary;
 
@@ -81,7 +81,7 @@ pub fn run(args: &CourseArgs) -> Result<()> {
             let output = Output::new(&args.out, args.export.formats.is_some())?;
             let artifacts = args.export.artifacts("all")?;
             let course = builder.build(&spec)?;
-            let exporter = Exporter::new(&course.terrain, &course.config, options)?;
+            let exporter = course.exporter(options)?;
             let files = output.write(&exporter, &artifacts, &name)?;
             let (s, g) = (course.start, course.goal);
             println!(
@@ -146,7 +146,7 @@ fn write_all(
         .par_iter()
         .map(|spec| {
             let course = builder.build(spec)?;
-            let exporter = Exporter::new(&course.terrain, &course.config, options)?;
+            let exporter = course.exporter(options)?;
             let mut staging = Staging::default();
             let files = exporter.stage(artifacts, dir, &spec.name(), &mut staging)?;
             Ok((ManifestEntry::new(&course, files), staging))
