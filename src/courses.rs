@@ -47,7 +47,7 @@ use std::str::FromStr;
 use glam::{Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Config, FixedCell};
+use crate::config::{positive, Config, FixedCell};
 use crate::error::{Error, Result};
 use crate::export::bundle::{ExportOptions, Exporter, WrittenFile};
 use crate::export::meta::CourseInfo;
@@ -216,14 +216,19 @@ impl Default for CourseParams {
     }
 }
 
-fn positive(field: &str, x: f64) -> Result<()> {
-    if x.is_finite() && x > 0.0 && x <= 1000.0 {
+/// The longest length a course param may have, metres.
+pub const MAX_LENGTH: f64 = 1000.0;
+
+/// Checks a course length: positive (as every config length) and at most [`MAX_LENGTH`].
+fn length(field: &str, x: f64) -> Result<()> {
+    positive(field, x)?;
+    if x <= MAX_LENGTH {
         Ok(())
     } else {
         Err(Error::config(
             field,
             x,
-            "a finite number of metres greater than 0 and at most 1000",
+            &format!("a finite number of metres greater than 0 and at most {MAX_LENGTH}"),
         ))
     }
 }
@@ -307,7 +312,7 @@ impl CourseParams {
 
     /// Checks every value's range, naming the first offending field.
     pub fn validate(&self) -> Result<()> {
-        positive("tile_size", self.tile_size)?;
+        length("tile_size", self.tile_size)?;
         let (w, h) = self.grid;
         if w == 0
             || h == 0
@@ -328,7 +333,7 @@ impl CourseParams {
             ("combined_obstacle_height", self.combined_obstacle_height),
             ("combined_obstacle_depth", self.combined_obstacle_depth),
         ] {
-            positive(field, x)?;
+            length(field, x)?;
         }
         let (ex, _) = self.extent();
         let (sx, _) = self.start();
@@ -380,7 +385,7 @@ impl CourseParams {
             let ok = [first, last, step].iter().all(|v| v.is_finite())
                 && first > 0.0
                 && last >= first
-                && last <= 1000.0
+                && last <= MAX_LENGTH
                 && step > 0.0
                 && sweep_steps(s) < MAX_SWEEP;
             if !ok {
