@@ -12,7 +12,7 @@ use super::draw::{
 };
 use super::{
     clearance_colour, height_colour, hillshade, ramp_range, shade, PreviewOptions, BACKGROUND,
-    CLEARANCE_HIGH, CLEARANCE_LOW, HEADER_H, LEGEND_H, MAX_MAP_SIDE, MAX_MARGIN,
+    CLEARANCE_HIGH, CLEARANCE_LOW, HEADER_H, LEGEND_H, MAX_MAP_SIDE, MAX_MARGIN, MIN_MAP_SIDE,
 };
 use crate::maps::{vertical_extent, ElevationMap, GridMap};
 use crate::sites::Sites;
@@ -75,6 +75,8 @@ struct Layout {
     height: u32,
     margin: u32,
     legend: bool,
+    /// Whether the legend has the clearance colour bar (only when there are overhangs).
+    clearance_bar: bool,
     /// Scale bar length, metres and pixels.
     bar_m: f32,
     bar_px: u32,
@@ -121,7 +123,9 @@ impl Layout {
         if !(ppm.is_finite() && ppm > 0.0) {
             ppm = PreviewOptions::default().pixels_per_metre;
         }
-        ppm = ppm.min(MAX_MAP_SIDE as f32 / extent.max_element());
+        ppm = ppm
+            .max(MIN_MAP_SIDE as f32 / extent.max_element())
+            .min(MAX_MAP_SIDE as f32 / extent.max_element());
         let side = |len: f32| ((len * ppm).round() as u32).clamp(1, MAX_MAP_SIDE);
         let (map_w, map_h) = (side(extent.x), side(extent.y));
         let scale = Vec2::new(map_w as f32 / extent.x, map_h as f32 / extent.y);
@@ -149,7 +153,7 @@ impl Layout {
         let mut content_w = map_w;
         if options.legend {
             content_w = content_w
-                .max(legend_width(bar_m, bar_px))
+                .max(legend_width(bar_m, bar_px, overhangs > 0))
                 .max(text_width(&header, TEXT_SCALE));
         }
         let header_h = if options.legend { HEADER_H } else { 0 };
@@ -165,6 +169,7 @@ impl Layout {
             height: map_h + header_h + legend_h + 2 * margin,
             margin,
             legend: options.legend,
+            clearance_bar: overhangs > 0,
             bar_m,
             bar_px,
             range,
@@ -206,12 +211,14 @@ fn key_width() -> u32 {
     26 + text
 }
 
-fn legend_width(bar_m: f32, bar_px: u32) -> u32 {
-    let bars = LEGEND_TITLES
+/// Width of the legend strip; `clearance_bar` says whether it has the clearance colour bar.
+fn legend_width(bar_m: f32, bar_px: u32, clearance_bar: bool) -> u32 {
+    let bars = &LEGEND_TITLES[..1 + clearance_bar as usize];
+    let width = bars
         .iter()
         .map(|t| BAR_W.max(text_width(t, TEXT_SCALE)))
         .sum::<u32>();
-    scale_item_width(bar_m, bar_px) + bars + key_width() + 3 * LEGEND_GAP
+    scale_item_width(bar_m, bar_px) + width + key_width() + (1 + bars.len() as u32) * LEGEND_GAP
 }
 
 /// Index of the cell of `map` nearest to world coordinate `v` along one axis.
@@ -552,7 +559,8 @@ fn draw_legend(img: &mut RgbImage, lay: &Layout) {
             &|t| clearance_colour(CLEARANCE_LOW + t * (CLEARANCE_HIGH - CLEARANCE_LOW)),
         ),
     ];
-    for (title, left, right, colour) in bars {
+    let shown = 1 + lay.clearance_bar as usize;
+    for (title, left, right, colour) in bars.into_iter().take(shown) {
         draw_text(img, x, title_y, title, s, INK);
         colour_bar(img, x, bar_y, colour);
         draw_text(img, x, label_y, &left, s, INK);
@@ -578,7 +586,7 @@ mod tests {
     use super::*;
     use crate::config::Config;
     use crate::generate;
-    use crate::preview::draw::glyph;
+    use crate::preview::draw::{glyph, has_glyph};
     use crate::preview::{height_colour, save_png, tile_sheet};
     use crate::tiles::TileLibrary;
     use glam::Vec3;
@@ -608,16 +616,51 @@ mod tests {
             margin: 0,
             legend: false,
         };
-        assert_eq!(render(&t, &maps, &none, &bare).dimensions(), (400, 400));
-        // a terrain narrower than the legend: the legend sets the width, the map is centred
+        // 40 m at 10 pixels per metre is under the minimum side: scaled up to it
+        assert_eq!(
+            render(&t, &maps, &none, &bare).dimensions(),
+            (MIN_MAP_SIDE, MIN_MAP_SIDE)
+        );
+        // a small terrain (8 m × 6 m) is scaled up too, and is narrower than the legend: the
+        // legend sets the width, the map is centred
         let (t, maps) = terrain(4, 3, 3);
         let img = render(&t, &maps, &none, &PreviewOptions::default());
         let lay = Layout::new(&t, &maps, &PreviewOptions::default());
-        assert_eq!((lay.map_w, lay.map_h), (160, 120));
-        assert_eq!(img.height(), 120 + 16 + HEADER_H + LEGEND_H);
+        assert_eq!((lay.map_w, lay.map_h), (640, 480));
+        assert_eq!(img.height(), 480 + 16 + HEADER_H + LEGEND_H);
         assert_eq!(img.width(), lay.width);
-        assert!(lay.width > 160 + 16);
-        assert_eq!(lay.map_x, (lay.width - 160) / 2);
+        assert!(lay.width > 640 + 16);
+        assert_eq!(lay.map_x, (lay.width - 640) / 2);
+    }
+
+    #[test]
+    fn the_clearance_bar_is_drawn_only_with_overhangs() {
+        // cyan: the clearance bar's high end; no height colour or marker is cyan
+        let cyan = |img: &RgbImage, lay: &Layout| {
+            (lay.map_y + lay.map_h..img.height())
+                .flat_map(|y| (0..img.width()).map(move |x| (x, y)))
+                .filter(|&(x, y)| {
+                    let [r, g, b] = img.get_pixel(x, y).0;
+                    r < 90 && g > 180 && b > 200
+                })
+                .count()
+        };
+        let o = PreviewOptions::default();
+        let (t, maps) = terrain(10, 10, 3);
+        assert!(!t.overhangs.is_empty());
+        let lay = Layout::new(&t, &maps, &o);
+        assert!(lay.clearance_bar);
+        assert!(cyan(&render(&t, &maps, &Sites::default(), &o), &lay) > 50);
+        let mut bare = t.clone();
+        bare.solids.retain(|s| s.tag != Tag::Overhang);
+        bare.overhangs.clear();
+        let bare_maps = ElevationMap::new(&bare, 0.05).unwrap();
+        let lay = Layout::new(&bare, &bare_maps, &o);
+        assert!(!lay.clearance_bar);
+        assert_eq!(
+            cyan(&render(&bare, &bare_maps, &Sites::default(), &o), &lay),
+            0
+        );
     }
 
     #[test]
@@ -628,7 +671,7 @@ mod tests {
                 pixels_per_metre: ppm,
                 ..PreviewOptions::default()
             };
-            assert_eq!(Layout::new(&t, &maps, &o).map_w, 160, "{ppm}");
+            assert_eq!(Layout::new(&t, &maps, &o).map_w, 640, "{ppm}");
         }
         let huge = PreviewOptions {
             pixels_per_metre: 1e9,
@@ -658,15 +701,24 @@ mod tests {
             render(&t, &maps, &none, &o),
             render(&bare, &bare_maps, &none, &o),
         );
-        let lay = Layout::new(&t, &maps, &o);
+        // without overhangs the legend has no clearance bar, so the map may sit elsewhere
+        let (lay, lay_bare) = (
+            Layout::new(&t, &maps, &o),
+            Layout::new(&bare, &bare_maps, &o),
+        );
+        assert_eq!((lay.map_w, lay.map_h), (lay_bare.map_w, lay_bare.map_h));
         let clearance = maps.clearance();
         let (mut low, mut open) = (0, 0);
         for py in 0..lay.map_h {
             for px in 0..lay.map_w {
-                let p = Vec2::new(px as f32 + 0.5, lay.extent.y * 20.0 - py as f32 - 0.5) / 20.0;
+                let p = Vec2::new(
+                    (px as f32 + 0.5) / lay.scale.x,
+                    lay.extent.y - (py as f32 + 0.5) / lay.scale.y,
+                );
                 let c = clearance.sample(p).unwrap();
                 let q = (lay.map_x + px, lay.map_y + py);
-                let (a, b) = (with.get_pixel(q.0, q.1), without.get_pixel(q.0, q.1));
+                let a = with.get_pixel(q.0, q.1);
+                let b = without.get_pixel(lay_bare.map_x + px, lay_bare.map_y + py);
                 if c < 0.5 {
                     assert_ne!(a, b, "pixel {q:?} under an overhang {c} m high");
                     low += 1;
@@ -768,7 +820,6 @@ mod tests {
     #[test]
     fn font_covers_every_label() {
         let lib = TileLibrary::default();
-        let unknown = glyph('\u{1}');
         let mut text: String = "0123456789.-+_() xm".into();
         text += &KEY_LABELS.concat();
         text += &LEGEND_TITLES.concat();
@@ -777,9 +828,19 @@ mod tests {
             text += &f.name;
         }
         for c in text.chars().filter(|&c| c != ' ') {
-            assert_ne!(glyph(c), unknown, "no glyph for {c:?}");
+            assert!(has_glyph(c), "no glyph for {c:?}");
             assert_ne!(glyph(c), [0; 9], "blank glyph for {c:?}");
         }
+        // every printable ASCII character has a glyph of its own, all different
+        let ascii: Vec<char> = (' '..='~').collect();
+        assert_eq!(ascii.len(), 95);
+        for (k, &a) in ascii.iter().enumerate() {
+            assert!(has_glyph(a), "{a:?}");
+            for &b in &ascii[k + 1..] {
+                assert_ne!(glyph(a), glyph(b), "{a:?} and {b:?} look alike");
+            }
+        }
+        assert!(!has_glyph('é') && !has_glyph('×'));
         assert_eq!(text_width("ab", 2), 22);
         assert_eq!(fmt_num(10.0), "10");
         assert_eq!(fmt_num(-0.45), "-0.45");

@@ -7,11 +7,12 @@
 //! [`CLEARANCE_HIGH`] and above) with a dark outline around each covered region, and marks the
 //! spawn area, spawn points (green discs) and goal points (magenta targets). A header names the
 //! seed and size; a legend strip below the map holds a scale bar, the colour bars and a key to
-//! the markers. North is up: image row 0 is the largest y. Text uses a small built-in 5 × 7
-//! bitmap font (digits, lower-case letters, a few signs).
+//! the markers (the clearance bar only when the terrain has overhangs). North is up: image row
+//! 0 is the largest y. Text uses a small built-in 5 × 7 bitmap font (all printable ASCII).
 //!
-//! [`tile_sheet`] draws every tile of one family as a thumbnail with the same colours, over the
-//! whole library's height range so that sheets of different families compare; [`save_png`] and
+//! [`tile_sheet`] draws every tile of one family as a numbered thumbnail with the same colours,
+//! over the whole library's height range so that sheets of different families compare, with
+//! an arrow pointing uphill on sloping tiles, the height scale, and the list of tile names; [`save_png`] and
 //! [`save_tile_sheets`] write PNG files atomically. All output is deterministic: the same input
 //! gives the same PNG bytes.
 //!
@@ -47,14 +48,17 @@ pub const CLEARANCE_HIGH: f32 = 1.0;
 pub const THUMB: u32 = 64;
 /// Gap between (and around) tile thumbnails, pixels.
 pub const GAP: u32 = 4;
-/// Height of the label strip at the top of a tile sheet, pixels.
-pub const LABEL_H: u32 = 26;
+/// Height of the header strip at the top of a tile sheet (title, height scale, key), pixels.
+pub const LABEL_H: u32 = 64;
 /// Height of the header line above the map, pixels (when the legend is drawn).
 pub const HEADER_H: u32 = 26;
 /// Height of the legend strip below the map, pixels (when the legend is drawn).
 pub const LEGEND_H: u32 = 68;
 /// Longest side of the map part of a preview, pixels; a larger `pixels_per_metre` is reduced.
 pub const MAX_MAP_SIDE: u32 = 8192;
+/// Shortest longer side of the map part of a preview, pixels: a smaller `pixels_per_metre`
+/// (or a small terrain) is scaled up to it.
+pub const MIN_MAP_SIDE: u32 = 640;
 /// Largest margin, pixels.
 pub const MAX_MARGIN: u32 = 256;
 
@@ -65,7 +69,8 @@ const RELIEF_EXAGGERATION: f32 = 1.5;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PreviewOptions {
     /// Pixels per metre of terrain (a non-finite or non-positive value means the default, 20;
-    /// the map is at most [`MAX_MAP_SIDE`] pixels on its longer side).
+    /// the map is at least [`MIN_MAP_SIDE`] and at most [`MAX_MAP_SIDE`] pixels on its longer
+    /// side, so small terrains are scaled up).
     pub pixels_per_metre: f32,
     /// Blank border around everything, pixels (at most [`MAX_MARGIN`]).
     pub margin: u32,
