@@ -47,9 +47,10 @@ use std::str::FromStr;
 use glam::{Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Config, FixedCell};
+use crate::config::{positive, Config, FixedCell};
 use crate::error::{Error, Result};
-use crate::export::bundle::WrittenFile;
+use crate::export::bundle::{ExportOptions, Exporter, WrittenFile};
+use crate::export::meta::CourseInfo;
 use crate::generate::{spawn_cell, Generator};
 use crate::solid::{Shape, Solid, Tag};
 use crate::terrain::{Overhang, OverhangKind, Terrain};
@@ -215,14 +216,19 @@ impl Default for CourseParams {
     }
 }
 
-fn positive(field: &str, x: f64) -> Result<()> {
-    if x.is_finite() && x > 0.0 && x <= 1000.0 {
+/// The longest length a course param may have, metres.
+pub const MAX_LENGTH: f64 = 1000.0;
+
+/// Checks a course length: positive (as every config length) and at most [`MAX_LENGTH`].
+fn length(field: &str, x: f64) -> Result<()> {
+    positive(field, x)?;
+    if x <= MAX_LENGTH {
         Ok(())
     } else {
         Err(Error::config(
             field,
             x,
-            "a finite number of metres greater than 0 and at most 1000",
+            &format!("a finite number of metres greater than 0 and at most {MAX_LENGTH}"),
         ))
     }
 }
@@ -306,7 +312,7 @@ impl CourseParams {
 
     /// Checks every value's range, naming the first offending field.
     pub fn validate(&self) -> Result<()> {
-        positive("tile_size", self.tile_size)?;
+        length("tile_size", self.tile_size)?;
         let (w, h) = self.grid;
         if w == 0
             || h == 0
@@ -327,7 +333,7 @@ impl CourseParams {
             ("combined_obstacle_height", self.combined_obstacle_height),
             ("combined_obstacle_depth", self.combined_obstacle_depth),
         ] {
-            positive(field, x)?;
+            length(field, x)?;
         }
         let (ex, _) = self.extent();
         let (sx, _) = self.start();
@@ -379,7 +385,7 @@ impl CourseParams {
             let ok = [first, last, step].iter().all(|v| v.is_finite())
                 && first > 0.0
                 && last >= first
-                && last <= 1000.0
+                && last <= MAX_LENGTH
                 && step > 0.0
                 && sweep_steps(s) < MAX_SWEEP;
             if !ok {
@@ -510,19 +516,9 @@ impl CourseSpec {
     }
 }
 
-/// What a course placed, in world coordinates (metres, Z up).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Feature {
-    /// The obstacle box on the ground (minimum and maximum corner), if any.
-    pub obstacle: Option<[Vec3; 2]>,
-    /// The overhanging box (minimum and maximum corner), if any.
-    pub overhang: Option<[Vec3; 2]>,
-    /// Free height from the reference height up to the overhang's bottom, if there is one.
-    pub clearance: Option<f32>,
-    /// Height of the surface a robot stands on at the feature's centre: 0 (Overhanging), the
-    /// obstacle's top (Obstacle, Combined).
-    pub reference_height: f32,
-}
+/// What a course placed, in world coordinates (metres, Z up): the record the metadata of
+/// a course's files carries.
+pub use crate::export::meta::CourseFeature as Feature;
 
 /// A built course: an ordinary terrain with its start, goal and feature.
 #[derive(Debug, Clone, PartialEq)]
@@ -539,6 +535,30 @@ pub struct Course {
     pub goal: Vec3,
     /// What stands between them.
     pub feature: Feature,
+}
+
+impl Course {
+    /// The course's own parameters as its metadata carries them: the same values as its
+    /// [`ManifestEntry`].
+    pub fn info(&self) -> CourseInfo {
+        let s = self.spec;
+        CourseInfo {
+            kind: s.kind.name().to_string(),
+            value: s.value,
+            background: s.background.name().to_string(),
+            seed: s.seed,
+            name: s.name(),
+            start: self.start,
+            goal: self.goal,
+            feature: self.feature,
+        }
+    }
+
+    /// An exporter of the course: its files carry its start and goal as the spawn and goal
+    /// points (metadata and preview) and its [`Course::info`] in the metadata.
+    pub fn exporter(&self, options: ExportOptions) -> Result<Exporter<'_>> {
+        Ok(Exporter::new(&self.terrain, &self.config, options)?.with_course(self.info()))
+    }
 }
 
 /// Builds courses of one library and params, preparing the solver rules only once.

@@ -1,16 +1,22 @@
 //! The metadata JSON written beside a terrain's files: what produced it (seed, full config,
 //! crate version), what it contains (tile names per cell, overhangs, spawn and goal points,
 //! bounds) and how to read the rasters (origin, resolution, axis order, PNG height encoding),
-//! plus the list of files written with their sizes.
+//! plus the list of files written with their sizes. The metadata of a benchmark course also
+//! carries the course's own start, goal and feature ([`CourseInfo`]), so a simulator can run
+//! the course from its files alone.
+//!
+//! [`Metadata::new`] builds the document from plain values ([`Contents`]): whoever holds the
+//! terrain and its derived maps (the exporter in [`super::bundle`]) gathers them.
 
 use glam::{Vec2, Vec3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use super::bundle::{Artifact, ExportOptions, Exporter, WrittenFile};
+use super::artifact::{Artifact, ExportOptions, WrittenFile};
 use super::raster::png_encoding;
 use crate::config::Config;
-use crate::error::Result;
-use crate::terrain::{Overhang, TerrainStats};
+use crate::maps::{ElevationMap, GridMap, VoxelGrid};
+use crate::sites::Sites;
+use crate::terrain::{Overhang, Terrain, TerrainStats};
 
 /// Format identifier of the metadata document.
 pub const SCHEMA: &str = "terraingen.terrain/1";
@@ -38,10 +44,14 @@ pub struct Metadata<'a> {
     pub grid: GridInfo<'a>,
     /// The spawn area, minimum and maximum x, y corner.
     pub spawn_area: [Vec2; 2],
-    /// Spawn points on flat ground with room to stand (x, y, ground z).
+    /// Spawn points on flat ground with room to stand (x, y, ground z); for a course, its
+    /// start.
     pub spawns: Vec<Vec3>,
-    /// Goal points, same test, in the east column of tiles.
+    /// Goal points, same test, in the east column of tiles; for a course, its goal.
     pub goals: Vec<Vec3>,
+    /// The benchmark course these files are, if they are one (left out otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub course: Option<&'a CourseInfo>,
     /// The overhangs as placed.
     pub overhangs: &'a [Overhang],
     /// Generation counters.
@@ -135,6 +145,90 @@ const MAP_LAYOUT: &str = "a[iy][ix] is sampled at x = origin[0] + (ix + 0.5) * r
                           the resolution does not divide the terrain's extent, the last column \
                           or row reaches past the edge and is sampled at the edge";
 
+/// A benchmark course's own parameters, the same values as its entry in the manifest of
+/// `terraingen course --all` (without the file list).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CourseInfo {
+    /// Which course: `overhanging`, `obstacle` or `combined`.
+    pub kind: String,
+    /// Its value: the clearance (overhanging, combined) or the obstacle height, metres.
+    pub value: f64,
+    /// Its ground: `flat` or `rough`.
+    pub background: String,
+    /// Seed of a rough background.
+    pub seed: u64,
+    /// Its name, the stem of its files.
+    pub name: String,
+    /// Where the robot starts (x, y, ground height); it faces +x.
+    pub start: Vec3,
+    /// Where it must go.
+    pub goal: Vec3,
+    /// What stands between them.
+    pub feature: CourseFeature,
+}
+
+/// What a course placed between its start and goal, in world coordinates (metres, Z up).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CourseFeature {
+    /// The obstacle box on the ground (minimum and maximum corner), if any.
+    pub obstacle: Option<[Vec3; 2]>,
+    /// The overhanging box (minimum and maximum corner), if any.
+    pub overhang: Option<[Vec3; 2]>,
+    /// Free height from the reference height up to the overhang's bottom, if there is one.
+    pub clearance: Option<f32>,
+    /// Height of the surface a robot stands on at the feature's centre: 0 (Overhanging), the
+    /// obstacle's top (Obstacle, Combined).
+    pub reference_height: f32,
+}
+
+/// The values the metadata describes. Rasters and voxels need only be given when their files
+/// were written ([`Contents::needs`]); they are described only then.
+#[derive(Debug, Clone, Copy)]
+pub struct Contents<'a> {
+    /// The terrain.
+    pub terrain: &'a Terrain,
+    /// The config it was generated with.
+    pub config: &'a Config,
+    /// The options the files were written with.
+    pub options: &'a ExportOptions,
+    /// Its spawn and goal points.
+    pub sites: &'a Sites,
+    /// Its heightmap and ceiling, if a heightmap or clearance file was written.
+    pub maps: Option<&'a ElevationMap>,
+    /// Its clearance map, if written.
+    pub clearance: Option<&'a GridMap>,
+    /// Its voxel grid, if written.
+    pub voxels: Option<&'a VoxelGrid>,
+    /// The course it is, if any.
+    pub course: Option<&'a CourseInfo>,
+}
+
+/// Which derived products the metadata of `files` describes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Needs {
+    /// The elevation maps (a heightmap or clearance file was written).
+    pub maps: bool,
+    /// The clearance map.
+    pub clearance: bool,
+    /// The voxel grid.
+    pub voxels: bool,
+}
+
+impl Contents<'_> {
+    /// The derived products the metadata of `files` describes, so that only those are
+    /// computed.
+    pub fn needs(files: &[WrittenFile]) -> Needs {
+        let has = |a| files.iter().any(|f| f.artifact == a);
+        Needs {
+            maps: has(Artifact::HeightmapNpy)
+                || has(Artifact::HeightmapPng)
+                || has(Artifact::ClearanceNpy),
+            clearance: has(Artifact::ClearanceNpy),
+            voxels: has(Artifact::VoxelsNpy),
+        }
+    }
+}
+
 fn file_of(files: &[WrittenFile], a: Artifact) -> Option<String> {
     files
         .iter()
@@ -143,22 +237,13 @@ fn file_of(files: &[WrittenFile], a: Artifact) -> Option<String> {
 }
 
 impl<'a> Metadata<'a> {
-    /// Builds the document for `exporter`'s terrain and the `files` written with it.
-    pub fn new(exporter: &'a Exporter, files: &[WrittenFile]) -> Result<Self> {
-        let t = exporter.terrain();
-        let sites = exporter.sites()?;
+    /// Builds the document for `contents` and the `files` written with it.
+    pub fn new(contents: &Contents<'a>, files: &[WrittenFile]) -> Self {
+        let t = contents.terrain;
+        let sites = contents.sites;
         let has = |a| files.iter().any(|f| f.artifact == a);
-        // the rasters are described only when written (and only then computed)
-        let rasters = [
-            Artifact::HeightmapNpy,
-            Artifact::HeightmapPng,
-            Artifact::ClearanceNpy,
-        ];
-        let maps = match rasters.iter().any(|&a| has(a)) {
-            true => Some(exporter.maps()?),
-            false => None,
-        };
-        let heightmap = maps.filter(|_| has(Artifact::HeightmapNpy) || has(Artifact::HeightmapPng)).map(|maps| {
+        // the rasters are described only when written
+        let heightmap = contents.maps.filter(|_| has(Artifact::HeightmapNpy) || has(Artifact::HeightmapPng)).map(|maps| {
             let (offset, scale) = png_encoding(&maps.floor);
             MapInfo {
                 npy: file_of(files, Artifact::HeightmapNpy),
@@ -175,11 +260,7 @@ impl<'a> Metadata<'a> {
                 png_layout: Some("16-bit grayscale seen from above, north up: image row 0 is the maximum y, column 0 the minimum x"),
             }
         });
-        let clearance = match has(Artifact::ClearanceNpy) {
-            true => Some(exporter.clearance()?),
-            false => None,
-        };
-        let clearance = clearance.map(|c| {
+        let clearance = contents.clearance.filter(|_| has(Artifact::ClearanceNpy)).map(|c| {
             MapInfo {
                 npy: file_of(files, Artifact::ClearanceNpy),
                 png: None,
@@ -195,9 +276,8 @@ impl<'a> Metadata<'a> {
                 png_layout: None,
             }
         });
-        let voxels = if has(Artifact::VoxelsNpy) {
-            let v = exporter.voxels()?;
-            Some(VoxelInfo {
+        let voxels = contents.voxels.filter(|_| has(Artifact::VoxelsNpy)).map(|v| {
+            VoxelInfo {
                 npy: file_of(files, Artifact::VoxelsNpy).unwrap_or_default(),
                 dtype: "uint8",
                 shape: v.dims,
@@ -205,19 +285,17 @@ impl<'a> Metadata<'a> {
                 origin: v.origin,
                 voxel_size: v.size,
                 occupied: v.occupied(),
-            })
-        } else {
-            None
-        };
+            }
+        });
         let b = t.bounds();
-        Ok(Metadata {
+        Metadata {
             schema: SCHEMA,
             generator: "terraingen",
             version: env!("CARGO_PKG_VERSION"),
             seed: t.seed,
             frame: Frame {
                 units: "metres",
-                up: if exporter.options().y_up {
+                up: if contents.options.y_up {
                     "+z (x east, y north), except the OBJ, written y up as (x, z, -y); the GLB \
                      keeps z-up vertices under a root node that turns them to glTF's +y up"
                 } else {
@@ -228,8 +306,8 @@ impl<'a> Metadata<'a> {
                 rotations: "quaternions [x, y, z, w]; rpy = [roll, pitch, yaw] radians, rotation = yaw * pitch * roll",
             },
             bounds: [b.min, b.max],
-            config: exporter.config(),
-            export_options: *exporter.options(),
+            config: contents.config,
+            export_options: *contents.options,
             grid: GridInfo {
                 width: t.grid.width,
                 height: t.grid.height,
@@ -239,12 +317,13 @@ impl<'a> Metadata<'a> {
             spawn_area: t.spawn,
             spawns: sites.spawns.clone(),
             goals: sites.goals.clone(),
+            course: contents.course,
             overhangs: &t.overhangs,
             stats: t.stats,
             heightmap,
             clearance,
             voxels,
             files: files.to_vec(),
-        })
+        }
     }
 }

@@ -11,6 +11,7 @@
 //! [`remove_pending_temporaries`] can delete them when the process is interrupted, and the
 //! first write into a folder removes the temporaries that dead processes left there.
 
+pub mod artifact;
 pub mod bundle;
 pub mod glb;
 pub mod meta;

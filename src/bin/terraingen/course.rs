@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use terraingen::courses::{
     self, Background, CourseBuilder, CourseKind, CourseParams, CourseSpec, Manifest, ManifestEntry,
 };
-use terraingen::export::bundle::{Artifact, ExportOptions, Exporter};
+use terraingen::export::bundle::{Artifact, ExportOptions};
 use terraingen::export::Staging;
 use terraingen::Config;
 
@@ -101,7 +101,7 @@ pub fn run(args: &CourseArgs) -> Result<()> {
             let library = crate::load_library(args.tiles.as_deref())?;
             let builder = CourseBuilder::new(&library, &params)?;
             let course = builder.build(&spec)?;
-            let exporter = Exporter::new(&course.terrain, &course.config, options)?;
+            let exporter = course.exporter(options)?;
             let files = output.write(&exporter, &name)?;
             let (s, g) = (course.start, course.goal);
             println!(
@@ -168,7 +168,7 @@ fn write_all(
         .par_iter()
         .map(|spec| {
             let course = builder.build(spec)?;
-            let exporter = Exporter::new(&course.terrain, &course.config, options)?;
+            let exporter = course.exporter(options)?;
             let mut staging = Staging::default();
             let files = exporter.stage(artifacts, dir, &spec.name(), &mut staging)?;
             Ok((ManifestEntry::new(&course, files), staging))
