@@ -13,15 +13,19 @@ I/O contract (README "ONNX policies"):
 
 Other accepted inputs are `height_scan` f32 [1, 208] and `rays` f32 [1, 128]; use any subset.
 terraingen starts h_in at zeros each episode. Train the student as you like; only the
-interface matters. Run (needs torch >= 2.5, for the `dynamo` argument, and onnx):
+interface matters. It uses torch's current ONNX exporter (`dynamo=True`, built on
+torch.export), which needs torch >= 2.6, onnx and onnxscript:
 
+    pip install torch onnx onnxscript
     python examples/export_policy.py student.onnx
     terraingen eval --policy student.onnx --policy builtin:high --courses all \
         --trials 10 --out results/
 """
 
+import os
 import sys
 
+import onnx
 import torch
 from torch import nn
 
@@ -69,12 +73,27 @@ def export(path):
         path,
         input_names=["voxels", "proprio", "h_in"],
         output_names=["command", "h_out"],
-        opset_version=17,
-        # The TorchScript exporter writes nn.GRU as one ONNX GRU node, which tract runs.
-        # terraingen fixes a symbolic batch to 1, so dynamic_axes (batch) are optional:
-        # dynamic_axes={"voxels": {0: "batch"}, "proprio": {0: "batch"},
-        #               "h_in": {1: "batch"}, "command": {0: "batch"}, "h_out": {1: "batch"}},
-        dynamo=False,
+        opset_version=18,
+        # terraingen fixes a symbolic batch to 1, so a dynamic batch is optional:
+        # dynamic_shapes={"voxels": {0: "batch"}, "proprio": {0: "batch"}, "h_in": {1: "batch"}},
+        dynamo=True,
+        external_data=False,  # the weights inside the .onnx file, not in a .onnx.data beside it
+        verbose=False,
+    )
+    # read the file back: what terraingen will see
+    saved = onnx.load(path)
+    onnx.checker.check_model(saved)
+
+    def describe(values):
+        return ", ".join(
+            f"{v.name} {[d.dim_value or d.dim_param for d in v.type.tensor_type.shape.dim]}"
+            for v in values
+        )
+
+    print(
+        f"wrote {path} ({os.path.getsize(path)} bytes, opset "
+        f"{max(o.version for o in saved.opset_import if o.domain in ('', 'ai.onnx'))}): "
+        f"inputs {describe(saved.graph.input)}; outputs {describe(saved.graph.output)}"
     )
 
 
