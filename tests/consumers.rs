@@ -3,9 +3,10 @@
 //! heightmap and solids say), numpy and Pillow (rasters).
 //!
 //! The checks are Python scripts in `tests/consumers/`, given a JSON spec of what they must
-//! find. `.ci/run` installs the pinned packages (`tests/consumers/requirements.txt`). Without
-//! them the tests skip with a loud message, unless `CI` or `TERRAINGEN_REQUIRE_CONSUMERS` is
-//! set, where they fail.
+//! find. They need `python3` with the pinned packages of `tests/consumers/requirements.txt`, so
+//! they are ignored tests: `cargo test --release` lists them as ignored with the command that
+//! runs them, and `.ci/run` installs the packages and runs them with `-- --ignored`. Run that
+//! way, a missing interpreter or package fails the test (it never passes without checking).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -19,30 +20,34 @@ use terraingen::{generate, Config, Terrain, TileLibrary};
 const SEED: u64 = 4;
 const GRID: (usize, usize) = (10, 10);
 
-fn python() -> Option<&'static str> {
-    static FOUND: OnceLock<bool> = OnceLock::new();
-    let found = *FOUND.get_or_init(|| {
-        Command::new("python3")
+/// The Python interpreter with every consumer importable; panics, naming what is missing,
+/// otherwise: these tests run only when asked for (`--ignored`), and then must not pass
+/// without checking.
+fn python() -> &'static str {
+    static FOUND: OnceLock<Result<(), String>> = OnceLock::new();
+    let found = FOUND.get_or_init(|| {
+        match Command::new("python3")
             .args(["-c", "import numpy, PIL, trimesh, mujoco, pxr"])
             .output()
-            .is_ok_and(|o| o.status.success())
+        {
+            Ok(o) if o.status.success() => Ok(()),
+            // the last line of the traceback: "ModuleNotFoundError: No module named 'mujoco'"
+            Ok(o) => Err(String::from_utf8_lossy(&o.stderr)
+                .lines()
+                .last()
+                .unwrap_or("no output")
+                .trim()
+                .to_owned()),
+            Err(e) => Err(format!("cannot run python3: {e}")),
+        }
     });
-    if found {
-        return Some("python3");
-    }
-    if std::env::var_os("CI").is_some()
-        || std::env::var_os("TERRAINGEN_REQUIRE_CONSUMERS").is_some()
-    {
+    if let Err(why) = found {
         panic!(
-            "python3 with numpy, pillow, trimesh, mujoco and usd-core is required here; install \
-             them with `pip install -r tests/consumers/requirements.txt`"
+            "the consumer checks need python3 with numpy, pillow, trimesh, mujoco and usd-core \
+             ({why}); install them with `pip install -r tests/consumers/requirements.txt`"
         );
     }
-    eprintln!(
-        "\n#### SKIPPED: consumer checks need python3 with numpy, pillow, trimesh, mujoco, \
-         usd-core (pip install -r tests/consumers/requirements.txt) ####\n"
-    );
-    None
+    "python3"
 }
 
 /// The terrain, written in every format by the CLI into a fresh folder.
@@ -83,7 +88,7 @@ fn fixture() -> &'static Fixture {
 }
 
 fn check(script: &str, spec: serde_json::Value) {
-    let Some(py) = python() else { return };
+    let py = python();
     let f = fixture();
     let spec_path = f.dir.join(format!("{script}.spec.json"));
     std::fs::write(&spec_path, serde_json::to_string_pretty(&spec).unwrap()).unwrap();
@@ -116,6 +121,7 @@ fn counts() -> serde_json::Value {
 }
 
 #[test]
+#[ignore = "needs Python consumers: pip install -r tests/consumers/requirements.txt, then cargo test --release --test consumers -- --ignored"]
 fn trimesh_loads_obj_stl_ply_glb_with_our_counts() {
     let mut spec = counts();
     spec["files"] = json!({
@@ -126,6 +132,7 @@ fn trimesh_loads_obj_stl_ply_glb_with_our_counts() {
 }
 
 #[test]
+#[ignore = "needs Python consumers: pip install -r tests/consumers/requirements.txt, then cargo test --release --test consumers -- --ignored"]
 fn usd_core_opens_the_stage_with_collision_meshes() {
     let mut spec = counts();
     spec["usda"] = json!(path("terrain.usda"));
@@ -133,6 +140,7 @@ fn usd_core_opens_the_stage_with_collision_meshes() {
 }
 
 #[test]
+#[ignore = "needs Python consumers: pip install -r tests/consumers/requirements.txt, then cargo test --release --test consumers -- --ignored"]
 fn numpy_and_pillow_read_the_rasters_as_documented() {
     let f = fixture();
     let maps = ElevationMap::new(&f.terrain, 0.05).unwrap();
@@ -192,6 +200,7 @@ fn drop_points(t: &Terrain) -> Vec<serde_json::Value> {
 }
 
 #[test]
+#[ignore = "needs Python consumers: pip install -r tests/consumers/requirements.txt, then cargo test --release --test consumers -- --ignored"]
 fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
     let t = &fixture().terrain;
     let mut drops = drop_points(t);
@@ -228,5 +237,31 @@ fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
     check(
         "check_mujoco",
         json!({"mjcf": path("terrain.xml"), "radius": 0.05, "drops": drops, "geoms": t.solids.len()}),
+    );
+}
+
+/// Run as asked for (`--ignored`) without Python on `PATH`, a consumer check fails with a
+/// message naming what is missing, instead of passing without checking.
+#[test]
+fn an_ignored_check_run_without_python_fails_and_says_why() {
+    let empty = tempfile::tempdir().unwrap();
+    let o = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--ignored",
+            "--exact",
+            "usd_core_opens_the_stage_with_collision_meshes",
+        ])
+        .env("PATH", empty.path())
+        .output()
+        .unwrap();
+    let out = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!o.status.success(), "passed without Python:\n{out}");
+    assert!(
+        out.contains("the consumer checks need python3") && out.contains("1 failed"),
+        "{out}"
     );
 }
