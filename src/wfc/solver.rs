@@ -234,7 +234,7 @@ impl<'r> State<'r> {
         let words = tables.words;
         let cells = problem.width * problem.height;
         let mut full = vec![!0u64; words];
-        if t % 64 != 0 {
+        if !t.is_multiple_of(64) {
             full[words - 1] = (1u64 << (t % 64)) - 1;
         }
         State {
