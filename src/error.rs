@@ -230,6 +230,27 @@ pub(crate) fn load_file<T>(
 }
 
 impl Error {
+    /// The message followed by the messages of its sources (the `io::Error` behind a read or a
+    /// write, the tract error behind a policy), separated by `: `: the whole story in one line,
+    /// as the command-line tool prints it.
+    ///
+    /// ```
+    /// use std::io::Write as _;
+    /// let e = terraingen::export::write_atomic("/nonexistent/dir/x.obj", |w| w.write_all(b"x"))
+    ///     .unwrap_err();
+    /// assert!(e.report().starts_with("cannot write /nonexistent/dir/x.obj: "));
+    /// ```
+    pub fn report(&self) -> String {
+        let mut text = self.to_string();
+        let mut source = std::error::Error::source(self);
+        while let Some(s) = source {
+            text.push_str(": ");
+            text.push_str(&s.to_string());
+            source = s.source();
+        }
+        text
+    }
+
     /// Shorthand for [`Error::TooLarge`]: `what` (a field, flag or file) with `value` needs
     /// `needed`, over `limit`.
     pub(crate) fn too_large(

@@ -546,7 +546,7 @@ fn special_files_as_outputs_are_refused_never_opened_or_replaced() {
     // opening a FIFO for writing would block forever without a reader: a refusal must come
     // without opening it (a hang here fails the test by the harness's timeout)
     let refused = |e: terraingen::Error, target: &Path| {
-        let e = e.to_string();
+        let e = e.report();
         assert!(
             e.contains(&target.display().to_string())
                 && e.contains("not a regular file")
@@ -571,5 +571,5 @@ fn special_files_as_outputs_are_refused_never_opened_or_replaced() {
     assert_eq!(listing(dir.path()), ["pipe.obj"], "no temporaries left");
     let e = terraingen::export::write_atomic(&fifo, |w| std::io::Write::write_all(w, b"x"))
         .unwrap_err();
-    assert!(e.to_string().contains("FIFO"), "{e}");
+    assert!(e.report().contains("FIFO"), "{}", e.report());
 }

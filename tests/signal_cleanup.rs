@@ -34,7 +34,7 @@ fn pending_temporaries_are_removed_while_writers_run_and_none_appear_after() {
                     let path = dir.join(format!("w{k}_{}.obj", n % 3));
                     match write_atomic(&path, |w| w.write_all(&[b'x'; 65536])) {
                         Ok(()) => n += 1,
-                        Err(e) => return (n, e.to_string()),
+                        Err(e) => return (n, e.report()),
                     }
                 }
             })
@@ -53,8 +53,9 @@ fn pending_temporaries_are_removed_while_writers_run_and_none_appear_after() {
     assert!(!dir.path().join("big.obj").exists());
     let e = write_atomic(dir.path().join("late.obj"), |w| w.write_all(b"x")).unwrap_err();
     assert!(
-        e.to_string().contains("late.obj") && e.to_string().contains("stopping"),
-        "{e}"
+        e.report().contains("late.obj") && e.report().contains("stopping"),
+        "{}",
+        e.report()
     );
     assert_eq!(hidden(dir.path()), Vec::<String>::new());
 }

@@ -573,7 +573,7 @@ mod tests {
     #[test]
     fn special_files_are_refused_as_targets_and_left_alone() {
         let e = write_atomic("/dev/null", |w| w.write_all(b"x")).unwrap_err();
-        let text = e.to_string();
+        let text = e.report();
         assert!(
             text.contains("/dev/null") && text.contains("regular file or a new name"),
             "{text}"
@@ -585,7 +585,7 @@ mod tests {
             .is_char_device());
         let dir = tempfile::tempdir().unwrap();
         let e = write_atomic(dir.path(), |w| w.write_all(b"x")).unwrap_err();
-        assert!(e.to_string().contains("folder"), "{e}");
+        assert!(e.report().contains("folder"), "{}", e.report());
         assert!(names(dir.path()).is_empty());
     }
 }

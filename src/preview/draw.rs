@@ -309,6 +309,7 @@ pub(crate) fn has_glyph(c: char) -> bool {
 // Text layout
 
 /// Height of one line of text at `scale` with its descenders, plus `scale` pixels of space.
+#[cfg_attr(not(feature = "eval"), allow(dead_code))] // only the heatmap wraps text
 pub(crate) fn line_height(scale: u32) -> u32 {
     10 * scale
 }
@@ -320,6 +321,7 @@ pub(crate) fn count(n: usize, one: &str, many: &str) -> String {
 
 /// `text` split at spaces into lines at most `width` pixels wide at `scale` (a word wider than
 /// that stands alone on its line).
+#[cfg_attr(not(feature = "eval"), allow(dead_code))]
 pub(crate) fn wrap(text: &str, scale: u32, width: u32) -> Vec<String> {
     let mut lines: Vec<String> = Vec::new();
     for word in text.split(' ').filter(|w| !w.is_empty()) {
