@@ -22,10 +22,10 @@ use std::sync::Mutex;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::atomic::{remove_temporaries, write_atomic};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::export::bundle::{Artifact, ExportOptions, Exporter, WrittenFile};
-use crate::export::{remove_temporaries, write_atomic};
 use crate::generate::Generator;
 use crate::levels::{difficulty, graded};
 use crate::rng;

@@ -10,8 +10,8 @@
 //! [`wfc`] (solved grid) → [`terrain`] (ground [`solid`]s) → [`overhangs`] (placed with the
 //! [`index`] of the solids) → derived products
 //! ([`mesh`], [`maps`]: heightmap, clearance and voxels; [`sites`]: spawn and goal points) →
-//! [`export`] (OBJ, STL, PLY, GLB, USDA, MJCF, URDF, `.npy`, PNG, metadata JSON) and
-//! [`preview`] pictures; [`levels`] grades a config by difficulty, [`batch`] runs many
+//! [`preview`] pictures → [`export`] (OBJ, STL, PLY, GLB, USDA, MJCF, URDF, `.npy`, PNG,
+//! metadata JSON; every file written through [`atomic`]); [`levels`] grades a config by difficulty, [`batch`] runs many
 //! terrains and [`courses`] builds the paper's benchmark courses, on which `eval` (cargo feature
 //! `eval`, on by default: rapier3d and tract-onnx) runs built-in and ONNX policies in a rapier
 //! world and tabulates success rates. A [`Terrain`] is a list of
@@ -87,6 +87,7 @@
 
 #![warn(missing_docs)]
 
+pub mod atomic;
 pub mod batch;
 pub mod config;
 pub mod connectivity;

@@ -9,8 +9,8 @@ use image::RgbImage;
 use serde::Serialize;
 
 use super::table::{Cell, EvalConfig, Table};
+use crate::atomic::Staging;
 use crate::courses::{value_text, Background, CourseKind};
-use crate::export::Staging;
 use crate::preview::draw::{
     count, draw_text, fill_rect, frame, line_height, ramp, text_width, wrap, write_png, Colour, INK,
 };

@@ -25,8 +25,8 @@ use std::path::Path;
 
 use image::{Rgb, RgbImage};
 
+use crate::atomic::write_atomic;
 use crate::error::Result;
-use crate::export::write_atomic;
 
 pub(crate) mod draw;
 mod map;
