@@ -11,6 +11,9 @@ use std::path::PathBuf;
 
 use crate::wfc::WfcError;
 
+#[cfg(feature = "eval")]
+pub mod policy;
+
 /// Everything that can go wrong while loading tiles, reading a config, generating or writing.
 ///
 /// New variants may be added in minor releases, so a `match` needs a wildcard arm.
@@ -100,10 +103,10 @@ pub enum Error {
         /// The policy as given (`builtin:NAME` or a file path).
         policy: String,
         /// Where in an evaluation it failed (empty at load; boxed to keep `Error` small).
-        at: Box<crate::eval::policy::PolicyAt>,
+        at: Box<policy::PolicyAt>,
         /// What is wrong and what would be accepted.
         #[source]
-        kind: crate::eval::policy::PolicyErrorKind,
+        kind: policy::PolicyErrorKind,
     },
     /// Writing an output file failed; no partial file was left behind (the cause is the
     /// error's source).
