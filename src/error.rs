@@ -11,8 +11,11 @@ use std::path::PathBuf;
 
 use crate::wfc::WfcError;
 
+pub mod family;
 #[cfg(feature = "eval")]
 pub mod policy;
+
+pub use family::{FamilyErrorKind, FootprintProblem, HeightsProblem};
 
 /// Everything that can go wrong while loading tiles, reading a config, generating or writing.
 ///
@@ -32,15 +35,18 @@ pub enum Error {
         /// What ron found and expected.
         message: String,
     },
-    /// A tile family is well-formed RON but describes invalid geometry or parameters.
-    #[error("{file}: family `{family}`: {message}")]
+    /// A tile family is well-formed RON but describes invalid geometry or parameters; `kind`
+    /// says what, for a caller to match. The text ends with the kind's text (which holds
+    /// that of the expression error behind [`FamilyErrorKind::Expression`]), so this error
+    /// has no [`source`](std::error::Error::source) of its own: match `kind` to reach it.
+    #[error("{file}: family `{family}`: {kind}")]
     Family {
         /// The family's file.
         file: String,
         /// The family's name.
         family: String,
         /// What is wrong and what would be accepted.
-        message: String,
+        kind: FamilyErrorKind,
     },
     /// A config value is out of range.
     #[error("invalid config value {field} = {value}: {expected}")]
@@ -68,6 +74,10 @@ pub enum Error {
     /// The WFC solver failed.
     #[error(transparent)]
     Wfc(#[from] WfcError),
+    /// The numbers given to [`crate::Heightfield::new`] do not make a valid heightfield; the
+    /// kind says which condition they break.
+    #[error(transparent)]
+    Heightfield(crate::solid::HeightfieldError),
     /// Reading a file or folder failed (the cause is the error's source). A path that is not
     /// a regular file (a FIFO, a device, a socket) gives a cause of kind
     /// [`std::io::ErrorKind::InvalidInput`] saying what it is.

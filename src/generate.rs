@@ -208,7 +208,7 @@ impl<'a> Generator<'a> {
             ));
         }
         let bottom = self.config.ground_bottom as f32;
-        let solids = ground_solids(self.library, &grid, bottom);
+        let solids = ground_solids(self.library, &grid, bottom)?;
         // spawn area: the spawn cell, whether or not a spawn tile is forced there
         let (sx, sy) = spawn_cell(grid.height);
         let spawn_min = Vec2::new(sx as f32, sy as f32) * s;

@@ -10,7 +10,7 @@ use glam::{Vec2, Vec3};
 
 use crate::geometry::tolerance::{DEGENERATE, FLOOR_CONTACT, ON_EDGE, OVERLAP_AREA, SLIVER_AREA};
 use crate::geometry::{area, bounds, clip_convex, contains_convex, rect};
-use crate::solid::{cell_triangles, grid_point, Aabb, Shape, Solid, Tag};
+use crate::solid::{Aabb, Shape, Solid, Tag};
 use crate::terrain::Terrain;
 
 /// The closed height interval `[low, high]` where the vertical line through `p` is inside
@@ -34,40 +34,7 @@ pub fn vertical_extent(shape: &Shape, p: Vec2) -> Option<(f32, f32)> {
                 Some((*bottom, w[0] * top[0] + w[1] * top[i] + w[2] * top[i + 1]))
             })
         }
-        Shape::Heightfield {
-            min,
-            max,
-            nx,
-            ny,
-            heights,
-            bottom,
-            flipped,
-        } => {
-            if p.x < min.x || p.x > max.x || p.y < min.y || p.y > max.y {
-                return None;
-            }
-            let fx = (p.x - min.x) / (max.x - min.x) * *nx as f32;
-            let fy = (p.y - min.y) / (max.y - min.y) * *ny as f32;
-            let i = (fx as usize).min(nx - 1);
-            let j = (fy as usize).min(ny - 1);
-            let w = nx + 1;
-            let tris = cell_triangles(i, j, *flipped);
-            tris.iter()
-                .find_map(|t| {
-                    let q = t.map(|(a, b)| grid_point(*min, *max, *nx, *ny, a, b));
-                    let wt = barycentric(q[0], q[1], q[2], p)?;
-                    let h = t.map(|(a, b)| heights[b * w + a]);
-                    Some(wt[0] * h[0] + wt[1] * h[1] + wt[2] * h[2])
-                })
-                // a point a rounding error outside both triangles: nearest vertex height
-                .or_else(|| {
-                    Some(
-                        heights
-                            [(fy.round() as usize).min(*ny) * w + (fx.round() as usize).min(*nx)],
-                    )
-                })
-                .map(|h| (*bottom, h))
-        }
+        Shape::Heightfield(hf) => hf.height_at(p).map(|h| (hf.bottom(), h)),
         Shape::Cuboid {
             center,
             half_extents,
@@ -97,7 +64,7 @@ pub fn vertical_extent(shape: &Shape, p: Vec2) -> Option<(f32, f32)> {
 
 /// Barycentric weights of `p` in triangle `abc`, if `p` lies inside it (with a relative
 /// tolerance of [`ON_EDGE`] so that points on shared edges are found).
-fn barycentric(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> Option<[f32; 3]> {
+pub(crate) fn barycentric(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> Option<[f32; 3]> {
     let area = (b - a).perp_dot(c - a);
     if area.abs() < DEGENERATE {
         return None;
@@ -264,36 +231,29 @@ impl<'a> SolidIndex<'a> {
                         }
                     }
                 }
-                Shape::Heightfield {
-                    min,
-                    max,
-                    nx,
-                    ny,
-                    heights,
-                    flipped,
-                    ..
-                } => {
+                Shape::Heightfield(hf) => {
+                    let (min, nx, ny) = (hf.min(), hf.nx(), hf.ny());
                     let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
                     if area(&clipped) <= OVERLAP_AREA {
                         continue;
                     }
                     let (clo, chi) = bounds(&clipped);
-                    let cell = (*max - *min) / Vec2::new(*nx as f32, *ny as f32);
+                    let cell = hf.cell_size();
                     let idx =
                         |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
                     let (i0, i1) = (
-                        idx(clo.x - min.x, cell.x, *nx),
-                        idx(chi.x - min.x, cell.x, *nx),
+                        idx(clo.x - min.x, cell.x, nx),
+                        idx(chi.x - min.x, cell.x, nx),
                     );
                     let (j0, j1) = (
-                        idx(clo.y - min.y, cell.y, *ny),
-                        idx(chi.y - min.y, cell.y, *ny),
+                        idx(clo.y - min.y, cell.y, ny),
+                        idx(chi.y - min.y, cell.y, ny),
                     );
                     for j in j0..=j1 {
                         for i in i0..=i1 {
-                            for tri in cell_triangles(i, j, *flipped) {
-                                let fp = tri.map(|(a, b)| grid_point(*min, *max, *nx, *ny, a, b));
-                                let z = tri.map(|(a, b)| heights[b * (nx + 1) + a]);
+                            for tri in hf.cell_triangles(i, j) {
+                                let fp = tri.map(|(a, b)| hf.point(a, b));
+                                let z = tri.map(|(a, b)| hf.height(a, b));
                                 if fp.iter().all(|&q| contains_convex(poly, q)) {
                                     // wholly under the footprint: its highest point is a vertex
                                     z.iter().for_each(|&h| raise(h));

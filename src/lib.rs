@@ -119,6 +119,6 @@ pub use index::{vertical_extent, SolidIndex};
 pub use maps::{ElevationMap, GridMap, VoxelGrid};
 pub use mesh::{TerrainMesh, TriMesh};
 pub use sites::{find_sites, SiteConfig, Sites};
-pub use solid::{Aabb, Shape, Solid, Tag};
+pub use solid::{Aabb, Heightfield, Shape, Solid, Tag};
 pub use terrain::{Overhang, OverhangKind, Terrain, TileGrid};
 pub use tiles::TileLibrary;

@@ -271,15 +271,18 @@ mod tests {
         assert_eq!(lo, -0.5);
         assert!((hi - 0.25).abs() < 1e-6, "{hi}");
         assert!(vertical_extent(&ramp, Vec2::new(-0.1, 1.0)).is_none());
-        let hf = Shape::Heightfield {
-            min: Vec2::ZERO,
-            max: Vec2::splat(2.0),
-            nx: 2,
-            ny: 2,
-            heights: vec![0.0, 0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 0.0, 0.0],
-            bottom: -0.5,
-            flipped: false,
-        };
+        let hf = Shape::Heightfield(
+            crate::Heightfield::new(
+                Vec2::ZERO,
+                Vec2::splat(2.0),
+                2,
+                2,
+                vec![0.0, 0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 0.0, 0.0],
+                -0.5,
+                false,
+            )
+            .unwrap(),
+        );
         let (_, hi) = vertical_extent(&hf, Vec2::new(1.0, 1.0)).unwrap();
         assert!((hi - 0.4).abs() < 1e-6);
         let (_, hi) = vertical_extent(&hf, Vec2::new(0.5, 0.5)).unwrap();

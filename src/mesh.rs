@@ -4,10 +4,10 @@
 //! from outside) triangle mesh whose vertices are welded within the solid. A [`TerrainMesh`]
 //! holds one [`TriMesh`] for the ground and one for the overhangs.
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::solid::{cell_triangles, grid_point, Shape, Solid, Tag};
+use crate::solid::{Heightfield, Shape, Solid, Tag};
 
 /// An indexed triangle mesh.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -121,15 +121,7 @@ pub fn solid_mesh(solid: &Solid) -> TriMesh {
             }
             m
         }
-        Shape::Heightfield {
-            min,
-            max,
-            nx,
-            ny,
-            heights,
-            bottom,
-            flipped,
-        } => heightfield_mesh(*min, *max, (*nx, *ny), heights, *bottom, *flipped),
+        Shape::Heightfield(hf) => heightfield_mesh(hf),
     }
 }
 
@@ -149,26 +141,20 @@ fn box_mesh(corners: [Vec3; 8]) -> TriMesh {
     m
 }
 
-fn heightfield_mesh(
-    min: Vec2,
-    max: Vec2,
-    (nx, ny): (usize, usize),
-    heights: &[f32],
-    bottom: f32,
-    flipped: bool,
-) -> TriMesh {
+fn heightfield_mesh(hf: &Heightfield) -> TriMesh {
+    let (nx, ny, bottom) = (hf.nx(), hf.ny(), hf.bottom());
     let w = nx + 1;
-    let xy = |i: usize, j: usize| grid_point(min, max, nx, ny, i, j);
+    let xy = |i: usize, j: usize| hf.point(i, j);
     let mut m = TriMesh::default();
     for j in 0..=ny {
         for i in 0..=nx {
-            m.vertices.push(xy(i, j).extend(heights[j * w + i]));
+            m.vertices.push(hf.vertex(i, j));
         }
     }
     let top = |i: usize, j: usize| (j * w + i) as u32;
     for j in 0..ny {
         for i in 0..nx {
-            for t in cell_triangles(i, j, flipped) {
+            for t in hf.cell_triangles(i, j) {
                 m.triangles.push(t.map(|(a, b)| top(a, b)));
             }
         }
@@ -184,7 +170,8 @@ fn heightfield_mesh(
         m.vertices.push(xy(i, j).extend(bottom));
     }
     let centre = m.vertices.len() as u32;
-    m.vertices.push(((min + max) * 0.5).extend(bottom));
+    m.vertices
+        .push(((hf.min() + hf.max()) * 0.5).extend(bottom));
     let r = ring.len() as u32;
     for k in 0..r {
         let l = (k + 1) % r;
@@ -201,7 +188,7 @@ fn heightfield_mesh(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::Quat;
+    use glam::{Quat, Vec2};
     use std::collections::HashMap;
 
     /// Every edge used exactly twice, once in each direction: closed and consistently oriented.
@@ -238,14 +225,19 @@ mod tests {
                 bottom: -0.5,
             },
         ];
-        let heightfields = [false, true].map(|flipped| Shape::Heightfield {
-            min: Vec2::new(2.0, 0.0),
-            max: Vec2::new(4.0, 1.5),
-            nx: 4,
-            ny: 3,
-            heights: (0..20).map(|k| (k % 3) as f32 * 0.05).collect(),
-            bottom: -0.5,
-            flipped,
+        let heightfields = [false, true].map(|flipped| {
+            Shape::Heightfield(
+                Heightfield::new(
+                    Vec2::new(2.0, 0.0),
+                    Vec2::new(4.0, 1.5),
+                    4,
+                    3,
+                    (0..20).map(|k| (k % 3) as f32 * 0.05).collect(),
+                    -0.5,
+                    flipped,
+                )
+                .unwrap(),
+            )
         });
         for shape in shapes.into_iter().chain(heightfields) {
             let m = solid_mesh(&Solid::ground(shape.clone()));

@@ -628,32 +628,26 @@ impl ClearanceGrid {
                             }
                             bb.max.z
                         }
-                        Shape::Heightfield {
-                            min,
-                            max,
-                            nx: hx,
-                            ny: hy,
-                            heights,
-                            ..
-                        } => {
+                        Shape::Heightfield(hf) => {
                             // highest vertex of the heightfield cells overlapping this cell:
                             // exact when the grids align, an upper bound otherwise
-                            let size = (*max - *min) / Vec2::new(*hx as f32, *hy as f32);
-                            let lo = ((cmin - *min) / size + Vec2::splat(CELL_SNAP))
+                            let (min, hx, hy) = (hf.min(), hf.nx(), hf.ny());
+                            let size = hf.cell_size();
+                            let lo = ((cmin - min) / size + Vec2::splat(CELL_SNAP))
                                 .floor()
                                 .max(Vec2::ZERO);
-                            let hi = ((cmin + Vec2::splat(res) - *min) / size
+                            let hi = ((cmin + Vec2::splat(res) - min) / size
                                 - Vec2::splat(CELL_SNAP))
                             .ceil();
-                            let (i0, j0) = ((lo.x as usize).min(*hx), (lo.y as usize).min(*hy));
+                            let (i0, j0) = ((lo.x as usize).min(hx), (lo.y as usize).min(hy));
                             let (i1, j1) = (
-                                (hi.x.max(0.0) as usize).min(*hx),
-                                (hi.y.max(0.0) as usize).min(*hy),
+                                (hi.x.max(0.0) as usize).min(hx),
+                                (hi.y.max(0.0) as usize).min(hy),
                             );
                             let mut z = f32::NEG_INFINITY;
                             for vj in j0..=j1 {
                                 for vi in i0..=i1 {
-                                    z = z.max(heights[vj * (hx + 1) + vi]);
+                                    z = z.max(hf.height(vi, vj));
                                 }
                             }
                             z

@@ -6,7 +6,12 @@
 //! at their boundary).
 
 use glam::{Quat, Vec2, Vec3};
+use serde::ser::SerializeStructVariant as _;
 use serde::Serialize;
+
+mod heightfield;
+
+pub use heightfield::{Heightfield, HeightfieldError};
 
 /// What a solid is part of.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
@@ -19,7 +24,7 @@ pub enum Tag {
 }
 
 /// The shape of one solid.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Shape {
     /// An axis-aligned box given by its corners (ground blocks), so that neighbouring boxes
     /// share bit-identical faces.
@@ -48,25 +53,12 @@ pub enum Shape {
         /// Height of the flat bottom.
         bottom: f32,
     },
-    /// A block whose top is a triangulated height grid (rough ground): `(nx + 1) × (ny + 1)`
-    /// vertex heights, row-major, over the rectangle `[min, max]`; each cell is split along its
-    /// (i, j)–(i+1, j+1) diagonal, or along (i+1, j)–(i, j+1) when `flipped`.
-    Heightfield {
-        /// Minimum x, y corner.
-        min: Vec2,
-        /// Maximum x, y corner.
-        max: Vec2,
-        /// Cells along x.
-        nx: usize,
-        /// Cells along y.
-        ny: usize,
-        /// Vertex heights.
-        heights: Vec<f32>,
-        /// Height of the flat bottom.
-        bottom: f32,
-        /// Which diagonal splits the cells.
-        flipped: bool,
-    },
+    /// A block whose top is a triangulated height grid (rough ground); see [`Heightfield`]
+    /// for its layout and invariants.
+    ///
+    /// Serialised exactly as the struct variant it replaced (`{"Heightfield": {"min": ..,
+    /// "max": .., "nx": .., "ny": .., "heights": .., "bottom": .., "flipped": ..}}` in JSON).
+    Heightfield(Heightfield),
 }
 
 /// Position of vertex `(i, j)` of a heightfield over `[min, max]` with `nx × ny` cells. The
@@ -166,19 +158,10 @@ impl Shape {
                     max: hi.extend(ztop),
                 }
             }
-            Shape::Heightfield {
-                min,
-                max,
-                heights,
-                bottom,
-                ..
-            } => {
-                let ztop = heights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-                Aabb {
-                    min: min.extend(*bottom),
-                    max: max.extend(ztop),
-                }
-            }
+            Shape::Heightfield(hf) => Aabb {
+                min: hf.min().extend(hf.bottom()),
+                max: hf.max().extend(hf.highest()),
+            },
         }
     }
 
@@ -203,33 +186,7 @@ impl Shape {
                     })
                     .sum()
             }
-            Shape::Heightfield {
-                min,
-                max,
-                nx,
-                ny,
-                heights,
-                bottom,
-                flipped,
-            } => {
-                let w = nx + 1;
-                let cell = (*max - *min) / Vec2::new(*nx as f32, *ny as f32);
-                let tri = 0.5 * cell.x * cell.y;
-                let mut v = 0.0;
-                for j in 0..*ny {
-                    for i in 0..*nx {
-                        for t in cell_triangles(i, j, *flipped) {
-                            let mean = t
-                                .iter()
-                                .map(|&(a, b)| heights[b * w + a] - bottom)
-                                .sum::<f32>()
-                                / 3.0;
-                            v += tri * mean;
-                        }
-                    }
-                }
-                v
-            }
+            Shape::Heightfield(hf) => hf.volume(),
         }
     }
 }
@@ -240,7 +197,7 @@ impl Solid {
         let owned = match &self.shape {
             Shape::AxisBox { .. } | Shape::Cuboid { .. } => 0,
             Shape::Prism { footprint, top, .. } => footprint.len() * 8 + top.len() * 4,
-            Shape::Heightfield { heights, .. } => heights.len() * 4,
+            Shape::Heightfield(hf) => hf.heights().len() * 4,
         };
         (std::mem::size_of::<Solid>() + owned) as u64
     }
@@ -251,5 +208,164 @@ impl Solid {
             tag: Tag::Ground,
             shape,
         }
+    }
+}
+
+/// Written by hand so that [`Shape::Heightfield`] keeps the form of the struct variant it
+/// was before [`Heightfield`] existed: the same bytes in every serde format.
+impl Serialize for Shape {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Shape::AxisBox { min, max } => {
+                let mut v = serializer.serialize_struct_variant("Shape", 0, "AxisBox", 2)?;
+                v.serialize_field("min", min)?;
+                v.serialize_field("max", max)?;
+                v.end()
+            }
+            Shape::Cuboid {
+                center,
+                half_extents,
+                rotation,
+            } => {
+                let mut v = serializer.serialize_struct_variant("Shape", 1, "Cuboid", 3)?;
+                v.serialize_field("center", center)?;
+                v.serialize_field("half_extents", half_extents)?;
+                v.serialize_field("rotation", rotation)?;
+                v.end()
+            }
+            Shape::Prism {
+                footprint,
+                top,
+                bottom,
+            } => {
+                let mut v = serializer.serialize_struct_variant("Shape", 2, "Prism", 3)?;
+                v.serialize_field("footprint", footprint)?;
+                v.serialize_field("top", top)?;
+                v.serialize_field("bottom", bottom)?;
+                v.end()
+            }
+            Shape::Heightfield(hf) => {
+                let mut v = serializer.serialize_struct_variant("Shape", 3, "Heightfield", 7)?;
+                v.serialize_field("min", &hf.min())?;
+                v.serialize_field("max", &hf.max())?;
+                v.serialize_field("nx", &hf.nx())?;
+                v.serialize_field("ny", &hf.ny())?;
+                v.serialize_field("heights", hf.heights())?;
+                v.serialize_field("bottom", &hf.bottom())?;
+                v.serialize_field("flipped", &hf.flipped())?;
+                v.end()
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shape enum as it was derived before [`Heightfield`]: the reference form.
+    #[derive(Serialize)]
+    #[serde(rename = "Shape")]
+    enum OldShape {
+        AxisBox {
+            min: Vec3,
+            max: Vec3,
+        },
+        Cuboid {
+            center: Vec3,
+            half_extents: Vec3,
+            rotation: Quat,
+        },
+        Prism {
+            footprint: Vec<Vec2>,
+            top: Vec<f32>,
+            bottom: f32,
+        },
+        Heightfield {
+            min: Vec2,
+            max: Vec2,
+            nx: usize,
+            ny: usize,
+            heights: Vec<f32>,
+            bottom: f32,
+            flipped: bool,
+        },
+    }
+
+    #[derive(Serialize)]
+    #[serde(rename = "Solid")]
+    struct OldSolid {
+        tag: Tag,
+        shape: OldShape,
+    }
+
+    fn old(s: &Shape) -> OldShape {
+        match s.clone() {
+            Shape::AxisBox { min, max } => OldShape::AxisBox { min, max },
+            Shape::Cuboid {
+                center,
+                half_extents,
+                rotation,
+            } => OldShape::Cuboid {
+                center,
+                half_extents,
+                rotation,
+            },
+            Shape::Prism {
+                footprint,
+                top,
+                bottom,
+            } => OldShape::Prism {
+                footprint,
+                top,
+                bottom,
+            },
+            Shape::Heightfield(hf) => OldShape::Heightfield {
+                min: hf.min(),
+                max: hf.max(),
+                nx: hf.nx(),
+                ny: hf.ny(),
+                heights: hf.heights().to_vec(),
+                bottom: hf.bottom(),
+                flipped: hf.flipped(),
+            },
+        }
+    }
+
+    /// A generated terrain (every ground solid kind, rotated boxes on top) serialises to the
+    /// same JSON and RON bytes as with the derived struct variant.
+    #[test]
+    fn serialised_solids_are_byte_identical_to_the_struct_variant() {
+        let library = crate::TileLibrary::default();
+        let config = crate::Config {
+            grid: (8, 8),
+            ..crate::Config::default()
+        };
+        let terrain = crate::generate(&library, &config, 11).unwrap();
+        let kinds = |f: fn(&Shape) -> bool| terrain.solids.iter().filter(|s| f(&s.shape)).count();
+        assert!(kinds(|s| matches!(s, Shape::Heightfield(_))) > 0);
+        assert!(kinds(|s| matches!(s, Shape::Prism { .. })) > 0);
+        assert!(kinds(|s| matches!(s, Shape::Cuboid { .. })) > 0);
+        let olds: Vec<OldSolid> = terrain
+            .solids
+            .iter()
+            .map(|s| OldSolid {
+                tag: s.tag,
+                shape: old(&s.shape),
+            })
+            .collect();
+        assert_eq!(
+            serde_json::to_string(&terrain.solids).unwrap(),
+            serde_json::to_string(&olds).unwrap()
+        );
+        assert_eq!(
+            ron::to_string(&terrain.solids).unwrap(),
+            ron::to_string(&olds).unwrap()
+        );
+        let pretty = ron::ser::PrettyConfig::new().struct_names(true);
+        assert_eq!(
+            ron::ser::to_string_pretty(&terrain.solids, pretty.clone()).unwrap(),
+            ron::ser::to_string_pretty(&olds, pretty).unwrap()
+        );
     }
 }

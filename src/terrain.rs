@@ -10,7 +10,7 @@ use glam::{Quat, Vec2, Vec3};
 use serde::Serialize;
 
 use crate::mesh::{tagged_meshes, TerrainMesh};
-use crate::solid::{Aabb, Shape, Solid, Tag};
+use crate::solid::{Aabb, Heightfield, Shape, Solid, Tag};
 use crate::tiles::{TileLibrary, TileShape};
 use crate::wfc::SolveStats;
 
@@ -178,14 +178,25 @@ impl Terrain {
 /// Ground solids of tile `(tx, ty)` of a grid of `size`-metre tiles. World coordinates are
 /// computed as `(tile + u) · size` in `f64` for every tile-unit coordinate `u`, so the edge one
 /// tile ends at is bit-identical to the edge its neighbour starts at.
-pub fn tile_solids(shape: &TileShape, tx: usize, ty: usize, size: f64, bottom: f32) -> Vec<Solid> {
+///
+/// Fails with [`crate::Error::Heightfield`] if a heightfield tile's solid is not valid: a
+/// height that does not fit in `f32`, or `bottom` not below the tile's lowest height (a
+/// loaded [`TileLibrary`] keeps its heights in [-0.45, 20] m, and [`crate::Generator`] puts
+/// `ground_bottom` below them).
+pub fn tile_solids(
+    shape: &TileShape,
+    tx: usize,
+    ty: usize,
+    size: f64,
+    bottom: f32,
+) -> crate::Result<Vec<Solid>> {
     let world = |u: f64, v: f64| {
         Vec2::new(
             ((tx as f64 + u) * size) as f32,
             ((ty as f64 + v) * size) as f32,
         )
     };
-    match shape {
+    Ok(match shape {
         TileShape::Raster { n, heights } => merge_rectangles(*n, heights)
             .into_iter()
             .map(|(i0, j0, i1, j1, h)| {
@@ -212,16 +223,16 @@ pub fn tile_solids(shape: &TileShape, tx: usize, ty: usize, size: f64, bottom: f
             n,
             heights,
             flipped,
-        } => vec![Solid::ground(Shape::Heightfield {
-            min: world(0.0, 0.0),
-            max: world(1.0, 1.0),
-            nx: *n,
-            ny: *n,
-            heights: heights.iter().map(|&h| h as f32).collect(),
+        } => vec![Solid::ground(Shape::Heightfield(Heightfield::new(
+            world(0.0, 0.0),
+            world(1.0, 1.0),
+            *n,
+            *n,
+            heights.iter().map(|&h| h as f32).collect(),
             bottom,
-            flipped: *flipped,
-        })],
-    }
+            *flipped,
+        )?))],
+    })
 }
 
 /// Greedy merge of equal-height raster cells into rectangles `(i0, j0, i1, j1, height)`
@@ -265,17 +276,22 @@ pub fn ground_bytes(library: &TileLibrary, grid: &TileGrid) -> u64 {
     let mut per_tile: std::collections::HashMap<usize, u64> = std::collections::HashMap::new();
     grid.tiles.iter().fold(0u64, |sum, &t| {
         let bytes = *per_tile.entry(t).or_insert_with(|| {
-            tile_solids(&library.tiles()[t].shape, 0, 0, 1.0, 0.0)
-                .iter()
-                .map(Solid::heap_bytes)
-                .sum()
+            // only the sizes count here, so any bottom below the heights does; a tile whose
+            // solids cannot be built fails in `ground_solids`
+            tile_solids(&library.tiles()[t].shape, 0, 0, 1.0, f32::MIN)
+                .map_or(0, |solids| solids.iter().map(Solid::heap_bytes).sum())
         });
         sum.saturating_add(bytes)
     })
 }
 
-/// Builds the ground solids of a whole grid (tiles row-major, each tile's solids in order).
-pub fn ground_solids(library: &TileLibrary, grid: &TileGrid, bottom: f32) -> Vec<Solid> {
+/// Builds the ground solids of a whole grid (tiles row-major, each tile's solids in order);
+/// fails as [`tile_solids`] does.
+pub fn ground_solids(
+    library: &TileLibrary,
+    grid: &TileGrid,
+    bottom: f32,
+) -> crate::Result<Vec<Solid>> {
     use rayon::prelude::*;
     let s = grid.tile_size as f64;
     (0..grid.tiles.len())
@@ -285,9 +301,10 @@ pub fn ground_solids(library: &TileLibrary, grid: &TileGrid, bottom: f32) -> Vec
             tile_solids(shape, k % grid.width, k / grid.width, s, bottom)
         })
         .collect::<Vec<_>>()
+        // collected in order, so the error is the first tile's at any thread count
         .into_iter()
-        .flatten()
-        .collect()
+        .collect::<crate::Result<Vec<_>>>()
+        .map(|tiles| tiles.into_iter().flatten().collect())
 }
 
 impl Overhang {

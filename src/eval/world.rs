@@ -162,47 +162,33 @@ fn collider_builders(shape: &Shape, k: usize) -> Result<Vec<ColliderBuilder>> {
                 .collect();
             vec![ColliderBuilder::convex_hull(&points).ok_or_else(|| bad("a flat prism"))?]
         }
-        Shape::Heightfield {
-            min,
-            max,
-            nx,
-            ny,
-            heights,
-            bottom,
-            flipped,
-        } => {
-            let (nx, ny) = (*nx, *ny);
-            if nx == 0 || ny == 0 || heights.len() != (nx + 1) * (ny + 1) {
-                return Err(bad("a heightfield with a wrong number of heights"));
-            }
+        Shape::Heightfield(h) => {
+            let (nx, ny, min, max) = (h.nx(), h.ny(), h.min(), h.max());
             // parry's heightfield is Y-up with rows along local z and columns along local x;
             // rotating it +90° about X takes local y to world z and local z to world −y, so
             // row r holds our grid row j = ny − r. Our unflipped diagonal (i,j)–(i+1,j+1) is
             // then parry's default diagonal, and the flipped one parry's zigzag.
-            let hf = |r: usize, c: usize| heights[(ny - r) * (nx + 1) + c];
-            let array = Array2::from_fn(ny + 1, nx + 1, hf);
-            let lowest = array.min();
-            let size = *max - *min;
+            let array = Array2::from_fn(ny + 1, nx + 1, |r, c| h.height(c, ny - r));
+            let size = max - min;
             let mut field = HeightField::new(array, Vec3::new(size.x, 1.0, size.y));
-            if *flipped {
+            if h.flipped() {
                 for s in field.cells_statuses_mut().data_mut() {
                     *s = HeightFieldCellStatus::ZIGZAG_SUBDIVISION;
                 }
             }
-            let centre = (*min + *max) * 0.5;
+            let centre = (min + max) * 0.5;
             let pose = Pose::from_parts(
                 centre.extend(0.0),
                 Quat::from_rotation_x(std::f32::consts::FRAC_PI_2),
             );
-            let mut out = vec![ColliderBuilder::new(SharedShape::new(field)).position(pose)];
-            if lowest > *bottom {
-                let half = (lowest - *bottom) * 0.5;
-                out.push(
-                    ColliderBuilder::cuboid(size.x * 0.5, size.y * 0.5, half)
-                        .translation(centre.extend(*bottom + half)),
-                );
-            }
-            out
+            // the block under the surface, down to the bottom (below the lowest height by the
+            // heightfield's invariant)
+            let half = (h.lowest() - h.bottom()) * 0.5;
+            vec![
+                ColliderBuilder::new(SharedShape::new(field)).position(pose),
+                ColliderBuilder::cuboid(size.x * 0.5, size.y * 0.5, half)
+                    .translation(centre.extend(h.bottom() + half)),
+            ]
         }
     })
 }

@@ -186,36 +186,20 @@ fn solid_xml(
             geom(bodies).map_err(fmt_error)?;
             writeln!(bodies, " type=\"mesh\" mesh=\"prism_{k}\"/>").map_err(fmt_error)?;
         }
-        Shape::Heightfield {
-            min,
-            max,
-            nx,
-            ny,
-            heights,
-            bottom,
-            flipped,
-        } => {
-            let (nx, ny, w) = (*nx, *ny, *nx + 1);
-            if nx == 0 || ny == 0 || heights.len() != (nx + 1) * (ny + 1) {
-                return Err(invalid(k, "the heightfield's grid is malformed"));
-            }
-            let lo = heights.iter().copied().fold(f32::INFINITY, f32::min);
-            let hi = heights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-            if !(lo.is_finite() && hi.is_finite() && *bottom < lo) {
-                return Err(invalid(
-                    k,
-                    "the heightfield's bottom is not below its surface",
-                ));
-            }
-            let (c, h) = centre_half(min.extend(*bottom), max.extend(lo));
+        Shape::Heightfield(hf) => {
+            // the heightfield's invariant: a well-formed grid of finite heights above the
+            // bottom
+            let (min, max, nx, ny, bottom) = (hf.min(), hf.max(), hf.nx(), hf.ny(), hf.bottom());
+            let (lo, hi) = (hf.lowest(), hf.highest());
+            let (c, h) = centre_half(min.extend(bottom), max.extend(lo));
             let elevation = if hi > lo {
                 (hi as f64 - lo as f64) as f32
             } else {
                 FLAT_HFIELD_ELEVATION
             };
-            let base = (lo as f64 - *bottom as f64) as f32;
+            let base = (lo as f64 - bottom as f64) as f32;
             // flipped: local x is world y, local y is world −x (see the module docs)
-            let (nrow, ncol, rx, ry) = if *flipped {
+            let (nrow, ncol, rx, ry) = if hf.flipped() {
                 (nx + 1, ny + 1, h.y, h.x)
             } else {
                 (ny + 1, nx + 1, h.x, h.y)
@@ -229,13 +213,17 @@ fn solid_xml(
             for r in 0..nrow {
                 for col in 0..ncol {
                     // XML row 0 is local +y: world j = ny (unflipped) or world i = 0 (flipped)
-                    let (i, j) = if *flipped { (r, col) } else { (col, ny - r) };
+                    let (i, j) = if hf.flipped() {
+                        (r, col)
+                    } else {
+                        (col, ny - r)
+                    };
                     let sep = match (r, col) {
                         (0, 0) => "",
                         (_, 0) => "  ",
                         _ => " ",
                     };
-                    write!(assets, "{sep}{}", heights[j * w + i]).map_err(fmt_error)?;
+                    write!(assets, "{sep}{}", hf.height(i, j)).map_err(fmt_error)?;
                 }
             }
             assets.push_str("\"/>\n");
@@ -246,7 +234,7 @@ fn solid_xml(
                 c.x, c.y, lo
             )
             .map_err(fmt_error)?;
-            bodies.push_str(if *flipped {
+            bodies.push_str(if hf.flipped() {
                 " quat=\"1 0 0 1\"/>\n"
             } else {
                 "/>\n"
@@ -301,22 +289,8 @@ fn check_solid_finite(k: usize, class: &str, solid: &Solid) -> std::io::Result<(
                 i => format!("top height {}", i - 1 - n),
             })
         }
-        Shape::Heightfield {
-            min,
-            max,
-            heights,
-            bottom,
-            ..
-        } => {
-            let values = [*bottom, min.x, min.y, max.x, max.y]
-                .into_iter()
-                .chain(heights.iter().copied());
-            super::ensure_finite(&object, values, |i| match i {
-                0 => "bottom".into(),
-                1..=4 => ["min x", "min y", "max x", "max y"][i - 1].into(),
-                i => format!("vertex height {}", i - 5),
-            })
-        }
+        // finite by the heightfield's invariant
+        Shape::Heightfield(_) => Ok(()),
     }
 }
 
@@ -396,6 +370,7 @@ mod tests {
     use super::*;
     use crate::export::test_support::terrain;
     use crate::export::test_xml::{parse, Element};
+    use crate::solid::Heightfield;
     use glam::{Quat, Vec2};
 
     fn nums(s: &str) -> Vec<f64> {
@@ -420,14 +395,19 @@ mod tests {
     /// checks that do not depend on what the generator happens to place.
     fn handmade() -> Terrain {
         let mut t = terrain(2, 1);
-        let hf = |flipped: bool, x0: f32| Shape::Heightfield {
-            min: Vec2::new(x0, 0.5),
-            max: Vec2::new(x0 + 1.5, 1.5),
-            nx: 3,
-            ny: 2,
-            heights: (0..12).map(|k| 0.1 * (k * k % 7) as f32 + 0.05).collect(),
-            bottom: -0.5,
-            flipped,
+        let hf = |flipped: bool, x0: f32| {
+            Shape::Heightfield(
+                Heightfield::new(
+                    Vec2::new(x0, 0.5),
+                    Vec2::new(x0 + 1.5, 1.5),
+                    3,
+                    2,
+                    (0..12).map(|k| 0.1 * (k * k % 7) as f32 + 0.05).collect(),
+                    -0.5,
+                    flipped,
+                )
+                .unwrap(),
+            )
         };
         t.solids = vec![
             Solid::ground(Shape::AxisBox {
@@ -455,15 +435,18 @@ mod tests {
             }),
             Solid::ground(hf(false, 0.0)),
             Solid::ground(hf(true, 2.0)),
-            Solid::ground(Shape::Heightfield {
-                min: Vec2::new(3.0, 3.0),
-                max: Vec2::new(4.0, 4.0),
-                nx: 2,
-                ny: 2,
-                heights: vec![0.2; 9],
-                bottom: -0.5,
-                flipped: false,
-            }),
+            Solid::ground(Shape::Heightfield(
+                Heightfield::new(
+                    Vec2::new(3.0, 3.0),
+                    Vec2::new(4.0, 4.0),
+                    2,
+                    2,
+                    vec![0.2; 9],
+                    -0.5,
+                    false,
+                )
+                .unwrap(),
+            )),
         ];
         t.overhangs.clear();
         t
@@ -543,7 +526,7 @@ mod tests {
             let ty = match solid.shape {
                 Shape::AxisBox { .. } | Shape::Cuboid { .. } => "box",
                 Shape::Prism { .. } => "mesh",
-                Shape::Heightfield { .. } => "hfield",
+                Shape::Heightfield(_) => "hfield",
             };
             assert_eq!(geom.attr("type"), Some(ty), "solid {k}");
         }
@@ -683,18 +666,11 @@ mod tests {
         let doc = parse(&mjcf(&t)).unwrap();
         let (mut plain, mut flipped, mut flat) = (0, 0, 0);
         for (k, (geom, solid)) in geoms(&doc).into_iter().zip(&t.solids).enumerate() {
-            let Shape::Heightfield {
-                min,
-                max,
-                nx,
-                ny,
-                heights,
-                bottom,
-                flipped: flip,
-            } = &solid.shape
-            else {
+            let Shape::Heightfield(field) = &solid.shape else {
                 continue;
             };
+            let (min, max, nx, ny) = (&field.min(), &field.max(), &field.nx(), &field.ny());
+            let (heights, bottom, flip) = (field.heights(), &field.bottom(), &field.flipped());
             let hf = asset(&doc, "hfield", geom.attr("hfield").unwrap());
             assert_eq!(hf.attr("name"), Some(format!("hfield_{k}").as_str()));
             let size = nums(hf.attr("size").unwrap());
@@ -709,7 +685,7 @@ mod tests {
                 let i = ((p.x - min.x as f64) / (max.x - min.x) as f64 * *nx as f64).round();
                 let j = ((p.y - min.y as f64) / (max.y - min.y) as f64 * *ny as f64).round();
                 let (i, j) = (i as usize, j as usize);
-                let ours = crate::solid::grid_point(*min, *max, *nx, *ny, i, j);
+                let ours = field.point(i, j);
                 assert!((p.x - ours.x as f64).abs() < 1e-5 && (p.y - ours.y as f64).abs() < 1e-5);
                 let h = heights[j * (nx + 1) + i] as f64;
                 assert!(
@@ -740,17 +716,10 @@ mod tests {
         let doc = parse(&mjcf(&t)).unwrap();
         for k in [3, 4] {
             let geom = geoms(&doc)[k];
-            let Shape::Heightfield {
-                min,
-                max,
-                nx,
-                ny,
-                flipped,
-                ..
-            } = t.solids[k].shape
-            else {
+            let Shape::Heightfield(hf) = &t.solids[k].shape else {
                 panic!()
             };
+            let (min, max, nx, ny, flipped) = (hf.min(), hf.max(), hf.nx(), hf.ny(), hf.flipped());
             let verts = hfield_vertices(&doc, geom);
             let at = |c: usize, r: usize| verts.iter().find(|v| v.1 == c && v.2 == r).unwrap().0;
             let (a, b) = (at(0, 0), at(1, 1));
@@ -813,7 +782,7 @@ mod tests {
     fn non_finite_numbers_are_refused_naming_the_solid_and_the_number() {
         let base = handmade();
         type Spoil = fn(&mut Shape);
-        let cases: [(usize, Spoil, &str); 5] = [
+        let cases: [(usize, Spoil, &str); 3] = [
             (
                 0,
                 |s| {
@@ -841,25 +810,8 @@ mod tests {
                 },
                 "top height 1 is inf",
             ),
-            // the case of ground_bottom = -1e300: the heightfield's base reaches -inf
-            (
-                3,
-                |s| {
-                    if let Shape::Heightfield { bottom, .. } = s {
-                        *bottom = -1e300_f64 as f32;
-                    }
-                },
-                "bottom is -inf",
-            ),
-            (
-                4,
-                |s| {
-                    if let Shape::Heightfield { heights, .. } = s {
-                        heights[5] = f32::NAN;
-                    }
-                },
-                "vertex height 5 is NaN",
-            ),
+            // a heightfield cannot hold a non-finite number (its constructor refuses them,
+            // see solid::heightfield's tests)
         ];
         for (k, spoil, text) in cases {
             let mut t = base.clone();

@@ -28,7 +28,7 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::Deserialize;
 
-use crate::error::{Error, Result};
+use crate::error::{Error, FamilyErrorKind, FootprintProblem, HeightsProblem, Result};
 use crate::expr::Expr;
 pub use shape::{tolerance, Piece, TileShape};
 
@@ -261,7 +261,9 @@ impl TileLibrary {
                 return Err(family_err(
                     file,
                     &def.name,
-                    format!("the family name is also used by {prev}; names must be unique"),
+                    FamilyErrorKind::DuplicateName {
+                        other_file: prev.to_string(),
+                    },
                 ));
             }
         }
@@ -316,11 +318,9 @@ impl TileLibrary {
                 return Err(family_err(
                     &families[t.family].file,
                     &families[t.family].name,
-                    format!(
-                        "two different tiles are both named `{}`; add the distinguishing \
-                         parameters to `label`",
-                        t.name
-                    ),
+                    FamilyErrorKind::DuplicateTile {
+                        tile: t.name.clone(),
+                    },
                 ));
             }
         }
@@ -410,11 +410,11 @@ pub const MAX_FOOTPRINT_VERTICES: usize = 64;
 /// [`crate::error::MAX_INPUT_BYTES`]).
 pub const MAX_FAMILY_FILES: usize = 1000;
 
-fn family_err(file: &str, family: &str, message: String) -> Error {
+fn family_err(file: &str, family: &str, kind: FamilyErrorKind) -> Error {
     Error::Family {
         file: file.to_string(),
         family: family.to_string(),
-        message,
+        kind,
     }
 }
 
@@ -494,13 +494,19 @@ struct Plan<'a> {
 /// Checks a family's name, weight, rotations, parameters and ground rule, and sizes its
 /// expansion; nothing is expanded yet.
 fn plan<'a>(file: &'a str, def: &'a FamilyDef) -> Result<Plan<'a>> {
-    let err = |m: String| family_err(file, &def.name, m);
+    let err = |kind: FamilyErrorKind| family_err(file, &def.name, kind);
     check_header(def).map_err(err)?;
     let names: Vec<&str> = def.params.keys().map(String::as_str).collect();
     let mut vars = vec!["u", "v"];
     vars.extend(&names);
     let parse = |what: &str, text: &str, vars: &[&str]| {
-        Expr::parse(text, vars).map_err(|e| err(format!("{what} `{text}`: {e}")))
+        Expr::parse(text, vars).map_err(|source| {
+            err(FamilyErrorKind::Expression {
+                what: what.to_string(),
+                text: text.to_string(),
+                source,
+            })
+        })
     };
     let when = def
         .when
@@ -510,7 +516,7 @@ fn plan<'a>(file: &'a str, def: &'a FamilyDef) -> Result<Plan<'a>> {
     let rule = match &def.ground {
         GroundDef::Raster { cells, height } | GroundDef::Heightfield { cells, height } => {
             if !(1..=256).contains(cells) {
-                return Err(err(format!("cells = {cells}: expected 1 to 256")));
+                return Err(err(FamilyErrorKind::Cells { cells: *cells }));
             }
             let e = parse("height", height, &vars)?;
             if matches!(def.ground, GroundDef::Raster { .. }) {
@@ -521,7 +527,7 @@ fn plan<'a>(file: &'a str, def: &'a FamilyDef) -> Result<Plan<'a>> {
         }
         GroundDef::Planar { pieces } => planar_rule(pieces, |what, text| parse(what, text, &vars))
             .map_err(|e| match e {
-                PlanarError::Shape(m) => err(m),
+                PlanarError::Shape(kind) => err(kind),
                 PlanarError::Expr(e) => e,
             })?,
     };
@@ -531,9 +537,9 @@ fn plan<'a>(file: &'a str, def: &'a FamilyDef) -> Result<Plan<'a>> {
         .try_fold(1usize, |n, v| n.checked_mul(v.len()))
         .filter(|&n| n <= MAX_COMBINATIONS)
         .ok_or_else(|| {
-            err(format!(
-                "the parameter lists make more than {MAX_COMBINATIONS} combinations"
-            ))
+            err(FamilyErrorKind::TooManyCombinations {
+                limit: MAX_COMBINATIONS,
+            })
         })?;
     let variants = def.rotations.len() * if def.mirror { 2 } else { 1 };
     let (samples, rule_work) = rule.samples();
@@ -556,45 +562,37 @@ fn plan<'a>(file: &'a str, def: &'a FamilyDef) -> Result<Plan<'a>> {
 }
 
 /// Checks a family's name, weight, rotations and parameter lists.
-fn check_header(def: &FamilyDef) -> std::result::Result<(), String> {
+fn check_header(def: &FamilyDef) -> std::result::Result<(), FamilyErrorKind> {
     if def.name.is_empty()
         || !def
             .name
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_')
     {
-        return Err(format!(
-            "name `{}` must be non-empty and use only ASCII letters, digits and `_`",
-            def.name
-        ));
+        return Err(FamilyErrorKind::Name {
+            name: def.name.clone(),
+        });
     }
     if !(def.weight.is_finite() && def.weight >= 0.0) {
-        return Err(format!(
-            "weight {} must be a finite number >= 0",
-            def.weight
-        ));
+        return Err(FamilyErrorKind::Weight { weight: def.weight });
     }
     for (k, r) in def.rotations.iter().enumerate() {
         if Rotation::from_degrees(*r).is_none() {
-            return Err(format!("rotation {r} is not one of 0, 90, 180, 270"));
+            return Err(FamilyErrorKind::Rotation { degrees: *r });
         }
         if def.rotations[..k].contains(r) {
-            return Err(format!(
-                "rotation {r} is listed twice; list each of 0, 90, 180, 270 at most once"
-            ));
+            return Err(FamilyErrorKind::RepeatedRotation { degrees: *r });
         }
     }
     if def.rotations.is_empty() {
-        return Err("rotations is empty; use [0] for a single orientation".into());
+        return Err(FamilyErrorKind::NoRotations);
     }
     for (k, vals) in &def.params {
         if ["u", "v", "pi"].contains(&k.as_str()) {
-            return Err(format!("parameter name `{k}` is reserved (u, v, pi)"));
+            return Err(FamilyErrorKind::ReservedParameter { name: k.clone() });
         }
         if vals.is_empty() || vals.iter().any(|x| !x.is_finite()) {
-            return Err(format!(
-                "parameter `{k}` needs a non-empty list of finite numbers"
-            ));
+            return Err(FamilyErrorKind::ParameterValues { name: k.clone() });
         }
     }
     Ok(())
@@ -602,7 +600,7 @@ fn check_header(def: &FamilyDef) -> std::result::Result<(), String> {
 
 /// Why a planar ground rule was refused: its geometry, or an expression (already an [`Error`]).
 enum PlanarError {
-    Shape(String),
+    Shape(FamilyErrorKind),
     Expr(Error),
 }
 
@@ -613,15 +611,17 @@ fn planar_rule(
     parse: impl Fn(&str, &str) -> Result<Expr>,
 ) -> std::result::Result<Rule, PlanarError> {
     if pieces.is_empty() || pieces.len() > MAX_PIECES {
-        return Err(PlanarError::Shape(format!(
-            "Planar has {} pieces; expected 1 to {MAX_PIECES}",
-            pieces.len()
-        )));
+        return Err(PlanarError::Shape(FamilyErrorKind::Pieces {
+            count: pieces.len(),
+            limit: MAX_PIECES,
+        }));
     }
     let mut out = Vec::new();
     for (k, p) in pieces.iter().enumerate() {
         let fp: Vec<[f64; 2]> = p.footprint.iter().map(|&(a, b)| [a, b]).collect();
-        check_footprint(&fp).map_err(|m| PlanarError::Shape(format!("piece {k}: {m}")))?;
+        check_footprint(&fp).map_err(|problem| {
+            PlanarError::Shape(FamilyErrorKind::Footprint { piece: k, problem })
+        })?;
         let e = parse(&format!("piece {k} height"), &p.height).map_err(PlanarError::Expr)?;
         out.push((fp, e));
     }
@@ -779,8 +779,15 @@ impl Plan<'_> {
                 format!("{}_{label}", def.name)
             };
             let shape = self.shape(&combo, &base_name);
-            check_heights(&shape).map_err(|m| {
-                family_err(self.file, &def.name, format!("tile `{base_name}`: {m}"))
+            check_heights(&shape).map_err(|problem| {
+                family_err(
+                    self.file,
+                    &def.name,
+                    FamilyErrorKind::Heights {
+                        tile: base_name.clone(),
+                        problem,
+                    },
+                )
             })?;
             let params: Vec<(String, f64)> = self
                 .names
@@ -862,24 +869,20 @@ fn tile_label(def: &FamilyDef, names: &[&str], combo: &[f64]) -> String {
     }
 }
 
-fn check_heights(shape: &TileShape) -> std::result::Result<(), String> {
+fn check_heights(shape: &TileShape) -> std::result::Result<(), HeightsProblem> {
     let (lo, hi) = shape.height_range();
     if !(lo.is_finite() && hi.is_finite()) {
-        return Err("the height expression gives NaN or infinity somewhere".into());
+        return Err(HeightsProblem::NotFinite);
     }
     if lo < -0.45 || hi > 20.0 {
-        return Err(format!(
-            "heights range over [{lo:.3}, {hi:.3}] m; ground heights must lie in [-0.45, 20] m"
-        ));
+        return Err(HeightsProblem::OutOfRange { low: lo, high: hi });
     }
     if let TileShape::Planar { pieces } = shape {
         for (k, p) in pieces.iter().enumerate() {
             let [a, b, c] = p.plane();
             for (q, h) in p.footprint.iter().zip(&p.heights) {
                 if (a * q[0] + b * q[1] + c - h).abs() > tolerance::PLANE_FIT {
-                    return Err(format!(
-                        "piece {k}: the heights at its vertices do not lie on one plane"
-                    ));
+                    return Err(HeightsProblem::NotPlanar { piece: k });
                 }
             }
         }
@@ -887,44 +890,37 @@ fn check_heights(shape: &TileShape) -> std::result::Result<(), String> {
     Ok(())
 }
 
-fn check_footprint(fp: &[[f64; 2]]) -> std::result::Result<(), String> {
+fn check_footprint(fp: &[[f64; 2]]) -> std::result::Result<(), FootprintProblem> {
     if fp.len() < 3 || fp.len() > MAX_FOOTPRINT_VERTICES {
-        return Err(format!(
-            "a footprint has {} vertices; expected 3 to {MAX_FOOTPRINT_VERTICES}",
-            fp.len()
-        ));
+        return Err(FootprintProblem::VertexCount {
+            count: fp.len(),
+            limit: MAX_FOOTPRINT_VERTICES,
+        });
     }
     if fp
         .iter()
         .any(|p| !(0.0..=1.0).contains(&p[0]) || !(0.0..=1.0).contains(&p[1]))
     {
-        return Err("footprint vertices must lie in the unit square [0,1]²".into());
+        return Err(FootprintProblem::OutsideUnitSquare);
     }
     let n = fp.len();
     for i in 0..n {
         let (a, b, c) = (fp[i], fp[(i + 1) % n], fp[(i + 2) % n]);
         let cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
         if cross <= tolerance::CONVEX_TURN {
-            return Err(
-                "the footprint must be convex and counter-clockwise, with no repeated or \
-                 collinear vertices"
-                    .into(),
-            );
+            return Err(FootprintProblem::NotConvex);
         }
     }
     Ok(())
 }
 
-fn check_partition(shape: &TileShape) -> std::result::Result<(), String> {
+fn check_partition(shape: &TileShape) -> std::result::Result<(), FamilyErrorKind> {
     let TileShape::Planar { pieces } = shape else {
         return Ok(());
     };
     let area: f64 = pieces.iter().map(Piece::area).sum();
     if (area - 1.0).abs() > tolerance::PARTITION_AREA {
-        return Err(format!(
-            "the piece footprints cover an area of {area:.6}; they must tile the unit square \
-             (area 1) without overlap"
-        ));
+        return Err(FamilyErrorKind::PartitionArea { area });
     }
     for j in 0..17 {
         for i in 0..17 {
@@ -934,10 +930,7 @@ fn check_partition(shape: &TileShape) -> std::result::Result<(), String> {
                 .filter(|pc| pc.contains(p, -tolerance::ON_EDGE))
                 .count();
             if hits > 1 {
-                return Err(format!(
-                    "pieces overlap at ({:.3}, {:.3}); footprints must tile the unit square",
-                    p[0], p[1]
-                ));
+                return Err(FamilyErrorKind::PiecesOverlap { x: p[0], y: p[1] });
             }
         }
     }
@@ -1021,5 +1014,203 @@ mod tests {
             ground: Raster(cells: 1, height: "h"))"#)
         .unwrap_err();
         assert!(matches!(e, Error::EmptyTileSet(_)), "{e}");
+    }
+
+    /// Every family error has a kind a caller can match, and keeps the text it had as a
+    /// `message: String`.
+    #[test]
+    fn family_errors_have_kinds_a_caller_can_match() {
+        let kind_of = |e: Error| match e {
+            Error::Family { file, kind, .. } => {
+                assert_eq!(file, "test.ron");
+                kind
+            }
+            e => panic!("not a family error: {e}"),
+        };
+        let kind = |ground: &str, extra: &str| {
+            kind_of(lib(&format!("Family(name: \"x\", {extra} ground: {ground})")).unwrap_err())
+        };
+        let flat = "Raster(cells: 1, height: \"0\")";
+        let planar = |pieces: &str| format!("Planar(pieces: [{pieces}])");
+        let piece = |fp: &str| format!("Piece(footprint: [{fp}], height: \"0\")");
+
+        // the expression error is the kind's source, and its text is in the message
+        let e = lib("Family(name: \"x\", ground: Raster(cells: 2, height: \"u +\"))").unwrap_err();
+        let text = e.to_string();
+        assert!(
+            std::error::Error::source(&e).is_none(),
+            "the kind's text is shown"
+        );
+        let k = kind_of(e);
+        let FamilyErrorKind::Expression {
+            what,
+            text: expr,
+            source,
+        } = &k
+        else {
+            panic!("{k:?}")
+        };
+        assert_eq!((what.as_str(), expr.as_str()), ("height", "u +"));
+        let cause = std::error::Error::source(&k).unwrap().to_string();
+        assert_eq!(cause, source.to_string());
+        assert_eq!(text, format!("test.ron: family `x`: height `u +`: {cause}"));
+        let k = kind(flat, "when: \"q\",");
+        assert!(
+            matches!(&k, FamilyErrorKind::Expression { what, .. } if what == "when"),
+            "{k}"
+        );
+
+        let cases: Vec<(FamilyErrorKind, &str)> = vec![
+            (
+                kind("Raster(cells: 0, height: \"0\")", ""),
+                "cells = 0: expected 1 to 256",
+            ),
+            (
+                kind(flat, "rotations: [45],"),
+                "rotation 45 is not one of 0, 90, 180, 270",
+            ),
+            (
+                kind(flat, "rotations: [0, 90, 0],"),
+                "rotation 0 is listed twice; list each of 0, 90, 180, 270 at most once",
+            ),
+            (
+                kind(flat, "rotations: [],"),
+                "rotations is empty; use [0] for a single orientation",
+            ),
+            (
+                kind(flat, "weight: -1,"),
+                "weight -1 must be a finite number >= 0",
+            ),
+            (
+                kind(flat, "params: {\"pi\": [1]},"),
+                "parameter name `pi` is reserved (u, v, pi)",
+            ),
+            (
+                kind(flat, "params: {\"h\": []},"),
+                "parameter `h` needs a non-empty list of finite numbers",
+            ),
+            (
+                kind(&planar(""), ""),
+                "Planar has 0 pieces; expected 1 to 256",
+            ),
+            (
+                kind(&planar(&piece("(0,0),(1,0)")), ""),
+                "piece 0: a footprint has 2 vertices; expected 3 to 64",
+            ),
+            (
+                kind(&planar(&piece("(0,0),(2,0),(0,1)")), ""),
+                "piece 0: footprint vertices must lie in the unit square [0,1]²",
+            ),
+            (
+                kind(&planar(&piece("(0,0),(0,1),(1,1),(1,0)")), ""),
+                "piece 0: the footprint must be convex and counter-clockwise, with no \
+                 repeated or collinear vertices",
+            ),
+            (
+                kind(&planar(&piece("(0,0),(1,0),(1,1)")), ""),
+                "the piece footprints cover an area of 0.500000; they must tile the unit \
+                 square (area 1) without overlap",
+            ),
+            (
+                kind(
+                    &planar(&format!(
+                        "{}, {}",
+                        piece("(0,0),(0.6,0),(0.6,1),(0,1)"),
+                        piece("(0.2,0),(1,0),(1,0.5),(0.2,0.5)")
+                    )),
+                    "",
+                ),
+                "pieces overlap at",
+            ),
+            (
+                kind("Raster(cells: 2, height: \"-3\")", ""),
+                "tile `x`: heights range over [-3.000, -3.000] m; ground heights must lie in \
+                 [-0.45, 20] m",
+            ),
+        ];
+        for (k, text) in &cases {
+            assert!(k.to_string().starts_with(text), "{k} vs {text}");
+        }
+        let kinds: Vec<_> = cases.into_iter().map(|(k, _)| k).collect();
+        assert!(matches!(kinds[0], FamilyErrorKind::Cells { cells: 0 }));
+        assert!(matches!(
+            kinds[1],
+            FamilyErrorKind::Rotation { degrees: 45 }
+        ));
+        assert!(matches!(
+            kinds[2],
+            FamilyErrorKind::RepeatedRotation { degrees: 0 }
+        ));
+        assert!(matches!(kinds[3], FamilyErrorKind::NoRotations));
+        assert!(matches!(kinds[4], FamilyErrorKind::Weight { weight } if weight == -1.0));
+        assert!(matches!(&kinds[5], FamilyErrorKind::ReservedParameter { name } if name == "pi"));
+        assert!(matches!(&kinds[6], FamilyErrorKind::ParameterValues { name } if name == "h"));
+        assert!(matches!(kinds[7], FamilyErrorKind::Pieces { count: 0, .. }));
+        let footprint = |k: &FamilyErrorKind| match k {
+            FamilyErrorKind::Footprint { piece: 0, problem } => *problem,
+            k => panic!("{k:?}"),
+        };
+        assert!(matches!(
+            footprint(&kinds[8]),
+            FootprintProblem::VertexCount { count: 2, .. }
+        ));
+        assert_eq!(footprint(&kinds[9]), FootprintProblem::OutsideUnitSquare);
+        assert_eq!(footprint(&kinds[10]), FootprintProblem::NotConvex);
+        assert!(matches!(kinds[11], FamilyErrorKind::PartitionArea { area } if area == 0.5));
+        assert!(
+            matches!(kinds[12], FamilyErrorKind::PiecesOverlap { x, .. } if (0.2..0.6).contains(&x))
+        );
+        assert!(matches!(
+            &kinds[13],
+            FamilyErrorKind::Heights { tile, problem: HeightsProblem::OutOfRange { .. } } if tile == "x"
+        ));
+
+        // the name, duplicates across files and tiles, too many combinations
+        let k = kind_of(lib(&format!("Family(name: \"a b\", ground: {flat})")).unwrap_err());
+        assert!(
+            matches!(&k, FamilyErrorKind::Name { name } if name == "a b"),
+            "{k}"
+        );
+        let text = format!("Family(name: \"x\", ground: {flat})");
+        let e =
+            TileLibrary::from_sources(&[("a.ron".into(), text.clone()), ("b.ron".into(), text)])
+                .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "b.ron: family `x`: the family name is also used by a.ron; names must be unique"
+        );
+        assert!(matches!(
+            e,
+            Error::Family { kind: FamilyErrorKind::DuplicateName { other_file }, .. }
+                if other_file == "a.ron"
+        ));
+        let e = lib(&format!(
+            "Family(name: \"x\", params: {{\"h\": [0, 0.1]}}, label: \"same\", ground: \
+             Raster(cells: 1, height: \"h\"))"
+        ))
+        .unwrap_err();
+        assert!(
+            matches!(
+                &e,
+                Error::Family { kind: FamilyErrorKind::DuplicateTile { tile }, .. } if tile == "x_same"
+            ),
+            "{e}"
+        );
+        let many: Vec<String> = (0..400).map(|k| k.to_string()).collect();
+        let many = many.join(", ");
+        let k = kind(
+            flat,
+            &format!("params: {{\"a\": [{many}], \"b\": [{many}]}},"),
+        );
+        assert_eq!(
+            k,
+            FamilyErrorKind::TooManyCombinations {
+                limit: MAX_COMBINATIONS
+            }
+        );
+        assert_eq!(
+            k.to_string(),
+            "the parameter lists make more than 100000 combinations"
+        );
     }
 }

@@ -225,31 +225,116 @@ pub fn flip(grid: &mut OccupancyGrid, p: f32, rng: &mut ChaCha8Rng) {
 /// Writes into `out` the occupied cells of `grid` visible from `sensor` (grid units: the
 /// sensor's offset from the grid's minimum corner divided by the cell size) under `rule`. See
 /// the module docs.
+///
+/// The work goes by 64-bit column words: the cells with an exposed face are found with shifts
+/// and masks of each column and its neighbours towards the sensor (so buried cells cost
+/// nothing), a segment whose bounding box of cells holds nothing occupied is clear without a
+/// walk (a running OR of the columns from the sensor's column outwards answers that in one
+/// word test), and a walk tests the z run it takes through each column with one mask instead
+/// of cell by cell. The walk takes the same steps as the cell-by-cell DDA, so the result is
+/// the same to the bit.
 pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut OccupancyGrid) {
     let [nx, ny, nz] = grid.dims();
     out.reset([nx, ny, nz]);
     let words = grid.words();
+    if nx == 0 || ny == 0 || words == 0 {
+        return;
+    }
     let bits = grid.bits();
     let sc = sensor.floor().as_ivec3().to_array();
     let n = [nx as i32, ny as i32, nz as i32];
+    let inside = (0..3).all(|a| sc[a] >= 0 && sc[a] < n[a]);
+    let stride = [(ny * words) as isize, words as isize];
+    // what neighbours and segments see: the sensor's own cell is free
+    let mut occ = bits.to_vec();
+    if inside {
+        let w = (sc[0] as usize * ny + sc[1] as usize) * words + sc[2] as usize / 64;
+        let m = 1u64 << (sc[2] % 64);
+        if bits[w] & m != 0 {
+            // the sensor's cell is always visible
+            out.bits_mut()[w] |= m;
+            occ[w] &= !m;
+        }
+    }
+    // reach[c]: the OR of the columns of the rectangle from the anchor (the sensor's column,
+    // clamped into the grid) to column c, per word
+    let anchor = [sc[0].clamp(0, n[0] - 1), sc[1].clamp(0, n[1] - 1)];
+    let mut reach = vec![0u64; occ.len()];
+    let order = |a: i32, n: i32| (a..n).chain((0..a).rev());
+    for ix in order(anchor[0], n[0]) {
+        for iy in order(anchor[1], n[1]) {
+            let col = (ix as usize * ny + iy as usize) * words;
+            let bx = (ix != anchor[0])
+                .then(|| col as isize - (ix - anchor[0]).signum() as isize * stride[0]);
+            let by = (iy != anchor[1])
+                .then(|| col as isize - (iy - anchor[1]).signum() as isize * stride[1]);
+            for w in 0..words {
+                let mut r = occ[col + w];
+                if let Some(b) = bx {
+                    r |= reach[b as usize + w];
+                }
+                if let Some(b) = by {
+                    r |= reach[b as usize + w];
+                }
+                reach[col + w] = r;
+            }
+        }
+    }
     let walk = Walk {
-        bits,
+        bits: &occ,
+        reach: &reach,
         sensor,
         sc,
         n,
-        stride: [(ny * words) as isize, words as isize],
-        inside: (0..3).all(|a| sc[a] >= 0 && sc[a] < n[a]),
+        stride,
+        words,
     };
     for ix in 0..nx {
         for iy in 0..ny {
             let col = (ix * ny + iy) * words;
+            let t = [ix as i32, iy as i32];
+            // the neighbour columns towards the sensor along x and y (None: no such face, or
+            // the neighbour is outside the grid, i.e. free)
+            let side = |a: usize| -> (bool, Option<usize>) {
+                let s = (t[a] - sc[a]).signum();
+                if s == 0 {
+                    return (false, None);
+                }
+                let nb = t[a] - s;
+                if nb < 0 || nb >= n[a] {
+                    return (true, None);
+                }
+                (true, Some((col as isize - s as isize * stride[a]) as usize))
+            };
+            let (xs, xcol) = side(0);
+            let (ys, ycol) = side(1);
             for w in 0..words {
-                let mut rest = bits[col + w];
+                let o = occ[col + w];
+                if o == 0 {
+                    continue;
+                }
+                let next = if w + 1 < words { occ[col + w + 1] } else { 0 };
+                let prev = if w > 0 { occ[col + w - 1] } else { 0 };
+                let up = (o >> 1) | (next << 63);
+                let down = (o << 1) | (prev >> 63);
+                let (below, above) = z_sides(sc[2], w);
+                let zfree = (below & !up) | (above & !down);
+                let free_side = |has: bool, c: Option<usize>| match (has, c) {
+                    (false, _) => 0,
+                    (true, None) => u64::MAX,
+                    (true, Some(c)) => !occ[c + w],
+                };
+                let xfree = free_side(xs, xcol);
+                let yfree = free_side(ys, ycol);
+                let mut rest = o & (zfree | xfree | yfree);
                 while rest != 0 {
-                    let iz = w * 64 + rest.trailing_zeros() as usize;
+                    let b = rest.trailing_zeros();
                     rest &= rest - 1;
-                    if walk.visible([ix as i32, iy as i32, iz as i32], rule) {
-                        out.set(ix, iy, iz, true);
+                    let iz = w * 64 + b as usize;
+                    let target = [t[0], t[1], iz as i32];
+                    let faces = [(2, zfree), (0, xfree), (1, yfree)];
+                    if walk.visible(target, rule, faces.map(|(a, m)| (a, m >> b & 1 == 1))) {
+                        out.bits_mut()[col + w] |= 1 << b;
                     }
                 }
             }
@@ -257,77 +342,99 @@ pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut O
     }
 }
 
+/// The cells of z word `w` below and above the sensor's z cell `scz`, as masks.
+fn z_sides(scz: i32, w: usize) -> (u64, u64) {
+    let k = scz as i64 - 64 * w as i64;
+    let below = if k <= 0 {
+        0
+    } else if k >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << k) - 1
+    };
+    let above = if k < 0 {
+        u64::MAX
+    } else if k >= 63 {
+        0
+    } else {
+        !((2u64 << k) - 1)
+    };
+    (below, above)
+}
+
 /// Segment walks through one grid from one sensor point.
 struct Walk<'g> {
+    /// The occupancy with the sensor's cell cleared.
     bits: &'g [u64],
+    /// Running ORs of the columns from the anchor (see [`occlude`]).
+    reach: &'g [u64],
     /// Sensor point and cell, grid units.
     sensor: Vec3,
     sc: [i32; 3],
     n: [i32; 3],
     /// Words between neighbouring cells along x and y.
     stride: [isize; 2],
-    /// Whether the sensor's cell is in the grid (then so is every cell a walk visits).
-    inside: bool,
+    /// Words per column.
+    words: usize,
 }
 
 impl Walk<'_> {
-    /// Occupancy of cell `c`; outside the grid and the sensor's cell: free.
-    fn occupied(&self, c: [i32; 3]) -> bool {
-        if c == self.sc || (0..3).any(|a| c[a] < 0 || c[a] >= self.n[a]) {
-            return false;
-        }
-        self.bit(
-            c[0] as isize * self.stride[0] + c[1] as isize * self.stride[1],
-            c[2],
-        )
-    }
-
-    /// Bit `z` of the column starting at word `col` (both in the grid).
-    #[inline(always)]
-    fn bit(&self, col: isize, z: i32) -> bool {
-        self.bits[col as usize + z as usize / 64] >> (z % 64) & 1 == 1
-    }
-
-    /// Whether occupied cell `t` is visible under `rule`.
-    fn visible(&self, t: [i32; 3], rule: Visibility) -> bool {
-        let sc = self.sc;
-        if t == sc {
-            return true;
-        }
+    /// Whether occupied cell `t` (not the sensor's) is visible under `rule`; `faces` says, per
+    /// axis (z, x, y), whether `t` has a face towards the sensor along it whose neighbour is
+    /// free. A cell with none is hidden (any segment from the sensor enters it through an
+    /// occupied cell).
+    fn visible(&self, t: [i32; 3], rule: Visibility, faces: [(usize, bool); 3]) -> bool {
         let centre = Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32) + 0.5;
-        // the faces of t towards the sensor, z first (floor tops are the common case): the
-        // face along axis a lies between t and its neighbour t − s·e_a
-        let mut exposed = false;
-        for a in [2, 0, 1] {
-            let s = (t[a] - sc[a]).signum();
-            if s == 0 {
-                continue;
-            }
-            let mut neighbour = t;
-            neighbour[a] -= s;
-            if self.occupied(neighbour) {
-                continue;
-            }
-            exposed = true;
-            if rule == Visibility::Faces {
+        match rule {
+            Visibility::Faces => faces.iter().any(|&(a, exposed)| {
+                if !exposed {
+                    return false;
+                }
+                let s = (t[a] - self.sc[a]).signum();
+                let mut neighbour = t;
+                neighbour[a] -= s;
                 let mut aim = centre;
                 aim[a] = (t[a] + i32::from(s < 0)) as f32;
-                if self.clear(neighbour, aim) {
-                    return true;
-                }
-            }
+                self.clear(neighbour, aim)
+            }),
+            Visibility::Centres => faces.iter().any(|f| f.1) && self.clear(t, centre),
         }
-        // a cell with no free neighbour towards the sensor is entered through an occupied
-        // cell by any segment from the sensor
-        rule == Visibility::Centres && exposed && self.clear(t, centre)
+    }
+
+    /// Whether any cell of column `(x, y)` (possibly outside the grid: free) with z in `lo..=hi`
+    /// is occupied in `words` (the occupancy or the running ORs).
+    fn any(&self, words: &[u64], x: i32, y: i32, lo: i32, hi: i32) -> bool {
+        let (lo, hi) = (lo.max(0), hi.min(self.n[2] - 1));
+        if lo > hi || x < 0 || y < 0 || x >= self.n[0] || y >= self.n[1] {
+            return false;
+        }
+        let col = x as usize * self.stride[0] as usize + y as usize * self.words;
+        let (wl, wh) = (lo as usize / 64, hi as usize / 64);
+        (wl..=wh).any(|w| {
+            let a = if w == wl { lo as u32 % 64 } else { 0 };
+            let b = if w == wh { hi as u32 % 64 } else { 63 };
+            words[col + w] & (u64::MAX >> (63 - b)) & (u64::MAX << a) != 0
+        })
     }
 
     /// Whether the segment from the sensor towards `aim` crosses no occupied cell between the
     /// sensor's cell and cell `end` (both excluded), where `aim` lies in the closed box of
     /// `end`. The walk (a 3D DDA) takes exactly `|end − sc|₁` unit steps, never stepping past
-    /// `end` along any axis, so it always ends in `end`; it stops at the first occupied cell.
+    /// `end` along any axis, so it always ends in `end`, and every cell it visits lies in the
+    /// box of cells from the sensor's to `end`: when that box holds nothing occupied (but
+    /// `end` itself), the segment is clear without a walk. Otherwise the walk runs, testing
+    /// the cells it enters in one column by one mask as it leaves the column.
     fn clear(&self, end: [i32; 3], aim: Vec3) -> bool {
-        let (sc, s) = (self.sc, self.sensor.to_array());
+        let sc = self.sc;
+        // the box test: the running OR at `end`'s column (clamped into the grid) over the z
+        // range between the sensor's and `end`'s
+        let ex = end[0].clamp(0, self.n[0] - 1);
+        let ey = end[1].clamp(0, self.n[1] - 1);
+        let (zl, zh) = (sc[2].min(end[2]), sc[2].max(end[2]));
+        if !self.any(self.reach, ex, ey, zl, zh) {
+            return true;
+        }
+        let s = self.sensor.to_array();
         let d = (aim - self.sensor).to_array();
         let mut step = [0i32; 3];
         let mut left = [0i32; 3];
@@ -345,21 +452,34 @@ impl Walk<'_> {
         }
         let mut steps = left[0] + left[1] + left[2];
         let mut cur = sc;
-        let (dx, dy) = (
-            step[0] as isize * self.stride[0],
-            step[1] as isize * self.stride[1],
-        );
-        let mut col = sc[0] as isize * self.stride[0] + sc[1] as isize * self.stride[1];
         while steps > 1 {
-            let a = if t_max[0] <= t_max[1] && t_max[0] <= t_max[2] {
-                col += dx;
-                0
-            } else if t_max[1] <= t_max[2] {
-                col += dy;
-                1
-            } else {
-                2
-            };
+            // the z steps in this column (the DDA steps along z while t_max z is strictly the
+            // least), then one test of the cells they entered
+            let z0 = cur[2];
+            while steps > 1 && t_max[2] < t_max[0] && t_max[2] < t_max[1] {
+                cur[2] += step[2];
+                left[2] -= 1;
+                t_max[2] = if left[2] > 0 {
+                    t_max[2] + t_delta[2]
+                } else {
+                    f32::INFINITY
+                };
+                steps -= 1;
+            }
+            if cur[2] != z0 {
+                let (lo, hi) = if step[2] > 0 {
+                    (z0 + 1, cur[2])
+                } else {
+                    (cur[2], z0 - 1)
+                };
+                if self.any(self.bits, cur[0], cur[1], lo, hi) {
+                    return false;
+                }
+            }
+            if steps <= 1 {
+                break;
+            }
+            let a = if t_max[0] <= t_max[1] { 0 } else { 1 };
             cur[a] += step[a];
             left[a] -= 1;
             t_max[a] = if left[a] > 0 {
@@ -367,16 +487,177 @@ impl Walk<'_> {
             } else {
                 f32::INFINITY
             };
-            let hit = if self.inside {
-                self.bit(col, cur[2])
-            } else {
-                self.occupied(cur)
-            };
-            if hit {
+            if self.any(self.bits, cur[0], cur[1], cur[2], cur[2]) {
                 return false;
             }
             steps -= 1;
         }
         true
+    }
+}
+
+/// The cell-by-cell occlusion (the implementation before the column-word one), kept to check
+/// that the two agree to the bit.
+#[cfg(test)]
+pub(super) mod reference {
+    use super::*;
+
+    /// Writes into `out` the occupied cells of `grid` visible from `sensor` (grid units: the
+    /// sensor's offset from the grid's minimum corner divided by the cell size) under `rule`. See
+    /// the module docs.
+    pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut OccupancyGrid) {
+        let [nx, ny, nz] = grid.dims();
+        out.reset([nx, ny, nz]);
+        let words = grid.words();
+        let bits = grid.bits();
+        let sc = sensor.floor().as_ivec3().to_array();
+        let n = [nx as i32, ny as i32, nz as i32];
+        let walk = Walk {
+            bits,
+            sensor,
+            sc,
+            n,
+            stride: [(ny * words) as isize, words as isize],
+            inside: (0..3).all(|a| sc[a] >= 0 && sc[a] < n[a]),
+        };
+        for ix in 0..nx {
+            for iy in 0..ny {
+                let col = (ix * ny + iy) * words;
+                for w in 0..words {
+                    let mut rest = bits[col + w];
+                    while rest != 0 {
+                        let iz = w * 64 + rest.trailing_zeros() as usize;
+                        rest &= rest - 1;
+                        if walk.visible([ix as i32, iy as i32, iz as i32], rule) {
+                            out.set(ix, iy, iz, true);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Segment walks through one grid from one sensor point.
+    struct Walk<'g> {
+        bits: &'g [u64],
+        /// Sensor point and cell, grid units.
+        sensor: Vec3,
+        sc: [i32; 3],
+        n: [i32; 3],
+        /// Words between neighbouring cells along x and y.
+        stride: [isize; 2],
+        /// Whether the sensor's cell is in the grid (then so is every cell a walk visits).
+        inside: bool,
+    }
+
+    impl Walk<'_> {
+        /// Occupancy of cell `c`; outside the grid and the sensor's cell: free.
+        fn occupied(&self, c: [i32; 3]) -> bool {
+            if c == self.sc || (0..3).any(|a| c[a] < 0 || c[a] >= self.n[a]) {
+                return false;
+            }
+            self.bit(
+                c[0] as isize * self.stride[0] + c[1] as isize * self.stride[1],
+                c[2],
+            )
+        }
+
+        /// Bit `z` of the column starting at word `col` (both in the grid).
+        #[inline(always)]
+        fn bit(&self, col: isize, z: i32) -> bool {
+            self.bits[col as usize + z as usize / 64] >> (z % 64) & 1 == 1
+        }
+
+        /// Whether occupied cell `t` is visible under `rule`.
+        fn visible(&self, t: [i32; 3], rule: Visibility) -> bool {
+            let sc = self.sc;
+            if t == sc {
+                return true;
+            }
+            let centre = Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32) + 0.5;
+            // the faces of t towards the sensor, z first (floor tops are the common case): the
+            // face along axis a lies between t and its neighbour t − s·e_a
+            let mut exposed = false;
+            for a in [2, 0, 1] {
+                let s = (t[a] - sc[a]).signum();
+                if s == 0 {
+                    continue;
+                }
+                let mut neighbour = t;
+                neighbour[a] -= s;
+                if self.occupied(neighbour) {
+                    continue;
+                }
+                exposed = true;
+                if rule == Visibility::Faces {
+                    let mut aim = centre;
+                    aim[a] = (t[a] + i32::from(s < 0)) as f32;
+                    if self.clear(neighbour, aim) {
+                        return true;
+                    }
+                }
+            }
+            // a cell with no free neighbour towards the sensor is entered through an occupied
+            // cell by any segment from the sensor
+            rule == Visibility::Centres && exposed && self.clear(t, centre)
+        }
+
+        /// Whether the segment from the sensor towards `aim` crosses no occupied cell between the
+        /// sensor's cell and cell `end` (both excluded), where `aim` lies in the closed box of
+        /// `end`. The walk (a 3D DDA) takes exactly `|end − sc|₁` unit steps, never stepping past
+        /// `end` along any axis, so it always ends in `end`; it stops at the first occupied cell.
+        fn clear(&self, end: [i32; 3], aim: Vec3) -> bool {
+            let (sc, s) = (self.sc, self.sensor.to_array());
+            let d = (aim - self.sensor).to_array();
+            let mut step = [0i32; 3];
+            let mut left = [0i32; 3];
+            let mut t_max = [f32::INFINITY; 3];
+            let mut t_delta = [0f32; 3];
+            for a in 0..3 {
+                step[a] = (end[a] - sc[a]).signum();
+                left[a] = (end[a] - sc[a]).abs();
+                if left[a] > 0 {
+                    // |d[a]| ≥ 0.5 here: `aim` is at least half a cell beyond the sensor's cell
+                    let next = (sc[a] + i32::from(step[a] > 0)) as f32;
+                    t_max[a] = (next - s[a]) / d[a];
+                    t_delta[a] = 1.0 / d[a].abs();
+                }
+            }
+            let mut steps = left[0] + left[1] + left[2];
+            let mut cur = sc;
+            let (dx, dy) = (
+                step[0] as isize * self.stride[0],
+                step[1] as isize * self.stride[1],
+            );
+            let mut col = sc[0] as isize * self.stride[0] + sc[1] as isize * self.stride[1];
+            while steps > 1 {
+                let a = if t_max[0] <= t_max[1] && t_max[0] <= t_max[2] {
+                    col += dx;
+                    0
+                } else if t_max[1] <= t_max[2] {
+                    col += dy;
+                    1
+                } else {
+                    2
+                };
+                cur[a] += step[a];
+                left[a] -= 1;
+                t_max[a] = if left[a] > 0 {
+                    t_max[a] + t_delta[a]
+                } else {
+                    f32::INFINITY
+                };
+                let hit = if self.inside {
+                    self.bit(col, cur[2])
+                } else {
+                    self.occupied(cur)
+                };
+                if hit {
+                    return false;
+                }
+                steps -= 1;
+            }
+            true
+        }
     }
 }

@@ -414,6 +414,88 @@ fn occlusion_agrees_with_a_fine_march() {
     assert!(counts[1] * 2 < counts[0], "{counts:?}");
 }
 
+/// The column-word occlusion gives the same grid, to the bit, as the cell-by-cell DDA it
+/// replaced: on random grids of every density (one word per column, exactly 64 cells, and
+/// several words), with the sensor inside, on cell boundaries and outside the grid, under
+/// both rules, and on the exact grids of a generated terrain.
+#[test]
+fn occlusion_is_bit_identical_to_the_cell_by_cell_walk() {
+    use rand::Rng;
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let check = |g: &OccupancyGrid, sensor: Vec3, what: &str| {
+        for rule in [Visibility::Faces, Visibility::Centres] {
+            let (mut fast, mut slow) = (OccupancyGrid::default(), OccupancyGrid::default());
+            noise::occlude(g, sensor, rule, &mut fast);
+            noise::reference::occlude(g, sensor, rule, &mut slow);
+            assert_eq!(fast, slow, "{what}, sensor {sensor}, {rule:?}");
+        }
+    };
+    let mut checked = 0;
+    for dims in [
+        [12, 9, 20],
+        [7, 10, 64],
+        [6, 5, 150],
+        [1, 1, 70],
+        [16, 16, 32],
+    ] {
+        for density in [0.02, 0.2, 0.5, 0.9] {
+            let mut g = OccupancyGrid::new(dims);
+            for (x, y, z) in cells(dims) {
+                if rng.random_bool(density) {
+                    g.set(x, y, z, true);
+                }
+            }
+            // and a floor with a step: the shapes of real terrain
+            for (x, y) in cells([dims[0], dims[1], 1]).map(|(x, y, _)| (x, y)) {
+                for z in 0..(2 + (x > dims[0] / 2) as usize * 2).min(dims[2]) {
+                    g.set(x, y, z, true);
+                }
+            }
+            let n = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32);
+            for k in 0..12 {
+                let sensor = match k {
+                    // on cell corners and faces
+                    0 => (n * 0.5).floor(),
+                    1 => Vec3::new((n.x * 0.5).floor(), n.y * 0.37, (n.z * 0.5).floor()),
+                    // outside the grid: beyond a face, beyond a corner
+                    2 => Vec3::new(-2.3, n.y * 0.4, n.z * 0.6),
+                    3 => n + Vec3::new(1.7, 3.1, 0.4),
+                    4 => Vec3::new(n.x * 0.5, n.y * 0.5, n.z + 5.2),
+                    _ => Vec3::new(
+                        rng.random_range(0.0..n.x),
+                        rng.random_range(0.0..n.y),
+                        rng.random_range(0.0..n.z),
+                    ),
+                };
+                check(&g, sensor, &format!("{dims:?} density {density}"));
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 5 * 4 * 12);
+    // the exact grids of a generated terrain, from the default sensor
+    let library = crate::TileLibrary::default();
+    let config = crate::Config {
+        grid: (6, 6),
+        ..crate::Config::default()
+    };
+    let t = crate::generate(&library, &config, 3).unwrap();
+    let world = World::new(&t).unwrap();
+    let cfg = VoxelConfig::default();
+    let half = RobotConfig::default().half_extents();
+    let sensor = (NoiseConfig::default().sensor_point(half) - cfg.origin) / cfg.size;
+    let ext = t.extent();
+    for _ in 0..24 {
+        let p = Vec3::new(
+            rng.random_range(1.0..ext.x - 1.0),
+            rng.random_range(1.0..ext.y - 1.0),
+            rng.random_range(0.2..0.8),
+        );
+        let g = exact(&world, &state(p, rng.random_range(-3.1..3.1)), &cfg);
+        check(&g, sensor, "generated terrain");
+    }
+}
+
 #[test]
 fn noise_is_deterministic_per_seed() {
     let t = handmade();
