@@ -64,8 +64,8 @@ fn main() {
     }
     println!(
         "terrain: 10 × 10 tiles, {} solids ({} overhangs); {} robot states × {rounds} rounds",
-        terrain.solids.len(),
-        terrain.overhangs.len(),
+        terrain.solids().len(),
+        terrain.overhangs().len(),
         states.len()
     );
 

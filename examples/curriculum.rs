@@ -35,7 +35,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let spawn = exporter.sites()?.spawns.first().copied();
         println!(
             "level {level}: {} overhangs, lowest clearance {lowest:.2} m, spawn {spawn:?}, {} files",
-            terrain.overhangs.len(),
+            terrain.overhangs().len(),
             files.len()
         );
     }

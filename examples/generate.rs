@@ -18,7 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let terrain = generate(&library, &config, seed)?;
 
-    for o in terrain.overhangs.iter().take(3) {
+    for o in terrain.overhangs().iter().take(3) {
         println!(
             "{:?} at ({:.2}, {:.2}, {:.2}), size {:.2} x {:.2} x {:.2}, clearance {:.2} m",
             o.kind, o.center.x, o.center.y, o.center.z, o.size.x, o.size.y, o.size.z, o.clearance
@@ -33,8 +33,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
     println!(
         "{out}: {} solids, {} overhangs, {} triangles",
-        terrain.solids.len(),
-        terrain.overhangs.len(),
+        terrain.solids().len(),
+        terrain.overhangs().len(),
         mesh.triangle_count()
     );
     Ok(())

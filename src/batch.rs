@@ -324,7 +324,7 @@ impl<'a> Batch<'a> {
             files,
             stats: EntryStats {
                 distinct_tiles: terrain.grid.distinct(),
-                overhangs: terrain.overhangs.len(),
+                overhangs: terrain.overhangs().len(),
                 wfc_attempts: terrain.stats.wfc.attempts,
                 wfc_backtracks: terrain.stats.wfc.backtracks,
                 spawns: sites.spawns.len(),

@@ -52,7 +52,7 @@ use crate::error::{Error, Result};
 use crate::export::bundle::{ExportOptions, Exporter, WrittenFile};
 use crate::export::meta::CourseInfo;
 use crate::generate::{spawn_cell, Generator};
-use crate::solid::{Shape, Solid, Tag};
+use crate::solid::Shape;
 use crate::terrain::{Overhang, OverhangKind, Terrain};
 use crate::tiles::TileLibrary;
 
@@ -613,30 +613,21 @@ impl<'a> CourseBuilder<'a> {
             }
         };
         if let Some([min, max]) = obstacle {
-            terrain
-                .solids
-                .push(Solid::ground(Shape::AxisBox { min, max }));
+            terrain.add_ground(Shape::AxisBox { min, max });
         }
         let overhang = under.map(|z| {
             let bottom = z + value;
             span(p.overhang_depth, bottom, bottom + p.overhang_thickness)
         });
         if let Some([min, max]) = overhang {
-            let record = Overhang {
-                kind: OverhangKind::Ceiling,
-                center: (min + max) * 0.5,
-                size: max - min,
-                rotation: Quat::IDENTITY,
-                rpy: Vec3::ZERO,
-                clearance: value as f32,
-                solid: terrain.solids.len(),
-                partner: None,
-            };
-            terrain.solids.push(Solid {
-                tag: Tag::Overhang,
-                shape: record.shape(),
-            });
-            terrain.overhangs.push(record);
+            terrain.add_overhang(Overhang::new(
+                OverhangKind::Ceiling,
+                (min + max) * 0.5,
+                max - min,
+                Quat::IDENTITY,
+                Vec3::ZERO,
+                value as f32,
+            ));
         }
         let feature = Feature {
             obstacle,

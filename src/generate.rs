@@ -13,9 +13,7 @@ use crate::geometry::tolerance::HEIGHT_SLACK;
 use crate::geometry::Side;
 use crate::overhangs::add_overhangs;
 use crate::rng;
-use crate::terrain::{
-    ground_bytes, ground_solids, Terrain, TerrainStats, TileGrid, MAX_GROUND_BYTES,
-};
+use crate::terrain::{ground_bytes, ground_solids, Terrain, TileGrid, MAX_GROUND_BYTES};
 use crate::tiles::TileLibrary;
 use crate::wfc::{self, Problem};
 
@@ -212,18 +210,14 @@ impl<'a> Generator<'a> {
         // spawn area: the spawn cell, whether or not a spawn tile is forced there
         let (sx, sy) = spawn_cell(grid.height);
         let spawn_min = Vec2::new(sx as f32, sy as f32) * s;
-        let mut terrain = Terrain {
+        let mut terrain = Terrain::new(
             seed,
             grid,
             solids,
-            overhangs: Vec::new(),
-            spawn: [spawn_min, spawn_min + Vec2::splat(s)],
+            [spawn_min, spawn_min + Vec2::splat(s)],
             bottom,
-            stats: TerrainStats {
-                wfc: solution.stats,
-                ..Default::default()
-            },
-        };
+        );
+        terrain.stats.wfc = solution.stats;
         if let Some(o) = &self.config.overhangs {
             add_overhangs(&mut terrain, o, rng::derive(seed, &[rng::tag::OVERHANGS]))?;
         }

@@ -99,7 +99,7 @@ impl<'a> SolidIndex<'a> {
     pub fn new(terrain: &'a Terrain) -> Self {
         let tile = terrain.grid.tile_size;
         let (w, h) = (terrain.grid.width.max(1), terrain.grid.height.max(1));
-        let boxes: Vec<Aabb> = terrain.solids.iter().map(|s| s.shape.aabb()).collect();
+        let boxes: Vec<Aabb> = terrain.solids().iter().map(|s| s.shape.aabb()).collect();
         let mut factor = 1usize;
         let (cell, nx, ny) = loop {
             let (cell, nx, ny) = (tile * factor as f32, w.div_ceil(factor), h.div_ceil(factor));
@@ -124,7 +124,7 @@ impl<'a> SolidIndex<'a> {
             }
         }
         SolidIndex {
-            solids: &terrain.solids,
+            solids: terrain.solids(),
             cell,
             nx,
             ny,

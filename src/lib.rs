@@ -54,7 +54,7 @@
 //! let config = Config { grid: (4, 4), ..Config::default() };
 //! let terrain = generate(&library, &config, 11)?;
 //! // colliders: every solid with its tag
-//! for solid in &terrain.solids {
+//! for solid in terrain.solids() {
 //!     match (&solid.tag, &solid.shape) {
 //!         (Tag::Overhang, Shape::Cuboid { center, .. }) => assert!(center.z > terrain.bottom),
 //!         (Tag::Ground, _) => {}

@@ -454,7 +454,7 @@ pub fn crossable(terrain: &Terrain, p: &Passability) -> Result<bool> {
     p.grid_cells(terrain.extent(), "passability")?;
     let index = SolidIndex::new(terrain);
     let mut grid = ClearanceGrid::new(terrain, &index, *p);
-    for o in &terrain.overhangs {
+    for o in terrain.overhangs() {
         let c = Candidate {
             kind: o.kind,
             xy: o.center.truncate(),

@@ -342,12 +342,12 @@ mod tests {
             ..crate::Config::default()
         };
         let terrain = crate::generate(&library, &config, 11).unwrap();
-        let kinds = |f: fn(&Shape) -> bool| terrain.solids.iter().filter(|s| f(&s.shape)).count();
+        let kinds = |f: fn(&Shape) -> bool| terrain.solids().iter().filter(|s| f(&s.shape)).count();
         assert!(kinds(|s| matches!(s, Shape::Heightfield(_))) > 0);
         assert!(kinds(|s| matches!(s, Shape::Prism { .. })) > 0);
         assert!(kinds(|s| matches!(s, Shape::Cuboid { .. })) > 0);
         let olds: Vec<OldSolid> = terrain
-            .solids
+            .solids()
             .iter()
             .map(|s| OldSolid {
                 tag: s.tag,
@@ -355,16 +355,16 @@ mod tests {
             })
             .collect();
         assert_eq!(
-            serde_json::to_string(&terrain.solids).unwrap(),
+            serde_json::to_string(terrain.solids()).unwrap(),
             serde_json::to_string(&olds).unwrap()
         );
         assert_eq!(
-            ron::to_string(&terrain.solids).unwrap(),
+            ron::to_string(terrain.solids()).unwrap(),
             ron::to_string(&olds).unwrap()
         );
         let pretty = ron::ser::PrettyConfig::new().struct_names(true);
         assert_eq!(
-            ron::ser::to_string_pretty(&terrain.solids, pretty.clone()).unwrap(),
+            ron::ser::to_string_pretty(terrain.solids(), pretty.clone()).unwrap(),
             ron::ser::to_string_pretty(&olds, pretty).unwrap()
         );
     }

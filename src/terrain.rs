@@ -94,10 +94,12 @@ pub struct Terrain {
     pub seed: u64,
     /// The tile grid.
     pub grid: TileGrid,
-    /// All solids: ground first (tile by tile, row-major), then overhangs.
-    pub solids: Vec<Solid>,
-    /// Overhang records, in placement order.
-    pub overhangs: Vec<Overhang>,
+    /// All solids: ground first (tile by tile, row-major), then overhangs (read with
+    /// [`Terrain::solids`]).
+    solids: Vec<Solid>,
+    /// Overhang records, in placement order, each pointing at its solid (read with
+    /// [`Terrain::overhangs`]).
+    overhangs: Vec<Overhang>,
     /// Spawn area (x, y minimum and maximum corner), on flat ground.
     pub spawn: [Vec2; 2],
     /// Height of the bottom of the ground.
@@ -107,6 +109,94 @@ pub struct Terrain {
 }
 
 impl Terrain {
+    /// A terrain of ground solids only, in the order given; overhangs are added with
+    /// [`Terrain::add_overhang`]. `spawn` is the spawn area's minimum and maximum corner,
+    /// `bottom` the height of the ground's bottom; the stats start at their defaults.
+    ///
+    /// ```
+    /// use terraingen::{Solid, Shape, Terrain, TileGrid};
+    /// use glam::{Vec2, Vec3};
+    /// let grid = TileGrid { width: 1, height: 1, tile_size: 2.0, tiles: vec![0], names: vec!["flat".into()] };
+    /// let floor = Solid::ground(Shape::AxisBox { min: Vec3::new(0.0, 0.0, -0.5), max: Vec3::new(2.0, 2.0, 0.0) });
+    /// let t = Terrain::new(7, grid, vec![floor], [Vec2::ZERO, Vec2::splat(2.0)], -0.5);
+    /// assert_eq!((t.solids().len(), t.overhangs().len()), (1, 0));
+    /// ```
+    pub fn new(
+        seed: u64,
+        grid: TileGrid,
+        ground: Vec<Solid>,
+        spawn: [Vec2; 2],
+        bottom: f32,
+    ) -> Terrain {
+        Terrain {
+            seed,
+            grid,
+            solids: ground,
+            overhangs: Vec::new(),
+            spawn,
+            bottom,
+            stats: TerrainStats::default(),
+        }
+    }
+
+    /// All solids: ground first (tile by tile, row-major), then one per overhang, in the
+    /// order of [`Terrain::overhangs`].
+    pub fn solids(&self) -> &[Solid] {
+        &self.solids
+    }
+
+    /// The overhang records, in placement order; [`Overhang::solid`] indexes
+    /// [`Terrain::solids`].
+    pub fn overhangs(&self) -> &[Overhang] {
+        &self.overhangs
+    }
+
+    /// The same terrain without its overhangs (ground solids only).
+    pub fn without_overhangs(&self) -> Terrain {
+        let mut t = self.clone();
+        t.solids.retain(|s| s.tag != Tag::Overhang);
+        t.overhangs.clear();
+        t
+    }
+
+    /// Adds a ground solid of shape `shape` after the other ground solids (before the
+    /// overhangs' solids, whose records are re-pointed) and returns its index in
+    /// [`Terrain::solids`].
+    pub fn add_ground(&mut self, shape: Shape) -> usize {
+        let k = self
+            .solids
+            .iter()
+            .position(|s| s.tag == Tag::Overhang)
+            .unwrap_or(self.solids.len());
+        self.solids.insert(k, Solid::ground(shape));
+        for o in &mut self.overhangs {
+            if o.solid >= k {
+                o.solid += 1;
+            }
+        }
+        k
+    }
+
+    /// Replaces overhang `k`'s record and its solid (the record keeps its place and, for an
+    /// opening pair, its partner); `None` if there is no overhang `k`.
+    pub fn replace_overhang(&mut self, k: usize, mut overhang: Overhang) -> Option<()> {
+        let old = self.overhangs.get(k)?;
+        overhang.solid = old.solid;
+        overhang.partner = old.partner;
+        self.solids[overhang.solid] = Solid {
+            tag: Tag::Overhang,
+            shape: overhang.shape(),
+        };
+        self.overhangs[k] = overhang;
+        Some(())
+    }
+
+    /// The solids for in-crate tests that build terrains no generator would.
+    #[cfg(test)]
+    pub(crate) fn solids_mut(&mut self) -> &mut Vec<Solid> {
+        &mut self.solids
+    }
+
     /// Meshes every solid, one mesh per tag (in parallel; the result does not depend on the
     /// thread count).
     pub fn to_mesh(&self) -> TerrainMesh {

@@ -214,7 +214,7 @@ fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
     );
     // on top of level overhangs with nothing above them
     let mut on_overhangs = 0;
-    for o in &t.overhangs {
+    for o in t.overhangs() {
         if o.rpy.x.abs() > 1e-6 || o.rpy.y.abs() > 1e-6 {
             continue;
         }
@@ -224,7 +224,7 @@ fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
         let covered = (0..9).any(|k| {
             let r = if k == 8 { 0.0 } else { 0.06 };
             let q = p + Vec2::from_angle(k as f32 * 0.785) * r;
-            t.overhangs.iter().any(|other| {
+            t.overhangs().iter().any(|other| {
                 vertical_extent(&other.shape(), q).is_some_and(|(lo, _)| lo > top - 1e-3)
             })
         });
@@ -236,7 +236,7 @@ fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
     assert!(on_overhangs >= 1, "no level overhang to drop on");
     check(
         "check_mujoco",
-        json!({"mjcf": path("terrain.xml"), "radius": 0.05, "drops": drops, "geoms": t.solids.len()}),
+        json!({"mjcf": path("terrain.xml"), "radius": 0.05, "drops": drops, "geoms": t.solids().len()}),
     );
 }
 

@@ -152,12 +152,12 @@ fn check_course(c: &Course, p: &CourseParams) {
         overhang.map(|_| v),
         "{name}: feature clearance"
     );
-    assert_eq!(c.terrain.overhangs.len(), overhang.is_some() as usize);
-    for o in &c.terrain.overhangs {
+    assert_eq!(c.terrain.overhangs().len(), overhang.is_some() as usize);
+    for o in c.terrain.overhangs() {
         assert_eq!(o.kind, OverhangKind::Ceiling);
         assert_eq!(o.clearance, v);
         assert_eq!(o.rpy, glam::Vec3::ZERO);
-        let s = &c.terrain.solids[o.solid()];
+        let s = &c.terrain.solids()[o.solid()];
         assert_eq!((s.tag, &s.shape), (Tag::Overhang, &o.shape()));
         let bottom = o.center.z - o.size.z / 2.0;
         assert!(
@@ -167,11 +167,15 @@ fn check_course(c: &Course, p: &CourseParams) {
         assert!((o.size.z - p.overhang_thickness as f32).abs() < 1e-6);
     }
     // ground first, then overhangs
-    let first_overhang = c.terrain.solids.iter().position(|s| s.tag == Tag::Overhang);
+    let first_overhang = c
+        .terrain
+        .solids()
+        .iter()
+        .position(|s| s.tag == Tag::Overhang);
     let ground = c.terrain.solids_tagged(Tag::Ground).count();
     assert_eq!(first_overhang.unwrap_or(ground), ground, "{name}");
     if let Some([min, max]) = c.feature.obstacle {
-        let last = &c.terrain.solids[ground - 1];
+        let last = &c.terrain.solids()[ground - 1];
         assert_eq!(last.shape, Shape::AxisBox { min, max }, "{name}");
         assert_eq!(min.z, 0.0, "{name}: the obstacle stands on the ground");
     }

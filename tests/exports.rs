@@ -36,7 +36,7 @@ fn scatter(n: usize, len: usize, salt: u64) -> impl Iterator<Item = usize> {
 fn heightmap_and_clearance_agree_with_ray_casts_on_the_mesh() {
     for seed in [1, 7] {
         let (t, _) = terrain((8, 8), seed);
-        assert!(!t.overhangs.is_empty());
+        assert!(!t.overhangs().is_empty());
         let mesh = t.to_mesh();
         let (ground, over) = (parry(&mesh.ground), parry(&mesh.overhangs));
         let maps = ElevationMap::new(&t, 0.05).unwrap();
@@ -193,7 +193,7 @@ fn metadata_describes_the_terrain_and_its_files() {
     }
     assert_eq!(
         meta["overhangs"].as_array().unwrap().len(),
-        t.overhangs.len()
+        t.overhangs().len()
     );
     // every file but the metadata itself is listed with its real size
     let listed = meta["files"].as_array().unwrap();

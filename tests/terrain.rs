@@ -25,10 +25,10 @@ fn every_solid_is_closed_oriented_and_clean() {
     for seed in [1, 2, 3] {
         let t = terrain(seed);
         assert!(
-            t.overhangs.len() > 10,
+            t.overhangs().len() > 10,
             "a 40 m x 40 m terrain gets overhangs"
         );
-        for s in &t.solids {
+        for s in t.solids() {
             let m = solid_mesh(s);
             let mut edges: HashMap<(u32, u32), u32> = HashMap::new();
             for tri in &m.triangles {
@@ -143,7 +143,7 @@ fn check_overhangs(t: &Terrain, clearance: (f64, f64)) {
     let lib = library();
     let ext = t.extent();
     let [s0, s1] = t.spawn;
-    for o in &t.overhangs {
+    for o in t.overhangs() {
         assert!(
             o.clearance >= clearance.0 as f32 - 1e-6 && o.clearance <= clearance.1 as f32 + 1e-6,
             "clearance {} out of range {clearance:?}",
@@ -207,7 +207,7 @@ fn check_overhangs(t: &Terrain, clearance: (f64, f64)) {
     }
     // pairwise disjoint
     let boxes: Vec<(Pose, Cuboid)> = t
-        .overhangs
+        .overhangs()
         .iter()
         .map(|o| {
             (
@@ -228,7 +228,7 @@ fn check_overhangs(t: &Terrain, clearance: (f64, f64)) {
 fn overhangs_hang_at_their_clearance_inside_the_bounds() {
     for seed in [5, 6] {
         let t = terrain(seed);
-        assert!(!t.overhangs.is_empty());
+        assert!(!t.overhangs().is_empty());
         check_overhangs(&t, OverhangConfig::default().clearance);
     }
 }
@@ -258,7 +258,7 @@ proptest::proptest! {
         };
         let t = generate(library(), &config, seed).unwrap();
         check_overhangs(&t, (lo, lo + span));
-        for o in &t.overhangs {
+        for o in t.overhangs() {
             let worst = o.rpy.x.abs().max(o.rpy.y.abs()).to_degrees() as f64;
             proptest::prop_assert!(worst <= tilt + 1e-3);
         }
@@ -271,19 +271,19 @@ fn every_kind_of_overhang_appears() {
     use terraingen::OverhangKind::*;
     for kind in [Ceiling, Beam, TiltedPlate, OpeningPair] {
         assert!(
-            t.overhangs.iter().any(|o| o.kind == kind),
+            t.overhangs().iter().any(|o| o.kind == kind),
             "{kind:?} missing"
         );
     }
-    for o in &t.overhangs {
+    for o in t.overhangs() {
         if o.kind == TiltedPlate {
             let tilt = o.rpy.x.abs().max(o.rpy.y.abs()).to_degrees();
             assert!(tilt > 4.9 && tilt <= 30.001, "tilt {tilt}");
         }
         if let Some(p) = o.partner() {
             assert_eq!(
-                t.overhangs[p].partner(),
-                Some(t.overhangs.iter().position(|x| x == o).unwrap())
+                t.overhangs()[p].partner(),
+                Some(t.overhangs().iter().position(|x| x == o).unwrap())
             );
         }
     }
@@ -316,7 +316,7 @@ fn crossable_flat(t: &Terrain, robot: &Passability) -> bool {
                 (0.9, 0.9),
             ] {
                 let (x, y) = ((i as f32 + di) * res, (j as f32 + dj) * res);
-                for o in &t.overhangs {
+                for o in t.overhangs() {
                     if let Some(b) = box_bottom_at(o.center, o.size * 0.5, o.rotation, x, y) {
                         low[j * nx + i] |= b < robot.clearance as f32;
                     }
@@ -403,7 +403,7 @@ fn dense_low_overhangs_keep_the_terrain_crossable() {
         };
         let with = generate(&flat, &config, seed).unwrap();
         assert_eq!(with.stats.ground_passable, Some(true));
-        assert!(with.overhangs.len() > 20);
+        assert!(with.overhangs().len() > 20);
         assert!(
             crossable_flat(&with, &robot),
             "seed {seed}: the guarantee failed"
@@ -477,7 +477,7 @@ fn obj_loads_back_with_the_same_counts() {
             .all(|&i| i >= 1 && i as usize <= total_v));
     }
     // a box solid has its 8 corners welded: 8 vertices, 12 triangles
-    let boxes = t.overhangs.len();
+    let boxes = t.overhangs().len();
     assert_eq!(mesh.overhangs.vertices.len(), 8 * boxes);
     assert_eq!(mesh.overhangs.triangles.len(), 12 * boxes);
     // Y-up maps (x, y, z) to (x, z, -y)
@@ -738,13 +738,14 @@ fn a_big_overhang_on_tiny_tiles_keeps_the_index_small() {
     t.grid.width = 10_000;
     t.grid.height = 10_000;
     t.grid.tile_size = 0.01;
-    t.solids.push(terraingen::Solid {
-        tag: Tag::Overhang,
-        shape: Shape::AxisBox {
-            min: Vec3::new(0.0, 0.0, 5.0),
-            max: Vec3::new(100.0, 100.0, 5.2),
-        },
-    });
+    t.add_overhang(terraingen::Overhang::new(
+        terraingen::OverhangKind::Ceiling,
+        Vec3::new(50.0, 50.0, 5.125),
+        Vec3::new(100.0, 100.0, 0.25),
+        glam::Quat::IDENTITY,
+        Vec3::ZERO,
+        5.0,
+    ));
     let index = terraingen::maps::SolidIndex::new(&t);
     let mut hits = 0;
     index.column(Vec2::new(50.0, 50.0), |tag, lo, _| {

@@ -40,7 +40,7 @@ pub struct World<'t> {
 impl std::fmt::Debug for World<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("World")
-            .field("solids", &self.terrain.solids.len())
+            .field("solids", &self.terrain.solids().len())
             .field("colliders", &self.colliders.len())
             .finish()
     }
@@ -50,7 +50,7 @@ impl<'t> World<'t> {
     /// Builds the colliders of every solid of `terrain`.
     pub fn new(terrain: &'t Terrain) -> Result<World<'t>> {
         let mut colliders = ColliderSet::new();
-        for (k, solid) in terrain.solids.iter().enumerate() {
+        for (k, solid) in terrain.solids().iter().enumerate() {
             let groups = match solid.tag {
                 Tag::Ground => GROUND,
                 Tag::Overhang => OVERHANG,
@@ -104,7 +104,7 @@ impl<'t> World<'t> {
     pub fn tag(&self, handle: ColliderHandle) -> Tag {
         self.colliders
             .get(handle)
-            .and_then(|c| self.terrain.solids.get(c.user_data as usize))
+            .and_then(|c| self.terrain.solids().get(c.user_data as usize))
             .map_or(Tag::Ground, |s| s.tag)
     }
 
@@ -211,7 +211,7 @@ mod tests {
         let terrain = generate(&library, &config, 11).unwrap();
         let world = World::new(&terrain).unwrap();
         let kinds: std::collections::HashSet<_> = terrain
-            .solids
+            .solids()
             .iter()
             .map(|s| std::mem::discriminant(&s.shape))
             .collect();

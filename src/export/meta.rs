@@ -318,7 +318,7 @@ impl<'a> Metadata<'a> {
             spawns: sites.spawns.clone(),
             goals: sites.goals.clone(),
             course: contents.course,
-            overhangs: &t.overhangs,
+            overhangs: t.overhangs(),
             stats: t.stats,
             heightmap,
             clearance,

@@ -70,11 +70,11 @@ pub const FLAT_HFIELD_ELEVATION: f32 = 1e-3;
 /// Fails with [`std::io::ErrorKind::InvalidData`] if a solid cannot be represented (a prism
 /// without volume, a heightfield whose bottom is not below its lowest vertex).
 pub fn write_mjcf(w: &mut dyn Write, terrain: &Terrain, model: &str) -> std::io::Result<()> {
-    let mut out = String::with_capacity(256 + 160 * terrain.solids.len());
+    let mut out = String::with_capacity(256 + 160 * terrain.solids().len());
     header(&mut out, model).map_err(fmt_error)?;
-    let mut bodies = String::with_capacity(96 * terrain.solids.len());
+    let mut bodies = String::with_capacity(96 * terrain.solids().len());
     out.push_str("  <asset>\n");
-    for (k, solid) in terrain.solids.iter().enumerate() {
+    for (k, solid) in terrain.solids().iter().enumerate() {
         solid_xml(&mut out, &mut bodies, k, solid)?;
     }
     out.push_str("  </asset>\n  <worldbody>\n");
@@ -394,7 +394,7 @@ mod tests {
     /// A terrain holding one solid of each kind (two heightfields, one flipped), for exact
     /// checks that do not depend on what the generator happens to place.
     fn handmade() -> Terrain {
-        let mut t = terrain(2, 1);
+        let t = terrain(2, 1);
         let hf = |flipped: bool, x0: f32| {
             Shape::Heightfield(
                 Heightfield::new(
@@ -409,7 +409,7 @@ mod tests {
                 .unwrap(),
             )
         };
-        t.solids = vec![
+        let solids = vec![
             Solid::ground(Shape::AxisBox {
                 min: Vec3::new(0.1, 0.2, -0.5),
                 max: Vec3::new(1.3, 0.7, 0.35),
@@ -448,8 +448,8 @@ mod tests {
                 .unwrap(),
             )),
         ];
-        t.overhangs.clear();
-        t
+        // an overhang-tagged solid without a record: the exporter must not need one
+        Terrain::new(t.seed, t.grid.clone(), solids, t.spawn, t.bottom)
     }
 
     fn geoms(doc: &Element) -> Vec<&Element> {
@@ -510,13 +510,13 @@ mod tests {
     #[test]
     fn one_geom_per_solid_named_and_classed_by_tag() {
         let t = terrain(6, 5);
-        assert!(t.solids.iter().any(|s| s.tag == Tag::Overhang));
+        assert!(t.solids().iter().any(|s| s.tag == Tag::Overhang));
         let doc = parse(&mjcf(&t)).unwrap();
         assert_eq!(doc.name, "mujoco");
         assert_eq!(doc.attr("model"), Some("test"));
         let g = geoms(&doc);
-        assert_eq!(g.len(), t.solids.len());
-        for (k, (geom, solid)) in g.iter().zip(&t.solids).enumerate() {
+        assert_eq!(g.len(), t.solids().len());
+        for (k, (geom, solid)) in g.iter().zip(t.solids()).enumerate() {
             let class = match solid.tag {
                 Tag::Ground => "ground",
                 Tag::Overhang => "overhang",
@@ -549,7 +549,7 @@ mod tests {
         let t = terrain(6, 5);
         let doc = parse(&mjcf(&t)).unwrap();
         let mut checked = 0;
-        for (geom, solid) in geoms(&doc).into_iter().zip(&t.solids) {
+        for (geom, solid) in geoms(&doc).into_iter().zip(t.solids()) {
             if let Shape::AxisBox { min, max } = solid.shape {
                 let (p, s) = (
                     v3(geom.attr("pos").unwrap()),
@@ -580,7 +580,7 @@ mod tests {
             center,
             half_extents,
             rotation,
-        } = t.solids[1].shape
+        } = t.solids()[1].shape
         else {
             panic!()
         };
@@ -605,10 +605,10 @@ mod tests {
     #[test]
     fn prism_meshes_are_the_solids_vertices_without_small_faces() {
         let mut t = terrain(8, 11);
-        t.solids.extend(handmade().solids);
+        t.solids_mut().extend_from_slice(handmade().solids());
         let doc = parse(&mjcf(&t)).unwrap();
         let mut checked = 0;
-        for (k, (geom, solid)) in geoms(&doc).into_iter().zip(&t.solids).enumerate() {
+        for (k, (geom, solid)) in geoms(&doc).into_iter().zip(t.solids()).enumerate() {
             let Shape::Prism {
                 footprint,
                 top,
@@ -662,10 +662,10 @@ mod tests {
     #[test]
     fn hfield_elevation_reproduces_the_vertex_heights() {
         let mut t = terrain(8, 11);
-        t.solids.extend(handmade().solids);
+        t.solids_mut().extend_from_slice(handmade().solids());
         let doc = parse(&mjcf(&t)).unwrap();
         let (mut plain, mut flipped, mut flat) = (0, 0, 0);
-        for (k, (geom, solid)) in geoms(&doc).into_iter().zip(&t.solids).enumerate() {
+        for (k, (geom, solid)) in geoms(&doc).into_iter().zip(t.solids()).enumerate() {
             let Shape::Heightfield(field) = &solid.shape else {
                 continue;
             };
@@ -716,7 +716,7 @@ mod tests {
         let doc = parse(&mjcf(&t)).unwrap();
         for k in [3, 4] {
             let geom = geoms(&doc)[k];
-            let Shape::Heightfield(hf) = &t.solids[k].shape else {
+            let Shape::Heightfield(hf) = &t.solids()[k].shape else {
                 panic!()
             };
             let (min, max, nx, ny, flipped) = (hf.min(), hf.max(), hf.nx(), hf.ny(), hf.flipped());
@@ -768,7 +768,7 @@ mod tests {
     #[test]
     fn degenerate_solids_are_refused() {
         let mut t = handmade();
-        t.solids.push(Solid::ground(Shape::Prism {
+        t.solids_mut().push(Solid::ground(Shape::Prism {
             footprint: vec![Vec2::ZERO, Vec2::X, Vec2::Y],
             top: vec![0.0; 3],
             bottom: 0.0,
@@ -815,7 +815,7 @@ mod tests {
         ];
         for (k, spoil, text) in cases {
             let mut t = base.clone();
-            spoil(&mut t.solids[k].shape);
+            spoil(&mut t.solids_mut()[k].shape);
             let mut out = Vec::new();
             let e = write_mjcf(&mut out, &t, "x").unwrap_err();
             assert_eq!(e.kind(), std::io::ErrorKind::InvalidInput);
@@ -836,7 +836,7 @@ mod tests {
         let took = start.elapsed();
         eprintln!(
             "20x20: {} solids, {} bytes, {took:?}",
-            t.solids.len(),
+            t.solids().len(),
             s.len()
         );
         // generous: the test profile is lightly optimised and CI machines vary

@@ -136,7 +136,7 @@ impl Layout {
         let plural = |n: usize| if n == 1 { "" } else { "s" };
         let (tiles, overhangs) = (
             terrain.grid.width.saturating_mul(terrain.grid.height),
-            terrain.overhangs.len(),
+            terrain.overhangs().len(),
         );
         let header = format!(
             "seed {}   {} x {} m   {} x {} tile{}   {} overhang{}",
@@ -270,7 +270,7 @@ const NO_ID: u32 = u32::MAX;
 
 /// One overhang solid prepared for many vertical-line queries.
 struct Probe<'a> {
-    /// Index in `terrain.solids`.
+    /// Index in `terrain.solids()`.
     id: u32,
     shape: &'a Shape,
     /// Map pixel columns and rows its footprint may cover.
@@ -285,7 +285,7 @@ impl Probe<'_> {
     }
 }
 
-/// Per map pixel, the index in `terrain.solids` of the overhang whose bottom is the ceiling of
+/// Per map pixel, the index in `terrain.solids()` of the overhang whose bottom is the ceiling of
 /// the pixel's cell ([`NO_ID`] where open, or where no solid of `terrain` matches `maps`).
 fn overhang_ids(
     lay: &Layout,
@@ -305,7 +305,7 @@ fn overhang_ids(
         lo..hi
     };
     let probes: Vec<Probe> = terrain
-        .solids
+        .solids()
         .iter()
         .enumerate()
         .filter(|(_, s)| s.tag == Tag::Overhang)
@@ -647,13 +647,11 @@ mod tests {
         };
         let o = PreviewOptions::default();
         let (t, maps) = terrain(10, 10, 3);
-        assert!(!t.overhangs.is_empty());
+        assert!(!t.overhangs().is_empty());
         let lay = Layout::new(&t, &maps, &o);
         assert!(lay.clearance_bar);
         assert!(cyan(&render(&t, &maps, &Sites::default(), &o), &lay) > 50);
-        let mut bare = t.clone();
-        bare.solids.retain(|s| s.tag != Tag::Overhang);
-        bare.overhangs.clear();
+        let bare = t.without_overhangs();
         let bare_maps = ElevationMap::new(&bare, 0.05).unwrap();
         let lay = Layout::new(&bare, &bare_maps, &o);
         assert!(!lay.clearance_bar);
@@ -692,9 +690,7 @@ mod tests {
     #[test]
     fn low_overhangs_change_their_pixels_and_nothing_else() {
         let (t, maps) = terrain(10, 10, 3);
-        let mut bare = t.clone();
-        bare.solids.retain(|s| s.tag != Tag::Overhang);
-        bare.overhangs.clear();
+        let bare = t.without_overhangs();
         let bare_maps = ElevationMap::new(&bare, 0.05).unwrap();
         let (o, none) = (PreviewOptions::default(), Sites::default());
         let (with, without) = (

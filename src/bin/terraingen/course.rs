@@ -113,7 +113,7 @@ pub fn run(args: &CourseArgs) -> Result<()> {
                 g.x,
                 g.y,
                 g.z,
-                count(course.terrain.solids.len(), "solid", "solids"),
+                count(course.terrain.solids().len(), "solid", "solids"),
                 count(exporter.mesh().triangle_count(), "triangle", "triangles"),
                 start.elapsed().as_secs_f64()
             );

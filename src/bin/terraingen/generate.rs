@@ -99,7 +99,7 @@ pub(crate) fn run(args: &GenerateArgs) -> Result<()> {
         terrain.grid.width,
         terrain.grid.height,
         count(terrain.grid.distinct(), "distinct tile", "distinct tiles"),
-        count(terrain.overhangs.len(), "overhang", "overhangs"),
+        count(terrain.overhangs().len(), "overhang", "overhangs"),
         count(exporter.mesh().triangle_count(), "triangle", "triangles"),
         start.elapsed().as_secs_f64()
     );

@@ -10,28 +10,20 @@ use rapier3d::prelude::QueryFilter;
 
 use super::*;
 use crate::eval::robot::Command;
-use crate::terrain::TerrainStats;
 use crate::{Shape, Solid, Tag, Terrain, TileGrid};
 
 const GROUND_TOP: f32 = 0.0137;
 
 /// A terrain of 4 × 4 tiles of 2 m holding exactly `solids`.
 fn terrain(solids: Vec<Solid>) -> Terrain {
-    Terrain {
-        seed: 0,
-        grid: TileGrid {
-            width: 4,
-            height: 4,
-            tile_size: 2.0,
-            tiles: vec![0; 16],
-            names: vec![String::new(); 16],
-        },
-        solids,
-        overhangs: Vec::new(),
-        spawn: [Vec2::ZERO, Vec2::splat(8.0)],
-        bottom: -0.5,
-        stats: TerrainStats::default(),
-    }
+    let grid = TileGrid {
+        width: 4,
+        height: 4,
+        tile_size: 2.0,
+        tiles: vec![0; 16],
+        names: vec![String::new(); 16],
+    };
+    Terrain::new(0, grid, solids, [Vec2::ZERO, Vec2::splat(8.0)], -0.5)
 }
 
 fn ground_box(min: Vec3, max: Vec3) -> Solid {

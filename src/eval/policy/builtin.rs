@@ -195,9 +195,9 @@ mod tests {
     use crate::courses::{self, CourseKind, CourseParams, CourseSpec};
     use crate::eval::robot::{Robot, RobotConfig};
     use crate::eval::world::World;
-    use crate::solid::Shape;
     use crate::TileLibrary;
     use glam::Quat;
+    use glam::Vec3;
 
     /// Under a plate tilted nose-down by `tilt`, the teacher pitches the same way, and low
     /// enough that the pitched trunk's top clears the plate.
@@ -211,15 +211,11 @@ mod tests {
                 &CourseSpec::flat(CourseKind::Overhanging, 0.7),
             )
             .unwrap();
-            let k = c.terrain.overhangs[0].solid;
-            let Shape::Cuboid {
-                center, rotation, ..
-            } = &mut c.terrain.solids[k].shape
-            else {
-                panic!("the overhang is a cuboid");
-            };
-            *rotation = Quat::from_rotation_y(tilt);
-            let below = *center;
+            let mut o = c.terrain.overhangs()[0].clone();
+            o.rotation = Quat::from_rotation_y(tilt);
+            o.rpy = Vec3::new(0.0, tilt, 0.0);
+            let below = o.center;
+            c.terrain.replace_overhang(0, o).unwrap();
             let world = World::new(&c.terrain).unwrap();
             let robot = Robot::spawn(&r, &world, below.truncate(), 0.0).unwrap();
             let ctx = Context {
