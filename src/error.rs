@@ -46,7 +46,7 @@ pub enum Error {
         /// The family's name.
         family: String,
         /// What is wrong and what would be accepted.
-        kind: FamilyErrorKind,
+        kind: Box<FamilyErrorKind>,
     },
     /// A config value is out of range.
     #[error("invalid config value {field} = {value}: {expected}")]

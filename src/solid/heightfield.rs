@@ -159,7 +159,8 @@ impl Heightfield {
             return Err(HeightfieldError::EmptyRectangle { min, max });
         }
         let lowest = lowest(heights);
-        if !(bottom < lowest) {
+        // both are finite here (checked above)
+        if bottom >= lowest {
             return Err(HeightfieldError::BottomNotBelow { bottom, lowest });
         }
         Ok(())

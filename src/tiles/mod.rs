@@ -414,7 +414,7 @@ fn family_err(file: &str, family: &str, kind: FamilyErrorKind) -> Error {
     Error::Family {
         file: file.to_string(),
         family: family.to_string(),
-        kind,
+        kind: Box::new(kind),
     }
 }
 
@@ -1023,7 +1023,7 @@ mod tests {
         let kind_of = |e: Error| match e {
             Error::Family { file, kind, .. } => {
                 assert_eq!(file, "test.ron");
-                kind
+                *kind
             }
             e => panic!("not a family error: {e}"),
         };
@@ -1180,19 +1180,20 @@ mod tests {
             "b.ron: family `x`: the family name is also used by a.ron; names must be unique"
         );
         assert!(matches!(
-            e,
-            Error::Family { kind: FamilyErrorKind::DuplicateName { other_file }, .. }
-                if other_file == "a.ron"
+            &e,
+            Error::Family { kind, .. } if matches!(kind.as_ref(),
+                FamilyErrorKind::DuplicateName { other_file } if other_file == "a.ron")
         ));
-        let e = lib(&format!(
-            "Family(name: \"x\", params: {{\"h\": [0, 0.1]}}, label: \"same\", ground: \
-             Raster(cells: 1, height: \"h\"))"
-        ))
+        let e = lib(
+            "Family(name: \"x\", params: {\"h\": [0, 0.1]}, label: \"same\", ground: \
+             Raster(cells: 1, height: \"h\"))",
+        )
         .unwrap_err();
         assert!(
             matches!(
                 &e,
-                Error::Family { kind: FamilyErrorKind::DuplicateTile { tile }, .. } if tile == "x_same"
+                Error::Family { kind, .. } if matches!(kind.as_ref(),
+                    FamilyErrorKind::DuplicateTile { tile } if tile == "x_same")
             ),
             "{e}"
         );
