@@ -1,5 +1,6 @@
 //! The evaluation harness from Rust: build the benchmark courses, load policies (built-in or
-//! ONNX files given on the command line), run the success-rate table and write the reports.
+//! ONNX files given on the command line), run the success-rate table (five trials per cell)
+//! and write the reports.
 //!
 //! Run with `cargo run --release --example evaluate -- out/eval-example [student.onnx ...]`.
 
@@ -7,7 +8,7 @@ use std::sync::Arc;
 
 use terraingen::courses::{self, CourseBuilder};
 use terraingen::eval::policy::{self, PolicySource};
-use terraingen::eval::{evaluate, report, EvalConfig};
+use terraingen::eval::{evaluate_specs, report, EvalConfig};
 use terraingen::TileLibrary;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -16,20 +17,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cfg = EvalConfig::default();
     let library = TileLibrary::default();
     let builder = CourseBuilder::new(&library, &cfg.courses)?;
-    let courses = courses::grid(&cfg.courses)
-        .iter()
-        .map(|spec| builder.build(spec))
-        .collect::<terraingen::Result<Vec<_>>>()?;
+    let specs = courses::grid(&cfg.courses);
     let mut names = vec!["builtin:high".to_string(), "builtin:low".into()];
     names.extend(args); // ONNX files, checked against the I/O contract as they load
     let policies = names
         .iter()
         .map(|p| policy::load(p, &cfg.observations))
         .collect::<terraingen::Result<Vec<Arc<dyn PolicySource>>>>()?;
-    let table = evaluate(&courses, &policies, &cfg, 3, 0, &|| {})?;
+    let table = evaluate_specs(&builder, &specs, &policies, &cfg, 5, 0, &|| {})?;
     for (c, spec) in table.courses.iter().enumerate() {
         let rates: Vec<String> = (0..policies.len())
-            .map(|p| format!("{:.0} %", table.cell(c, p).success_rate * 100.0))
+            .map(|p| {
+                let cell = table.cell(c, p);
+                format!(
+                    "{:>3.0} % [{:.0}-{:.0}]",
+                    cell.success_rate * 100.0,
+                    cell.ci_low * 100.0,
+                    cell.ci_high * 100.0
+                )
+            })
             .collect();
         println!("{:<18} {}", spec.name(), rates.join("  "));
     }

@@ -10,7 +10,8 @@ use glam::Vec2;
 use terraingen::courses::{self, Course, CourseBuilder, CourseKind, CourseSpec};
 use terraingen::eval::episode::{run_episode, Outcome, Trial};
 use terraingen::eval::policy::{self, PolicySource};
-use terraingen::eval::{evaluate, report, EvalConfig, Table, World};
+use terraingen::eval::table::{trial, trial_spec};
+use terraingen::eval::{evaluate, evaluate_specs, report, EvalConfig, Table, World};
 use terraingen::TileLibrary;
 
 fn library() -> &'static TileLibrary {
@@ -18,12 +19,8 @@ fn library() -> &'static TileLibrary {
     L.get_or_init(TileLibrary::default)
 }
 
-fn grid_courses(cfg: &EvalConfig) -> Vec<Course> {
-    let builder = CourseBuilder::new(library(), &cfg.courses).unwrap();
-    courses::grid(&cfg.courses)
-        .iter()
-        .map(|s| builder.build(s).unwrap())
-        .collect()
+fn builder(cfg: &EvalConfig) -> CourseBuilder<'static> {
+    CourseBuilder::new(library(), &cfg.courses).unwrap()
 }
 
 fn sources(names: &[&str], cfg: &EvalConfig) -> Vec<Arc<dyn PolicySource>> {
@@ -40,8 +37,17 @@ fn full_table() -> &'static (Table, EvalConfig) {
     static T: OnceLock<(Table, EvalConfig)> = OnceLock::new();
     T.get_or_init(|| {
         let cfg = EvalConfig::default();
-        let courses = grid_courses(&cfg);
-        let t = evaluate(&courses, &sources(&POLICIES, &cfg), &cfg, 3, 7, &|| {}).unwrap();
+        let specs = courses::grid(&cfg.courses);
+        let t = evaluate_specs(
+            &builder(&cfg),
+            &specs,
+            &sources(&POLICIES, &cfg),
+            &cfg,
+            3,
+            7,
+            &|| {},
+        )
+        .unwrap();
         (t, cfg)
     })
 }
@@ -129,9 +135,27 @@ fn failures_are_blocks_in_front_of_the_feature_not_falls() {
                 "{}",
                 t.courses[cell.course].name()
             );
-            if e.outcome == Outcome::Timeout {
+            // every failure is a block: at a step on an obstacle, at a ceiling under an
+            // overhang, never a plain timeout
+            assert_ne!(e.outcome, Outcome::Timeout, "{e:?}");
+            let course = &t.courses[cell.course];
+            match (course.kind, e.outcome) {
+                (CourseKind::Obstacle, o) => {
+                    assert!(
+                        matches!(o, Outcome::Success | Outcome::BlockedByStep),
+                        "{o:?}"
+                    )
+                }
+                (CourseKind::Overhanging, o) => {
+                    assert!(
+                        matches!(o, Outcome::Success | Outcome::BlockedByCeiling),
+                        "{o:?}"
+                    )
+                }
+                _ => {}
+            }
+            if e.outcome.timed_out() {
                 // stopped with the trunk's front at the feature's near face
-                let course = &t.courses[cell.course];
                 let faces = feature_starts(course, cfg);
                 let front = e.final_position.x + cfg.robot.half_extents().x;
                 assert!(
@@ -165,17 +189,22 @@ fn tables_are_identical_for_any_thread_count_and_change_with_the_seed() {
         .map(|k| CourseSpec::flat(k.parse().unwrap(), 0.45))
         .collect();
     let builder = CourseBuilder::new(library(), &cfg.courses).unwrap();
-    let courses: Vec<Course> = specs.iter().map(|s| builder.build(s).unwrap()).collect();
     let policies = sources(&POLICIES, &cfg);
     let run = |threads: usize, seed: u64| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap();
-        let t = pool.install(|| evaluate(&courses, &policies, &cfg, 4, seed, &|| {}).unwrap());
+        let t = pool.install(|| {
+            evaluate_specs(&builder, &specs, &policies, &cfg, 4, seed, &|| {}).unwrap()
+        });
         report::json(&t, &cfg)
     };
     let one = run(1, 3);
+    // built courses walk the same trials as specs on flat ground
+    let courses: Vec<Course> = specs.iter().map(|s| builder.build(s).unwrap()).collect();
+    let built = evaluate(&courses, &policies, &cfg, 4, 3, &|| {}).unwrap();
+    assert_eq!(one, report::json(&built, &cfg));
     assert_eq!(one, run(2, 3));
     assert_eq!(one, run(3, 3));
     assert_ne!(one, run(2, 4), "another seed moves the starts");
@@ -305,7 +334,11 @@ fn cli_eval_writes_the_reports_and_refuses_bad_input_without_output() {
     );
     assert!(o.status.success(), "{}", common::stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("| 0.25 | 100 % | 0 % |"), "{stdout}");
+    // two trials: 2 of 2 is 100 % with the interval [34, 100] %, 0 of 2 is [0, 66] %
+    assert!(
+        stdout.contains("| 0.25 | 100 [34–100] | 0 [0–66] |"),
+        "{stdout}"
+    );
     for f in report::FILES {
         assert!(dir.path().join("res").join(f).is_file(), "{f}");
     }
@@ -377,8 +410,10 @@ fn an_onnx_model_sending_lows_command_gives_lows_table() {
         "low.onnx",
         &onnx_models::constant(command, None),
     );
-    let courses = grid_courses(&cfg);
+    let specs = courses::grid(&cfg.courses);
     let policies = sources(&["builtin:low", path.to_str().unwrap()], &cfg);
+    let b = builder(&cfg);
+    let courses: Vec<Course> = specs.iter().map(|s| b.build(s).unwrap()).collect();
     let t = evaluate(&courses, &policies, &cfg, 2, 5, &|| {}).unwrap();
     assert_eq!(t.policies[1], path.display().to_string());
     let mut passed = 0;
@@ -402,15 +437,13 @@ fn an_onnx_model_sending_lows_command_gives_lows_table() {
 #[test]
 fn huge_trial_counts_are_refused_before_allocating() {
     let cfg = EvalConfig::default();
-    let builder = CourseBuilder::new(library(), &cfg.courses).unwrap();
-    let courses: Vec<Course> = courses::grid(&cfg.courses)[..2]
-        .iter()
-        .map(|s| builder.build(s).unwrap())
-        .collect();
+    let builder = builder(&cfg);
+    let specs = &courses::grid(&cfg.courses)[..2];
     let policies = sources(&POLICIES[..2], &cfg);
     let limit = terraingen::eval::table::MAX_EPISODES;
     for trials in [usize::MAX, limit / 4 + 1] {
-        let e = evaluate(&courses, &policies, &cfg, trials, 1, &|| {}).expect_err("refused");
+        let e = evaluate_specs(&builder, specs, &policies, &cfg, trials, 1, &|| {})
+            .expect_err("refused");
         let text = e.to_string();
         assert!(
             matches!(e, terraingen::Error::TooLarge { .. })
@@ -420,8 +453,122 @@ fn huge_trial_counts_are_refused_before_allocating() {
             "{text}"
         );
     }
-    let e = evaluate(&courses, &policies, &cfg, 0, 1, &|| {})
+    let e = evaluate_specs(&builder, specs, &policies, &cfg, 0, 1, &|| {})
         .err()
         .unwrap();
     assert!(e.to_string().contains("trials"), "{e}");
+}
+
+#[test]
+fn trials_vary_from_their_documented_distributions() {
+    let cfg = EvalConfig::default();
+    let builder = builder(&cfg);
+    let course = builder
+        .build(&CourseSpec::flat(CourseKind::Obstacle, 0.2))
+        .unwrap();
+    let e = &cfg.episode;
+    let trials: Vec<Trial> = (0..40).map(|t| trial(&course, e, 3, t)).collect();
+    let nominal = course.start.truncate();
+    for t in &trials {
+        let offset = (t.start - nominal).y;
+        assert!(offset.abs() <= e.start_jitter && (t.start - nominal).x.abs() < 1e-6);
+        assert_eq!(t.goal - t.start, course.goal.truncate() - nominal);
+        let v = e.variation(t.seed);
+        assert!(v.yaw.abs() <= e.start_yaw);
+        for f in [
+            v.jitter.velocity_lag,
+            v.jitter.attitude_lag,
+            v.jitter.height_lag,
+        ] {
+            assert!((f - 1.0).abs() <= e.lag_jitter + 1e-6, "{f}");
+        }
+        assert!((v.jitter.max_speed - 1.0).abs() <= e.speed_jitter + 1e-6);
+    }
+    // the draws spread over their ranges and differ between trials
+    let lags: Vec<f32> = trials
+        .iter()
+        .map(|t| e.variation(t.seed).jitter.height_lag)
+        .collect();
+    let (lo, hi) = lags
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+    assert!(lo < 0.9 && hi > 1.1, "{lo} {hi}");
+    let offsets: std::collections::BTreeSet<u32> =
+        trials.iter().map(|t| t.start.y.to_bits()).collect();
+    assert!(offsets.len() > 30);
+    let seeds: std::collections::BTreeSet<u64> = trials.iter().map(|t| t.seed).collect();
+    assert_eq!(seeds.len(), trials.len());
+    // a rough course walks a new ground every trial, a flat one the same
+    let flat = CourseSpec::flat(CourseKind::Obstacle, 0.2);
+    assert_eq!(trial_spec(&flat, 0), trial_spec(&flat, 9));
+    let rough = CourseSpec {
+        background: courses::Background::Rough,
+        seed: 4,
+        ..flat
+    };
+    let grounds: std::collections::BTreeSet<u64> =
+        (0..10).map(|t| trial_spec(&rough, t).seed).collect();
+    assert_eq!(grounds.len(), 10);
+    let a = builder.build(&trial_spec(&rough, 0)).unwrap();
+    let b = builder.build(&trial_spec(&rough, 1)).unwrap();
+    assert_ne!(a.terrain, b.terrain, "two trials, two grounds");
+}
+
+#[test]
+fn cells_carry_intervals_outcomes_and_the_commands_used() {
+    let (t, cfg) = full_table();
+    for cell in &t.cells {
+        assert_eq!(
+            cell.outcomes.success + cell.outcomes.failures(),
+            t.trials,
+            "every episode counted once"
+        );
+        assert_eq!(cell.outcomes.success, cell.successes);
+        let (lo, hi) = terraingen::eval::stats::wilson(cell.successes, t.trials, 1.96);
+        assert_eq!((cell.ci_low, cell.ci_high), (lo, hi));
+        assert!(lo <= cell.success_rate && cell.success_rate <= hi && hi - lo > 0.3);
+        assert_eq!(cell.feasible, None);
+        // High and Low command their one height throughout; nobody turns or rolls
+        let h = cell.commands.height;
+        match cell.policy {
+            0 => assert!((h - cfg.robot.high_height).abs() < 1e-4, "{h}"),
+            1 => assert!((h - cfg.robot.low_height).abs() < 1e-4, "{h}"),
+            _ => assert!(h >= cfg.robot.height_range.0 && h <= cfg.robot.height_range.1),
+        }
+        assert!(cell.commands.vx > 0.1 && cell.commands.yaw_rate == 0.0);
+        for e in &cell.episodes {
+            if e.outcome == Outcome::Success {
+                assert!(e.time < cfg.episode.time_limit);
+            }
+        }
+        if cell.successes > 0 {
+            assert!(cell.mean_success_time.is_some());
+        }
+    }
+    let json: serde_json::Value = serde_json::from_str(&report::json(t, cfg)).unwrap();
+    assert_eq!(json["schema"], "terraingen.eval/2");
+    // the commands per grid: a kind × policy entry each; the teacher crouches under the
+    // overhangs, so its mean height there is below High's
+    let by_kind = json["commands_by_kind"].as_array().unwrap();
+    assert_eq!(by_kind.len(), 3 * POLICIES.len());
+    let height = |kind: &str, policy: &str| {
+        by_kind
+            .iter()
+            .find(|k| k["kind"] == kind && k["policy"] == policy)
+            .unwrap()["commands"]["height"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(height("overhanging", "builtin:teacher") < height("overhanging", "builtin:high"));
+    let summary = json["policy_summary"].as_array().unwrap();
+    assert_eq!(summary.len(), POLICIES.len());
+    assert!(summary[0]["feasible_but_failed"].is_null());
+    let failures: u64 = ["fell", "blocked_by_step", "blocked_by_ceiling", "timeout"]
+        .iter()
+        .map(|k| summary[1]["outcomes"][k].as_u64().unwrap())
+        .sum();
+    let low_failed: usize = (0..t.courses.len())
+        .map(|c| t.trials - t.cell(c, 1).successes)
+        .sum();
+    assert_eq!(failures as usize, low_failed);
 }

@@ -1,5 +1,11 @@
 //! One episode: a policy drives the robot from a start towards a goal until it reaches the
-//! goal, falls, or runs out of time.
+//! goal, falls, or runs out of time; how it ended is classified (success, fall, blocked by a
+//! step, blocked by a ceiling, plain timeout) and the commands it sent are summarised.
+//!
+//! What varies between the episodes of one cell: a [`Trial`] holds the start and goal (shifted
+//! sideways by [`crate::eval::table::trial`]) and a seed, which seeds the sensor noise and the
+//! trial's [`Variation`] (a start yaw offset from the goal direction and the robot's parameter
+//! jitter, [`EpisodeConfig::variation`]). The distributions are set by [`EpisodeConfig`].
 
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
@@ -10,7 +16,8 @@ use super::robot::{Robot, RobotConfig};
 use super::world::World;
 use crate::{Error, Result};
 
-/// How episodes run.
+/// How episodes run, and the per-trial distributions (each uniform; a range of 0 turns it
+/// off).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EpisodeConfig {
@@ -23,6 +30,16 @@ pub struct EpisodeConfig {
     /// Each trial shifts start and goal sideways (perpendicular to start → goal) by a uniform
     /// random offset in ±this, m.
     pub start_jitter: f32,
+    /// Each trial turns the robot's start heading away from the goal direction by a uniform
+    /// random angle in ±this, rad. Default 0: the built-in policies walk straight ahead and
+    /// do not steer, so a turned start would make them miss the goal whatever the terrain.
+    pub start_yaw: f32,
+    /// Each trial multiplies the robot's `velocity_lag`, `attitude_lag` and `height_lag`
+    /// (each drawn on its own) by a uniform factor in `1 ± this` (0.2: 0.8 to 1.2).
+    pub lag_jitter: f32,
+    /// Each trial multiplies the robot's `max_speed` (both components) by a uniform factor
+    /// in `1 ± this` (0.1: 0.9 to 1.1).
+    pub speed_jitter: f32,
 }
 
 impl Default for EpisodeConfig {
@@ -32,6 +49,9 @@ impl Default for EpisodeConfig {
             time_limit: 30.0,
             goal_radius: 0.5,
             start_jitter: 0.5,
+            start_yaw: 0.0,
+            lag_jitter: 0.2,
+            speed_jitter: 0.1,
         }
     }
 }
@@ -59,6 +79,30 @@ impl EpisodeConfig {
                 "a finite number of at least 0",
             ));
         }
+        for (field, x, max, what) in [
+            (
+                "episode.start_yaw",
+                self.start_yaw,
+                std::f32::consts::PI,
+                "an angle from 0 to pi rad",
+            ),
+            (
+                "episode.lag_jitter",
+                self.lag_jitter,
+                0.9,
+                "a fraction from 0 to 0.9 (the lags stay positive)",
+            ),
+            (
+                "episode.speed_jitter",
+                self.speed_jitter,
+                0.9,
+                "a fraction from 0 to 0.9 (the speed limits stay positive)",
+            ),
+        ] {
+            if !(x.is_finite() && (0.0..=max).contains(&x)) {
+                return Err(Error::config(field, x, what));
+            }
+        }
         Ok(())
     }
 
@@ -66,22 +110,131 @@ impl EpisodeConfig {
     pub fn max_steps(&self) -> usize {
         (self.time_limit * self.policy_rate).round() as usize
     }
+
+    /// Steps in the window [`Outcome`] looks back over at a timeout ([`BLOCK_WINDOW`]
+    /// seconds, at least one step).
+    pub fn window_steps(&self) -> usize {
+        ((BLOCK_WINDOW * self.policy_rate).round() as usize).max(1)
+    }
 }
 
+/// Seconds before a timeout in which a block is looked for ([`Outcome`]).
+pub const BLOCK_WINDOW: f32 = 2.0;
+
+/// Least progress towards the goal, m, over the last [`BLOCK_WINDOW`] seconds that counts as
+/// still moving.
+pub const STALL_DISTANCE: f32 = 0.05;
+
 /// How an episode ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
     /// Reached the goal in time.
     Success,
-    /// Still short of the goal when time ran out.
-    Timeout,
     /// Fell off an edge.
     Fell,
+    /// Time ran out while the legs were stopped by something too high to step over at least
+    /// once in the last [`BLOCK_WINDOW`] seconds, and the robot got less than
+    /// [`STALL_DISTANCE`] nearer the goal over that window.
+    BlockedByStep,
+    /// Time ran out with the trunk touching the world (a ceiling, or a face at trunk height)
+    /// at least once in the last [`BLOCK_WINDOW`] seconds (and not [`Outcome::BlockedByStep`]).
+    BlockedByCeiling,
+    /// Time ran out without either block: too slow, lost, or stopped by the policy.
+    Timeout,
+}
+
+impl Outcome {
+    /// Every outcome, in report order.
+    pub const ALL: [Outcome; 5] = [
+        Outcome::Success,
+        Outcome::Fell,
+        Outcome::BlockedByStep,
+        Outcome::BlockedByCeiling,
+        Outcome::Timeout,
+    ];
+
+    /// The name in reports (`blocked_by_step`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::Fell => "fell",
+            Outcome::BlockedByStep => "blocked_by_step",
+            Outcome::BlockedByCeiling => "blocked_by_ceiling",
+            Outcome::Timeout => "timeout",
+        }
+    }
+
+    /// Whether time ran out (any block or a plain timeout).
+    pub fn timed_out(self) -> bool {
+        matches!(
+            self,
+            Outcome::BlockedByStep | Outcome::BlockedByCeiling | Outcome::Timeout
+        )
+    }
+}
+
+/// Means over an episode's steps of the command the robot followed (the clamped command,
+/// [`super::RobotState::command`]): the "commands used". Single precision, so that they
+/// survive a shard file's JSON unchanged.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct CommandMeans {
+    /// Mean |vx|, m/s.
+    pub vx: f32,
+    /// Mean |vy|, m/s.
+    pub vy: f32,
+    /// Mean |yaw rate|, rad/s.
+    pub yaw_rate: f32,
+    /// Mean |roll|, rad.
+    pub roll: f32,
+    /// Mean |pitch|, rad.
+    pub pitch: f32,
+    /// Mean body height commanded, m.
+    pub height: f32,
+}
+
+impl CommandMeans {
+    /// The fields in order (`vx`, `vy`, `yaw_rate`, `roll`, `pitch`, `height`).
+    pub fn to_array(self) -> [f32; 6] {
+        [
+            self.vx,
+            self.vy,
+            self.yaw_rate,
+            self.roll,
+            self.pitch,
+            self.height,
+        ]
+    }
+
+    /// From [`CommandMeans::to_array`]'s order.
+    pub fn from_array(a: [f32; 6]) -> CommandMeans {
+        CommandMeans {
+            vx: a[0],
+            vy: a[1],
+            yaw_rate: a[2],
+            roll: a[3],
+            pitch: a[4],
+            height: a[5],
+        }
+    }
+
+    /// The mean of several, field by field, summed in double precision (all zero for
+    /// none).
+    pub fn mean_of<'a>(all: impl IntoIterator<Item = &'a CommandMeans>) -> CommandMeans {
+        let mut sum = [0.0f64; 6];
+        let mut n = 0usize;
+        for m in all {
+            for (s, x) in sum.iter_mut().zip(m.to_array()) {
+                *s += f64::from(x);
+            }
+            n += 1;
+        }
+        CommandMeans::from_array(sum.map(|s| if n > 0 { (s / n as f64) as f32 } else { 0.0 }))
+    }
 }
 
 /// What happened in one episode.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeResult {
     /// How it ended.
     pub outcome: Outcome,
@@ -95,20 +248,101 @@ pub struct EpisodeResult {
     pub blocked_steps: u32,
     /// Where the trunk centre ended.
     pub final_position: Vec3,
+    /// The commands followed, averaged over the episode's steps.
+    pub commands: CommandMeans,
+}
+
+/// Factors on the robot's parameters for one trial (1 = as configured).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotJitter {
+    /// Factor on `velocity_lag`.
+    pub velocity_lag: f32,
+    /// Factor on `attitude_lag`.
+    pub attitude_lag: f32,
+    /// Factor on `height_lag`.
+    pub height_lag: f32,
+    /// Factor on both components of `max_speed`.
+    pub max_speed: f32,
+}
+
+impl Default for RobotJitter {
+    fn default() -> Self {
+        RobotJitter::NONE
+    }
+}
+
+impl RobotJitter {
+    /// No change.
+    pub const NONE: RobotJitter = RobotJitter {
+        velocity_lag: 1.0,
+        attitude_lag: 1.0,
+        height_lag: 1.0,
+        max_speed: 1.0,
+    };
+
+    /// `robot` with these factors applied.
+    pub fn apply(&self, robot: &RobotConfig) -> RobotConfig {
+        RobotConfig {
+            velocity_lag: robot.velocity_lag * self.velocity_lag,
+            attitude_lag: robot.attitude_lag * self.attitude_lag,
+            height_lag: robot.height_lag * self.height_lag,
+            max_speed: (
+                robot.max_speed.0 * self.max_speed,
+                robot.max_speed.1 * self.max_speed,
+            ),
+            ..robot.clone()
+        }
+    }
 }
 
 /// The start, goal and seed of one episode.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Trial {
-    /// Start (x, y; the robot stands on the ground there), facing the goal.
+    /// Start (x, y; the robot stands on the ground there).
     pub start: Vec2,
     /// Goal (x, y).
     pub goal: Vec2,
-    /// Seed of the sensor noise.
+    /// Seed of the sensor noise and of the trial's variation
+    /// ([`EpisodeConfig::variation`]: start yaw, robot jitter).
     pub seed: u64,
 }
 
-/// Runs one episode of `policy` in `world`.
+/// Seed tag of a trial's variation.
+const VARY: u64 = 0x5641_5259;
+
+/// How one trial's start heading and robot differ from the nominal ones.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Variation {
+    /// Start heading relative to the start → goal direction, rad (0: facing the goal).
+    pub yaw: f32,
+    /// Factors on the robot's parameters.
+    pub jitter: RobotJitter,
+}
+
+impl EpisodeConfig {
+    /// The variation of the trial with seed `seed`: from the stream `stream(seed, [VARY])`,
+    /// in this order, uniform numbers for the start yaw (±`start_yaw`) and the factors on
+    /// `velocity_lag`, `attitude_lag`, `height_lag` (each `1 ± lag_jitter`) and `max_speed`
+    /// (`1 ± speed_jitter`). The draws are always made, so a range of 0 turns its part off
+    /// and keeps the others.
+    pub fn variation(&self, seed: u64) -> Variation {
+        use rand::Rng;
+        let mut rng = crate::rng::stream(seed, &[VARY]);
+        let mut u = || -> f32 { rng.random_range(-1.0f32..=1.0) };
+        let yaw = self.start_yaw * u();
+        let jitter = RobotJitter {
+            velocity_lag: 1.0 + self.lag_jitter * u(),
+            attitude_lag: 1.0 + self.lag_jitter * u(),
+            height_lag: 1.0 + self.lag_jitter * u(),
+            max_speed: 1.0 + self.speed_jitter * u(),
+        };
+        Variation { yaw, jitter }
+    }
+}
+
+/// Runs one episode of `policy` in `world`: the robot starts at the trial's start turned by
+/// its [`Variation`]'s yaw from the goal direction, and is `robot` with the variation's
+/// [`RobotJitter`] applied (the policy's [`Context`] sees the jittered robot).
 pub fn run_episode(
     world: &World,
     robot: &RobotConfig,
@@ -117,9 +351,11 @@ pub fn run_episode(
     trial: &Trial,
     policy: &mut dyn Policy,
 ) -> Result<EpisodeResult> {
+    let vary = cfg.variation(trial.seed);
+    let robot = &vary.jitter.apply(robot);
     let to_goal = trial.goal - trial.start;
     let distance = to_goal.length();
-    let yaw = to_goal.y.atan2(to_goal.x);
+    let yaw = to_goal.y.atan2(to_goal.x) + vary.yaw;
     let mut bot = Robot::spawn(robot, world, trial.start, yaw)?;
     let goal = trial.goal.extend(
         world
@@ -130,6 +366,7 @@ pub fn run_episode(
     let needs = policy.needs();
     let dt = 1.0 / cfg.policy_rate;
     let steps = cfg.max_steps();
+    let window = cfg.window_steps();
     let mut result = EpisodeResult {
         outcome: Outcome::Timeout,
         time: cfg.time_limit,
@@ -137,7 +374,14 @@ pub fn run_episode(
         trunk_contact_steps: 0,
         blocked_steps: 0,
         final_position: bot.state.position,
+        commands: CommandMeans::default(),
     };
+    // the last step with legs blocked / trunk contact, and the distance to the goal by step
+    let (mut last_blocked, mut last_contact) = (None::<usize>, None::<usize>);
+    let mut to_go: Vec<f32> = Vec::with_capacity(steps + 1);
+    to_go.push(trial.start.distance(trial.goal));
+    let mut sums = [0.0f64; 6];
+    let mut taken = 0usize;
     for step in 0..steps {
         let time_left = cfg.time_limit - step as f32 * dt;
         let obs = observer.observe(world, &bot.state, goal, time_left, cfg.time_limit, needs);
@@ -150,9 +394,28 @@ pub fn run_episode(
         };
         let command = policy.act(obs, &ctx)?;
         let ev = bot.step(world, command, dt);
+        taken += 1;
+        let c = bot.state.command;
+        for (s, x) in sums.iter_mut().zip([
+            c.vx.abs(),
+            c.vy.abs(),
+            c.yaw_rate.abs(),
+            c.roll.abs(),
+            c.pitch.abs(),
+            c.height,
+        ]) {
+            *s += f64::from(x);
+        }
         result.trunk_contact_steps += u32::from(ev.trunk_contact);
         result.blocked_steps += u32::from(ev.legs_blocked);
+        if ev.trunk_contact {
+            last_contact = Some(step);
+        }
+        if ev.legs_blocked {
+            last_blocked = Some(step);
+        }
         let p = bot.state.position.truncate();
+        to_go.push(p.distance(trial.goal));
         if distance > 0.0 {
             let along = (p - trial.start).dot(to_goal) / (distance * distance);
             result.progress = result.progress.max(along.clamp(0.0, 1.0));
@@ -171,5 +434,118 @@ pub fn run_episode(
             break;
         }
     }
+    if taken > 0 {
+        result.commands = CommandMeans::from_array(sums.map(|s| (s / taken as f64) as f32));
+    }
+    if result.outcome == Outcome::Timeout {
+        result.outcome = classify_timeout(&to_go, last_blocked, last_contact, window);
+    }
     Ok(result)
+}
+
+/// Why time ran out: `to_go[k]` is the distance to the goal after `k` steps, `last_blocked`
+/// and `last_contact` the last steps (0-based) with blocked legs and trunk contact, `window`
+/// the steps looked back over (see [`Outcome`]).
+fn classify_timeout(
+    to_go: &[f32],
+    last_blocked: Option<usize>,
+    last_contact: Option<usize>,
+    window: usize,
+) -> Outcome {
+    let steps = to_go.len() - 1;
+    let from = steps.saturating_sub(window);
+    let recent = |s: Option<usize>| s.is_some_and(|s| s >= from);
+    let gained = to_go[from] - to_go[steps];
+    if recent(last_blocked) && gained < STALL_DISTANCE {
+        Outcome::BlockedByStep
+    } else if recent(last_contact) {
+        Outcome::BlockedByCeiling
+    } else {
+        Outcome::Timeout
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn timeouts_are_classified_by_the_last_window() {
+        let stalled = vec![5.0, 4.0, 3.0, 3.0, 3.0, 3.0];
+        let moving = vec![5.0, 4.5, 4.0, 3.5, 3.0, 2.5];
+        // blocked legs in the window and no progress: a step; with progress it is not
+        assert_eq!(
+            classify_timeout(&stalled, Some(3), None, 3),
+            Outcome::BlockedByStep
+        );
+        assert_eq!(
+            classify_timeout(&moving, Some(3), None, 3),
+            Outcome::Timeout
+        );
+        // blocked long before the window: not a block
+        assert_eq!(
+            classify_timeout(&stalled, Some(0), None, 3),
+            Outcome::Timeout
+        );
+        // trunk contact in the window: a ceiling, even while creeping on
+        assert_eq!(
+            classify_timeout(&moving, None, Some(4), 3),
+            Outcome::BlockedByCeiling
+        );
+        assert_eq!(
+            classify_timeout(&stalled, Some(4), Some(4), 3),
+            Outcome::BlockedByStep
+        );
+        assert_eq!(classify_timeout(&[1.0], None, None, 3), Outcome::Timeout);
+    }
+
+    #[test]
+    fn trial_settings_are_checked_and_jitter_scales_the_robot() {
+        let mut cfg = EpisodeConfig::default();
+        cfg.validate().unwrap();
+        for set in [
+            |c: &mut EpisodeConfig| c.lag_jitter = 1.0,
+            |c: &mut EpisodeConfig| c.speed_jitter = -0.1,
+            |c: &mut EpisodeConfig| c.start_yaw = f32::NAN,
+        ] {
+            let mut bad = cfg.clone();
+            set(&mut bad);
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
+        cfg.lag_jitter = 0.0;
+        cfg.speed_jitter = 0.0;
+        cfg.validate().unwrap();
+        let r = RobotConfig::default();
+        assert_eq!(RobotJitter::NONE.apply(&r), r);
+        let j = RobotJitter {
+            velocity_lag: 0.8,
+            attitude_lag: 1.2,
+            height_lag: 1.1,
+            max_speed: 0.9,
+        }
+        .apply(&r);
+        assert_eq!(j.velocity_lag, r.velocity_lag * 0.8);
+        assert_eq!(j.max_speed, (r.max_speed.0 * 0.9, r.max_speed.1 * 0.9));
+        assert_eq!(j.walk_speed, r.walk_speed);
+        j.validate().unwrap();
+        // variations: within their ranges, seeded, off at 0
+        let cfg = EpisodeConfig {
+            start_yaw: 0.3,
+            ..EpisodeConfig::default()
+        };
+        let vs: Vec<Variation> = (0..50).map(|s| cfg.variation(s)).collect();
+        assert_eq!(vs[7], cfg.variation(7));
+        assert!(vs.iter().all(|v| v.yaw.abs() <= 0.3
+            && (v.jitter.height_lag - 1.0).abs() <= 0.2 + 1e-6
+            && (v.jitter.max_speed - 1.0).abs() <= 0.1 + 1e-6));
+        assert!(vs.iter().any(|v| v.yaw > 0.15) && vs.iter().any(|v| v.yaw < -0.15));
+        assert!(vs.iter().any(|v| v.jitter.velocity_lag < 0.9));
+        let off = EpisodeConfig {
+            lag_jitter: 0.0,
+            speed_jitter: 0.0,
+            ..cfg.clone()
+        };
+        assert_eq!(off.variation(7).jitter, RobotJitter::NONE);
+        assert_eq!(off.variation(7).yaw, vs[7].yaw);
+    }
 }

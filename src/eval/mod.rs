@@ -1,21 +1,27 @@
 //! The evaluation harness: runs policies on the benchmark [`courses`](crate::courses) in a
-//! rapier world and reports success rates.
+//! rapier world and reports success rates with their intervals, how every failure happened
+//! and which commands each policy used.
 //!
 //! Data flows one way: a course's [`Terrain`](crate::Terrain) → [`world`] (rapier colliders)
 //! → per step: [`observe`] (voxels, height scan, rays, proprioception) → [`policy`] (built-in
-//! or ONNX) → [`robot`] (the reduced-order model follows the 6D command).
+//! or ONNX) → [`robot`] (the reduced-order model follows the 6D command); [`table`] runs the
+//! episodes (whole or as [`shard`]s), [`stats`] and [`report`] summarise them.
 
 pub mod episode;
 pub mod observe;
 pub mod policy;
 pub mod report;
 pub mod robot;
+pub mod shard;
+pub mod stats;
 pub mod table;
 pub mod world;
 
-pub use episode::{run_episode, EpisodeConfig, EpisodeResult, Outcome, Trial};
+pub use episode::{
+    run_episode, CommandMeans, EpisodeConfig, EpisodeResult, Outcome, RobotJitter, Trial,
+};
 pub use observe::{Needs, Observation, ObservationConfig, Observer};
 pub use policy::{Policy, PolicySource};
 pub use robot::{Command, Robot, RobotConfig, RobotState};
-pub use table::{evaluate, EvalConfig, Table};
+pub use table::{evaluate, evaluate_specs, EvalConfig, Table};
 pub use world::World;

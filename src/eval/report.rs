@@ -1,18 +1,25 @@
 //! The evaluation's files: `results.md` (one table per course kind: rows are the swept
-//! value, columns the policies, cells the success rate), `results.csv` (one line per cell),
-//! `results.json` (config, every cell and every episode) and `heatmap.png` (the paper's
-//! figure: one panel per course kind, success rate coloured from red to green).
+//! value, columns the policies, cells the success rate with its 95 % interval; then how the
+//! failures happened and which commands each policy used), `results.csv` (one line per
+//! cell), `results.json` (config, per policy the outcome totals, per course kind and policy
+//! the commands used, every cell and every episode) and `heatmap.png` (the paper's figure:
+//! one panel per course kind, success rate coloured from red to green, labelled `85 +-9`).
+//!
+//! Course kinds are grouped in order of first appearance in the table; a row is labelled by
+//! [`row_label`].
 
 use std::path::Path;
 
 use image::RgbImage;
 use serde::Serialize;
 
-use super::table::{Cell, EvalConfig, Table};
+use super::episode::{CommandMeans, Outcome};
+use super::table::{Cell, EvalConfig, OutcomeCounts, Table};
 use crate::atomic::Staging;
-use crate::courses::{value_text, Background, CourseKind};
+use crate::courses::{value_text, Background, CourseKind, CourseSpec};
 use crate::preview::draw::{
-    count, draw_text, fill_rect, frame, line_height, ramp, text_width, wrap, write_png, Colour, INK,
+    count, draw_text, fill_rect, frame, glyph, line_height, ramp, text_width, wrap, write_png,
+    Colour, INK,
 };
 use crate::Result;
 
@@ -20,6 +27,7 @@ use crate::Result;
 pub const FILES: [&str; 4] = ["results.md", "results.csv", "results.json", "heatmap.png"];
 
 /// What a course kind's value means, for table headings.
+#[allow(unreachable_patterns)] // kinds added later fall back to a generic text
 pub fn value_meaning(kind: CourseKind, cfg: &EvalConfig) -> String {
     match kind {
         CourseKind::Overhanging => "overhang clearance above the ground, m".into(),
@@ -28,43 +36,153 @@ pub fn value_meaning(kind: CourseKind, cfg: &EvalConfig) -> String {
             "overhang clearance above the {} m obstacle's top, m",
             cfg.courses.combined_obstacle_height
         ),
+        _ => format!("the {} course's value", kind.name()),
     }
 }
 
-fn kind_title(kind: CourseKind) -> &'static str {
-    match kind {
-        CourseKind::Overhanging => "Overhanging",
-        CourseKind::Obstacle => "Obstacle",
-        CourseKind::Combined => "Combined",
+/// A course's row label: its swept value (`0.45`).
+pub fn row_label(spec: &CourseSpec) -> String {
+    value_text(spec.value)
+}
+
+/// A kind's title: its name capitalised (`Overhanging`).
+fn kind_title(kind: CourseKind) -> String {
+    let name = kind.name().replace('_', " ");
+    let mut chars = name.chars();
+    match chars.next() {
+        Some(c) => c.to_uppercase().chain(chars).collect(),
+        None => name,
     }
 }
 
-fn kinds(table: &Table) -> Vec<CourseKind> {
-    CourseKind::ALL
-        .into_iter()
-        .filter(|&k| !table.courses_of(k).is_empty())
+/// A rate in whole percent.
+fn pct(x: f64) -> String {
+    format!("{:.0}", x * 100.0)
+}
+
+/// A Markdown cell: the success rate and its 95 % interval, percent (`85 [64–95]`).
+fn md_cell(cell: &Cell) -> String {
+    format!(
+        "{} [{}–{}]",
+        pct(cell.success_rate),
+        pct(cell.ci_low),
+        pct(cell.ci_high)
+    )
+}
+
+/// A heatmap cell: the success rate and half the interval's width, percent (`85 +-9`).
+fn heatmap_cell(cell: &Cell) -> String {
+    format!("{} +-{}", pct(cell.success_rate), pct(cell.ci_half_width()))
+}
+
+/// Per policy: the outcomes of all its episodes and, where the courses' feasibility is known,
+/// the feasible cells it did not always pass.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PolicySummary {
+    /// The policy's name.
+    pub policy: String,
+    /// Its episodes by outcome, over every course.
+    pub outcomes: OutcomeCounts,
+    /// Cells whose course is feasible (`None` if no course's feasibility is known).
+    pub feasible_cells: Option<usize>,
+    /// Feasible cells with at least one failed episode.
+    pub feasible_but_failed: Option<usize>,
+    /// Failed episodes on feasible courses.
+    pub feasible_but_failed_episodes: Option<usize>,
+}
+
+/// The summaries of every policy, in column order.
+pub fn policy_summaries(table: &Table) -> Vec<PolicySummary> {
+    (0..table.policies.len())
+        .map(|p| {
+            let cells: Vec<&Cell> = (0..table.courses.len()).map(|c| table.cell(c, p)).collect();
+            let mut outcomes = OutcomeCounts::default();
+            for c in &cells {
+                outcomes.success += c.outcomes.success;
+                outcomes.fell += c.outcomes.fell;
+                outcomes.blocked_by_step += c.outcomes.blocked_by_step;
+                outcomes.blocked_by_ceiling += c.outcomes.blocked_by_ceiling;
+                outcomes.timeout += c.outcomes.timeout;
+            }
+            let known = cells.iter().any(|c| c.feasible.is_some());
+            let feasible: Vec<&&Cell> = cells.iter().filter(|c| c.feasible == Some(true)).collect();
+            PolicySummary {
+                policy: table.policies[p].clone(),
+                outcomes,
+                feasible_cells: known.then_some(feasible.len()),
+                feasible_but_failed: known.then(|| {
+                    feasible
+                        .iter()
+                        .filter(|c| c.outcomes.failures() > 0)
+                        .count()
+                }),
+                feasible_but_failed_episodes: known
+                    .then(|| feasible.iter().map(|c| c.outcomes.failures()).sum()),
+            }
+        })
         .collect()
 }
 
-fn percent(cell: &Cell) -> String {
-    format!("{:.0} %", cell.success_rate * 100.0)
+/// The commands one policy used on one course kind ("the commands used per grid").
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct KindCommands {
+    /// The course kind.
+    pub kind: CourseKind,
+    /// The policy's name.
+    pub policy: String,
+    /// Its episodes on the kind's courses.
+    pub episodes: usize,
+    /// Mean over those episodes of each episode's mean command.
+    pub commands: CommandMeans,
+}
+
+/// [`KindCommands`] of every course kind (in order of first appearance) and policy.
+pub fn commands_by_kind(table: &Table) -> Vec<KindCommands> {
+    table
+        .kinds()
+        .into_iter()
+        .flat_map(|kind| {
+            (0..table.policies.len()).map(move |p| KindCommands {
+                kind,
+                policy: table.policies[p].clone(),
+                episodes: table.courses_of(kind).len() * table.trials,
+                commands: table.commands_of(kind, p),
+            })
+        })
+        .collect()
 }
 
 /// The Markdown report.
 pub fn markdown(table: &Table, cfg: &EvalConfig) -> String {
+    let e = &cfg.episode;
     let mut s = String::from("# Success rates\n\n");
     s += &format!(
         "{} per cell, seed {}; success = trunk centre within {} m of the goal {} m away \
-         within {} s, without falling. Policy rate {} Hz. Background: {}.\n",
+         within {} s, without falling. Policy rate {} Hz. Background: {}. Per trial: start \
+         offset ±{} m, start yaw ±{} rad, lags ×(1 ± {}), speed limit ×(1 ± {}), own sensor \
+         noise{}. Cells: success rate, percent [95 % Wilson interval].\n",
         count(table.trials, "trial", "trials"),
         table.seed,
-        cfg.episode.goal_radius,
+        e.goal_radius,
         cfg.courses.distance,
-        cfg.episode.time_limit,
-        cfg.episode.policy_rate,
-        backgrounds(table)
+        e.time_limit,
+        e.policy_rate,
+        backgrounds(table),
+        e.start_jitter,
+        e.start_yaw,
+        e.lag_jitter,
+        e.speed_jitter,
+        if table
+            .courses
+            .iter()
+            .any(|c| c.background == Background::Rough)
+        {
+            ", own rough ground"
+        } else {
+            ""
+        }
     );
-    for kind in kinds(table) {
+    for kind in table.kinds() {
         s += &format!(
             "\n## {}\n\nRows: {}.\n\n",
             kind_title(kind),
@@ -77,12 +195,65 @@ pub fn markdown(table: &Table, cfg: &EvalConfig) -> String {
         s += "\n| ---: |";
         s += &" ---: |".repeat(table.policies.len());
         s += "\n";
-        for c in table.courses_of(kind) {
-            s += &format!("| {} |", value_text(table.courses[c].value));
+        let courses = table.courses_of(kind);
+        for &c in &courses {
+            s += &format!("| {} |", row_label(&table.courses[c]));
             for p in 0..table.policies.len() {
-                s += &format!(" {} |", percent(table.cell(c, p)));
+                s += &format!(" {} |", md_cell(table.cell(c, p)));
             }
             s += "\n";
+        }
+        s += "\nEpisodes by outcome, mean time to the goal of the successes, and the mean \
+              commands (absolute vx m/s, vy m/s, yaw rate rad/s, roll rad, pitch rad; body \
+              height m):\n\n";
+        s += "| policy | success | fell | blocked by step | blocked by ceiling | timeout | \
+              time, s | vx | vy | yaw rate | roll | pitch | height |\n";
+        s += "| --- |";
+        s += &" ---: |".repeat(12);
+        s += "\n";
+        for (p, name) in table.policies.iter().enumerate() {
+            let cells: Vec<&Cell> = courses.iter().map(|&c| table.cell(c, p)).collect();
+            let n = |o: Outcome| cells.iter().map(|c| c.outcomes.get(o)).sum::<usize>();
+            let ok: Vec<f64> = cells
+                .iter()
+                .flat_map(|c| &c.episodes)
+                .filter(|e| e.outcome == Outcome::Success)
+                .map(|e| e.time as f64)
+                .collect();
+            let time = super::stats::mean(ok).map_or("-".to_string(), |t| format!("{t:.1}"));
+            let m = table.commands_of(kind, p).to_array();
+            s += &format!(
+                "| {name} | {} | {} | {} | {} | {} | {time} | {:.2} | {:.2} | {:.2} | {:.3} | \
+                 {:.3} | {:.3} |\n",
+                n(Outcome::Success),
+                n(Outcome::Fell),
+                n(Outcome::BlockedByStep),
+                n(Outcome::BlockedByCeiling),
+                n(Outcome::Timeout),
+                m[0],
+                m[1],
+                m[2],
+                m[3],
+                m[4],
+                m[5]
+            );
+        }
+    }
+    let summaries = policy_summaries(table);
+    if summaries.iter().any(|p| p.feasible_cells.is_some()) {
+        s += "\n## Feasible but failed\n\n";
+        for p in summaries {
+            if let (Some(f), Some(cells), Some(eps)) = (
+                p.feasible_cells,
+                p.feasible_but_failed,
+                p.feasible_but_failed_episodes,
+            ) {
+                s += &format!(
+                    "- {}: {cells} of {f} feasible cells failed at least once ({})\n",
+                    p.policy,
+                    count(eps, "episode", "episodes")
+                );
+            }
         }
     }
     s
@@ -92,7 +263,8 @@ pub fn markdown(table: &Table, cfg: &EvalConfig) -> String {
 pub fn csv(table: &Table) -> String {
     let mut s = String::from(
         "kind,value,background,course,policy,trials,successes,success_rate,mean_success_time,\
-         mean_progress,falls,trunk_contacts\n",
+         mean_progress,falls,trunk_contacts,ci_low,ci_high,blocked_by_step,blocked_by_ceiling,\
+         timeouts,feasible,cmd_vx,cmd_vy,cmd_yaw_rate,cmd_roll,cmd_pitch,cmd_height\n",
     );
     for cell in &table.cells {
         let c = &table.courses[cell.course];
@@ -103,8 +275,10 @@ pub fn csv(table: &Table) -> String {
                 x.to_string()
             }
         };
+        let m = cell.commands.to_array();
         s += &format!(
-            "{},{},{},{},{},{},{},{},{},{:.4},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{:.4},{},{},{:.4},{:.4},{},{},{},{},{:.4},{:.4},{:.4},\
+             {:.4},{:.4},{:.4}\n",
             c.kind,
             value_text(c.value),
             c.background,
@@ -117,7 +291,19 @@ pub fn csv(table: &Table) -> String {
                 .map_or(String::new(), |t| format!("{t:.3}")),
             cell.mean_progress,
             cell.falls,
-            cell.trunk_contacts
+            cell.trunk_contacts,
+            cell.ci_low,
+            cell.ci_high,
+            cell.outcomes.blocked_by_step,
+            cell.outcomes.blocked_by_ceiling,
+            cell.outcomes.timeout,
+            cell.feasible.map_or(String::new(), |f| f.to_string()),
+            m[0],
+            m[1],
+            m[2],
+            m[3],
+            m[4],
+            m[5]
         );
     }
     s
@@ -128,16 +314,22 @@ struct JsonReport<'a> {
     schema: &'static str,
     version: &'static str,
     config: &'a EvalConfig,
+    policy_summary: Vec<PolicySummary>,
+    commands_by_kind: Vec<KindCommands>,
     #[serde(flatten)]
     table: &'a Table,
 }
 
-/// The JSON report: the config, every cell and every episode.
+/// The JSON report: the config, per policy its outcome totals (and feasible-but-failed
+/// counts when known), per course kind and policy the commands used, every cell and every
+/// episode.
 pub fn json(table: &Table, cfg: &EvalConfig) -> String {
     let report = JsonReport {
-        schema: "terraingen.eval/1",
+        schema: "terraingen.eval/2",
         version: env!("CARGO_PKG_VERSION"),
         config: cfg,
+        policy_summary: policy_summaries(table),
+        commands_by_kind: commands_by_kind(table),
         table,
     };
     serde_json::to_string_pretty(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
@@ -166,6 +358,18 @@ fn rate_colour(rate: f64) -> Colour {
     )
 }
 
+/// Whether the heatmap's font draws `c` (characters it lacks share the glyph of `\0`).
+fn drawn(c: char) -> bool {
+    c == '?' || glyph(c) != glyph('\0')
+}
+
+/// `text` with every character the heatmap's font lacks replaced by `?`.
+fn drawable(text: &str) -> String {
+    text.chars()
+        .map(|c| if drawn(c) { c } else { '?' })
+        .collect()
+}
+
 /// A policy's column heading: a built-in policy by its full name (`builtin:high`), a file by
 /// its stem (`student` for `models/student.onnx`).
 fn policy_label(policy: &str) -> String {
@@ -177,7 +381,22 @@ fn policy_label(policy: &str) -> String {
         .map_or(policy.to_string(), |f| f.to_string_lossy().into_owned())
 }
 
+/// The column headings of `policies`: [`policy_label`], or the full name given where two
+/// policies would get the same label (`a/student.onnx` and `b/student.onnx`), drawable.
+fn policy_labels(policies: &[String]) -> Vec<String> {
+    let short: Vec<String> = policies.iter().map(|p| policy_label(p)).collect();
+    short
+        .iter()
+        .zip(policies)
+        .map(|(s, full)| {
+            let clash = short.iter().filter(|o| *o == s).count() > 1;
+            drawable(if clash { full } else { s })
+        })
+        .collect()
+}
+
 /// What a panel's rows are, with the unit: a short form of [`value_meaning`].
+#[allow(unreachable_patterns)] // kinds added later fall back to a generic text
 fn row_meaning(kind: CourseKind, cfg: &EvalConfig) -> String {
     match kind {
         CourseKind::Overhanging => "clearance (m) above the ground".into(),
@@ -186,6 +405,7 @@ fn row_meaning(kind: CourseKind, cfg: &EvalConfig) -> String {
             "clearance (m) above the top of the {} m obstacle",
             cfg.courses.combined_obstacle_height
         ),
+        _ => value_meaning(kind, cfg),
     }
 }
 
@@ -229,25 +449,40 @@ struct Heatmap {
 }
 
 /// Lays out the heatmap: one panel per course kind side by side, each as wide as its
-/// columns (all as wide as the longest policy name needs) or [`MIN_PANEL_W`]; the footer lines
-/// set the width if they are wider. Nothing is drawn outside the image.
+/// columns (all as wide as the longest policy name or cell text needs) or [`MIN_PANEL_W`];
+/// the footer lines set the width if they are wider, and the height holds the last line.
+/// Nothing is drawn outside the image.
 fn heatmap_layout(table: &Table, cfg: &EvalConfig) -> Heatmap {
-    let kinds = kinds(table);
-    let names: Vec<String> = table.policies.iter().map(|p| policy_label(p)).collect();
-    // every column as wide as the longest name, so cells compare by area
+    let kinds = table.kinds();
+    let names = policy_labels(&table.policies);
+    // every column as wide as the longest name or cell text, so cells compare by area
     let w = names
         .iter()
         .map(|n| text_width(n, SCALE) + 12)
+        .chain(
+            table
+                .cells
+                .iter()
+                .map(|c| text_width(&heatmap_cell(c), SCALE) + 12),
+        )
         .fold(CELL_W, u32::max);
     let col_w = vec![w; names.len()];
-    let label_w = text_width("0.000", SCALE) + 10;
+    let label_w = table
+        .courses
+        .iter()
+        .map(|c| text_width(&drawable(&row_label(c)), SCALE) + 10)
+        .fold(text_width("0.000", SCALE) + 10, u32::max);
     let cells_w = label_w + col_w.iter().sum::<u32>();
     let panel_w = cells_w.max(MIN_PANEL_W);
     let heads: Vec<Vec<String>> = kinds
         .iter()
         .map(|&k| {
-            let mut lines = vec![kind_title(k).to_string()];
-            lines.extend(wrap(&row_meaning(k, cfg), SCALE, panel_w));
+            let mut lines = vec![drawable(&kind_title(k))];
+            lines.extend(
+                wrap(&row_meaning(k, cfg), SCALE, panel_w)
+                    .iter()
+                    .map(|l| drawable(l)),
+            );
             lines
         })
         .collect();
@@ -288,12 +523,12 @@ fn heatmap_layout(table: &Table, cfg: &EvalConfig) -> Heatmap {
             labels.push(Label {
                 x: x0,
                 y: ty,
-                text: value_text(table.courses[c].value),
+                text: drawable(&row_label(&table.courses[c])),
             });
             for (p, (&x, &w)) in col_x.iter().zip(&col_w).enumerate() {
                 let cell = table.cell(c, p);
                 cells.push((x, cy, w, rate_colour(cell.success_rate)));
-                let t = format!("{:.0}", cell.success_rate * 100.0);
+                let t = heatmap_cell(cell);
                 labels.push(Label {
                     x: x + (w as i64 - text_width(&t, SCALE) as i64) / 2,
                     y: ty,
@@ -318,14 +553,16 @@ fn heatmap_layout(table: &Table, cfg: &EvalConfig) -> Heatmap {
         text: "100".into(),
     });
     let notes = [
+        "cell: success rate +- half the 95 % Wilson interval".to_string(),
         format!(
             "{} per cell, goal {} m away within {} s",
             count(table.trials, "trial", "trials"),
             cfg.courses.distance,
             cfg.episode.time_limit
         ),
-        format!("background: {}", backgrounds(table)),
+        drawable(&format!("background: {}", backgrounds(table))),
     ];
+    let n_notes = notes.len() as u32;
     for (k, note) in notes.into_iter().enumerate() {
         labels.push(Label {
             x: lx,
@@ -339,8 +576,9 @@ fn heatmap_layout(table: &Table, cfg: &EvalConfig) -> Heatmap {
         .map(|l| (l.x.max(0) as u32).saturating_add(text_width(&l.text, SCALE)))
         .max()
         .unwrap_or(0);
-    let width = panels_w.max(text_w + PAD).max(200);
-    let height = ly as u32 + 2 * LINE + line_height(SCALE) + PAD;
+    let legend_w = (bx.max(0) as u32) + LEGEND_BAR;
+    let width = panels_w.max(text_w + PAD).max(legend_w + PAD).max(200);
+    let height = ly as u32 + n_notes * LINE + line_height(SCALE) + PAD;
     Heatmap {
         width,
         height,
@@ -351,8 +589,9 @@ fn heatmap_layout(table: &Table, cfg: &EvalConfig) -> Heatmap {
 }
 
 /// The heatmap: one panel per course kind side by side, rows = value (largest on top),
-/// columns = policies (full names), each cell coloured by its success rate and labelled in
-/// percent; below, the colour scale, the trials per cell and the courses' background.
+/// columns = policies (full names), each cell coloured by its success rate and labelled
+/// `rate +-half-interval` in percent; below, the colour scale, what a cell says, the trials
+/// per cell and the courses' background.
 pub fn heatmap(table: &Table, cfg: &EvalConfig) -> RgbImage {
     let lay = heatmap_layout(table, cfg);
     let mut img = RgbImage::from_pixel(lay.width, lay.height, image::Rgb([255, 255, 255]));
@@ -401,7 +640,7 @@ pub fn write(table: &Table, cfg: &EvalConfig, dir: &Path) -> Result<Vec<(String,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::courses::{grid, CourseSpec};
+    use crate::courses::grid;
     use crate::preview::draw::has_glyph;
 
     /// A table of every default course and `policies`, `trials` per cell, success rates
@@ -419,16 +658,27 @@ mod tests {
         let mut cells = Vec::new();
         for c in 0..courses.len() {
             for p in 0..policies.len() {
-                let rate = ((c + p) % 4) as f64 / 3.0;
+                let successes = ((c + p) % 4) * trials / 3;
+                let rate = successes as f64 / trials as f64;
+                let (ci_low, ci_high) = crate::eval::stats::wilson(successes, trials, 1.96);
                 cells.push(Cell {
                     course: c,
                     policy: p,
-                    successes: 0,
+                    successes,
                     success_rate: rate,
+                    ci_low,
+                    ci_high,
                     mean_success_time: None,
                     mean_progress: rate,
                     falls: 0,
+                    outcomes: OutcomeCounts {
+                        success: successes,
+                        timeout: trials - successes,
+                        ..OutcomeCounts::default()
+                    },
                     trunk_contacts: 0,
+                    commands: CommandMeans::default(),
+                    feasible: None,
                     episodes: Vec::new(),
                 });
             }
@@ -445,8 +695,10 @@ mod tests {
     #[test]
     fn heatmap_texts_fit_and_every_glyph_is_drawn() {
         let cfg = EvalConfig::default();
-        for (policies, trials, background) in [
-            (&["builtin:teacher"][..], 1, Background::Flat),
+        let many: Vec<String> = (0..9).map(|k| format!("runs/policy_{k}.onnx")).collect();
+        let many: Vec<&str> = many.iter().map(String::as_str).collect();
+        for (policies, trials, background, courses) in [
+            (&["builtin:teacher"][..], 1, Background::Flat, usize::MAX),
             (
                 &[
                     "builtin:high",
@@ -455,12 +707,28 @@ mod tests {
                 ][..],
                 10,
                 Background::Rough,
+                usize::MAX,
             ),
+            // one course, one policy: the footer sets the width
+            (&["builtin:low"][..], 20, Background::Flat, 1),
+            // many policies on a few courses of one kind
+            (&many[..], 20, Background::Rough, 3),
         ] {
-            let t = table(policies, trials, background, 7);
+            let mut t = table(policies, trials, background, 7);
+            if courses < t.courses.len() {
+                t.courses.truncate(courses);
+                t.cells.truncate(courses * policies.len());
+            }
             let lay = heatmap_layout(&t, &cfg);
             let img = heatmap(&t, &cfg);
             assert_eq!(img.dimensions(), (lay.width, lay.height));
+            // the cells and the legend's colour bar inside the picture too
+            for &(x, y, w, _) in &lay.cells {
+                assert!(x >= 0 && y >= 0);
+                assert!(x as u32 + w <= lay.width && y as u32 + CELL_H <= lay.height);
+            }
+            let (bx, by) = lay.legend_bar;
+            assert!(bx as u32 + LEGEND_BAR <= lay.width && by as u32 + 7 * SCALE <= lay.height);
             for l in &lay.labels {
                 // inside the picture, descenders included
                 assert!(l.x >= 0 && l.y >= 0, "{l:?}");
@@ -481,13 +749,26 @@ mod tests {
             }
             // trials counted right, the combined panel names the obstacle top
             let count = if trials == 1 {
-                "1 trial per cell"
+                "1 trial per cell".to_string()
             } else {
-                "10 trials per cell"
+                format!("{trials} trials per cell")
             };
+            let count = count.as_str();
             assert!(all.contains(count), "{all}");
             assert!(!all.contains("1 trials"), "{all}");
-            assert!(all.contains("above the top of the 0.25 m"), "{all}");
+            if courses == usize::MAX {
+                assert!(all.contains("above the top of the 0.25 m"), "{all}");
+            }
+            // every cell says its rate and interval
+            for cell in &t.cells {
+                let want = format!(
+                    "{:.0} +-{:.0}",
+                    cell.success_rate * 100.0,
+                    (cell.ci_high - cell.ci_low) * 50.0
+                );
+                assert!(texts.contains(&want.as_str()), "{want}");
+            }
+            assert!(all.contains("95 % Wilson interval"), "{all}");
             let ground = match background {
                 Background::Flat => "background: flat",
                 Background::Rough => "background: rough (seed 7)",
@@ -502,7 +783,54 @@ mod tests {
     }
 
     #[test]
+    fn kinds_are_grouped_in_order_of_first_appearance() {
+        let cfg = EvalConfig::default();
+        let mut t = table(&["builtin:high"], 4, Background::Flat, 0);
+        // obstacles first, then the overhanging courses
+        let (over, rest): (Vec<usize>, Vec<usize>) =
+            (0..t.courses.len()).partition(|&c| t.courses[c].kind == CourseKind::Overhanging);
+        let order: Vec<usize> = rest.into_iter().chain(over).collect();
+        t.courses = order.iter().map(|&c| t.courses[c]).collect();
+        t.cells = order
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| Cell {
+                course: i,
+                ..t.cells[c].clone()
+            })
+            .collect();
+        assert_eq!(
+            t.kinds(),
+            [
+                CourseKind::Obstacle,
+                CourseKind::Combined,
+                CourseKind::Overhanging
+            ]
+        );
+        let md = markdown(&t, &cfg);
+        let at = |h: &str| md.find(h).unwrap_or_else(|| panic!("{h}"));
+        assert!(at("## Obstacle") < at("## Combined") && at("## Combined") < at("## Overhanging"));
+        // cells with their intervals: 4 trials, 1 success: 25 [5–70]
+        assert!(md.contains("| 25 [5–70] |"), "{md}");
+        assert_eq!(kind_title(CourseKind::Overhanging), "Overhanging");
+        assert_eq!(row_label(&t.courses[0]), "0.05");
+    }
+
+    #[test]
     fn policy_labels_keep_names_apart() {
+        assert_eq!(
+            policy_labels(&[
+                "a/student.onnx".into(),
+                "b/student.onnx".into(),
+                "builtin:high".into(),
+                "c/other.onnx".into()
+            ]),
+            ["a/student.onnx", "b/student.onnx", "builtin:high", "other"]
+        );
+        assert_eq!(drawable("pölicy"), "p?licy");
+        for c in (' '..='~').chain(['ö', '±', '–']) {
+            assert_eq!(drawn(c), has_glyph(c), "{c:?}");
+        }
         assert_eq!(policy_label("builtin:high"), "builtin:high");
         assert_eq!(policy_label("models/student.onnx"), "student");
         assert_eq!(policy_label("high.onnx"), "high");

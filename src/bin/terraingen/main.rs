@@ -63,9 +63,10 @@ enum Command {
     /// Run policies on the benchmark courses and write success-rate tables.
     #[cfg(feature = "eval")]
     Eval(eval::EvalArgs),
-    /// Join the shard manifests of a finished sharded batch into manifest.jsonl.
+    /// Join the shard manifests of a finished sharded batch into manifest.jsonl, or the
+    /// shard files of a sharded eval (shard-I-of-N.json) into its reports.
     Merge {
-        /// The batch folder.
+        /// The batch or eval folder (eval shard files there make it an eval merge).
         #[arg(value_name = "DIR")]
         dir: PathBuf,
     },
@@ -77,6 +78,17 @@ pub(crate) fn load_library(dir: Option<&Path>) -> Result<TileLibrary> {
         Some(d) => TileLibrary::load(d)?,
         None => TileLibrary::default(),
     })
+}
+
+/// `terraingen merge DIR`: an eval's shard files if there are any, else a batch's manifests.
+fn merge(dir: &Path) -> Result<()> {
+    #[cfg(feature = "eval")]
+    if !terraingen::eval::shard::shard_files(dir).is_empty() {
+        return eval::merge(dir);
+    }
+    merge_manifests(dir)
+        .map(|p| println!("{}", p.display()))
+        .map_err(Into::into)
 }
 
 fn main() {
@@ -99,9 +111,7 @@ fn main() {
         Some(Command::Course(args)) => course::run(&args),
         #[cfg(feature = "eval")]
         Some(Command::Eval(args)) => eval::run(&args),
-        Some(Command::Merge { dir }) => merge_manifests(&dir)
-            .map(|p| println!("{}", p.display()))
-            .map_err(Into::into),
+        Some(Command::Merge { dir }) => merge(&dir),
         None => generate::run(&cli.generate),
     };
     if let Err(e) = result {
