@@ -64,6 +64,8 @@ fn passable_at(h: f32, spec: &CourseSpec, cfg: &EvalConfig) -> bool {
         CourseKind::Overhanging => top < v,
         CourseKind::Obstacle => step > v,
         CourseKind::Combined => step > cfg.courses.combined_obstacle_height as f32 && top < v,
+        #[allow(unreachable_patterns)] // kinds beyond the paper's are not in its grid
+        k => unreachable!("{k:?} is not in the paper's grid"),
     }
 }
 
@@ -143,7 +145,9 @@ fn failures_are_blocks_in_front_of_the_feature_not_falls() {
                 (CourseKind::Obstacle, o) => {
                     assert!(
                         matches!(o, Outcome::Success | Outcome::BlockedByStep),
-                        "{o:?}"
+                        "{o:?} {} {} {e:?}",
+                        t.policies[cell.policy],
+                        course.name()
                     )
                 }
                 (CourseKind::Overhanging, o) => {
@@ -528,14 +532,19 @@ fn cells_carry_intervals_outcomes_and_the_commands_used() {
         assert_eq!((cell.ci_low, cell.ci_high), (lo, hi));
         assert!(lo <= cell.success_rate && cell.success_rate <= hi && hi - lo > 0.3);
         assert_eq!(cell.feasible, None);
-        // High and Low command their one height throughout; nobody turns or rolls
+        // High and Low command their one height throughout
         let h = cell.commands.height;
         match cell.policy {
             0 => assert!((h - cfg.robot.high_height).abs() < 1e-4, "{h}"),
             1 => assert!((h - cfg.robot.low_height).abs() < 1e-4, "{h}"),
             _ => assert!(h >= cfg.robot.height_range.0 && h <= cfg.robot.height_range.1),
         }
-        assert!(cell.commands.vx > 0.1 && cell.commands.yaw_rate == 0.0);
+        assert!(cell.commands.vx > 0.1);
+        if cell.policy < 2 {
+            // the baselines send one command and never turn
+            assert_eq!(cell.commands.yaw_rate, 0.0);
+            assert_eq!(cell.commands.vy, 0.0);
+        }
         for e in &cell.episodes {
             if e.outcome == Outcome::Success {
                 assert!(e.time < cfg.episode.time_limit);

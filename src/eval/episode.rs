@@ -133,12 +133,13 @@ pub enum Outcome {
     Success,
     /// Fell off an edge.
     Fell,
-    /// Time ran out while the legs were stopped by something too high to step over at least
-    /// once in the last [`BLOCK_WINDOW`] seconds, and the robot got less than
-    /// [`STALL_DISTANCE`] nearer the goal over that window.
+    /// Time ran out at a step: in the last [`BLOCK_WINDOW`] seconds the robot got less than
+    /// [`STALL_DISTANCE`] nearer the goal while its legs were stopped by something too high
+    /// to step over, or its trunk touched the world while the ground just ahead of its front
+    /// rises above the trunk's bottom (it ran its trunk into a step's face).
     BlockedByStep,
-    /// Time ran out with the trunk touching the world (a ceiling, or a face at trunk height)
-    /// at least once in the last [`BLOCK_WINDOW`] seconds (and not [`Outcome::BlockedByStep`]).
+    /// Time ran out with the trunk touching the world in the last [`BLOCK_WINDOW`] seconds
+    /// and nothing rising ahead above the trunk's bottom: it is pressed against a ceiling.
     BlockedByCeiling,
     /// Time ran out without either block: too slow, lost, or stopped by the policy.
     Timeout,
@@ -438,25 +439,44 @@ pub fn run_episode(
         result.commands = CommandMeans::from_array(sums.map(|s| (s / taken as f64) as f32));
     }
     if result.outcome == Outcome::Timeout {
-        result.outcome = classify_timeout(&to_go, last_blocked, last_contact, window);
+        let rising = rises_ahead(world, &bot.state, robot);
+        result.outcome = classify_timeout(&to_go, last_blocked, last_contact, rising, window);
     }
     Ok(result)
 }
 
+/// Whether the ground (obstacles included, overhangs not) just ahead of the trunk's front,
+/// at its centre line or near either side, rises above the trunk's bottom.
+fn rises_ahead(world: &World, state: &super::RobotState, robot: &RobotConfig) -> bool {
+    let h = robot.half_extents();
+    let forward = Vec2::from_angle(state.yaw);
+    let side = forward.perp();
+    let (top, bottom) = (state.position.z + h.z, state.position.z - h.z);
+    let reach = top - world.terrain().bottom + 1.0;
+    [-0.8f32, 0.0, 0.8].iter().any(|&s| {
+        let p = state.position.truncate() + forward * (h.x + 0.05) + side * (h.y * s);
+        world
+            .ground_below(p.extend(top), reach)
+            .is_some_and(|z| z > bottom)
+    })
+}
+
 /// Why time ran out: `to_go[k]` is the distance to the goal after `k` steps, `last_blocked`
-/// and `last_contact` the last steps (0-based) with blocked legs and trunk contact, `window`
-/// the steps looked back over (see [`Outcome`]).
+/// and `last_contact` the last steps (0-based) with blocked legs and trunk contact, `rising`
+/// whether the ground ahead rises above the trunk's bottom at the end, `window` the steps
+/// looked back over (see [`Outcome`]).
 fn classify_timeout(
     to_go: &[f32],
     last_blocked: Option<usize>,
     last_contact: Option<usize>,
+    rising: bool,
     window: usize,
 ) -> Outcome {
     let steps = to_go.len() - 1;
     let from = steps.saturating_sub(window);
     let recent = |s: Option<usize>| s.is_some_and(|s| s >= from);
-    let gained = to_go[from] - to_go[steps];
-    if recent(last_blocked) && gained < STALL_DISTANCE {
+    let stalled = to_go[from] - to_go[steps] < STALL_DISTANCE;
+    if stalled && (recent(last_blocked) || (recent(last_contact) && rising)) {
         Outcome::BlockedByStep
     } else if recent(last_contact) {
         Outcome::BlockedByCeiling
@@ -475,28 +495,40 @@ mod tests {
         let moving = vec![5.0, 4.5, 4.0, 3.5, 3.0, 2.5];
         // blocked legs in the window and no progress: a step; with progress it is not
         assert_eq!(
-            classify_timeout(&stalled, Some(3), None, 3),
+            classify_timeout(&stalled, Some(3), None, false, 3),
             Outcome::BlockedByStep
         );
         assert_eq!(
-            classify_timeout(&moving, Some(3), None, 3),
+            classify_timeout(&moving, Some(3), None, false, 3),
             Outcome::Timeout
         );
         // blocked long before the window: not a block
         assert_eq!(
-            classify_timeout(&stalled, Some(0), None, 3),
+            classify_timeout(&stalled, Some(0), None, true, 3),
             Outcome::Timeout
         );
         // trunk contact in the window: a ceiling, even while creeping on
         assert_eq!(
-            classify_timeout(&moving, None, Some(4), 3),
+            classify_timeout(&moving, None, Some(4), false, 3),
+            Outcome::BlockedByCeiling
+        );
+        // trunk against a rising face, stalled: a step
+        assert_eq!(
+            classify_timeout(&stalled, None, Some(4), true, 3),
+            Outcome::BlockedByStep
+        );
+        assert_eq!(
+            classify_timeout(&stalled, None, Some(4), false, 3),
             Outcome::BlockedByCeiling
         );
         assert_eq!(
-            classify_timeout(&stalled, Some(4), Some(4), 3),
+            classify_timeout(&stalled, Some(4), Some(4), false, 3),
             Outcome::BlockedByStep
         );
-        assert_eq!(classify_timeout(&[1.0], None, None, 3), Outcome::Timeout);
+        assert_eq!(
+            classify_timeout(&[1.0], None, None, false, 3),
+            Outcome::Timeout
+        );
     }
 
     #[test]

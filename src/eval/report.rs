@@ -3,7 +3,7 @@
 //! failures happened and which commands each policy used), `results.csv` (one line per
 //! cell), `results.json` (config, per policy the outcome totals, per course kind and policy
 //! the commands used, every cell and every episode) and `heatmap.png` (the paper's figure:
-//! one panel per course kind, success rate coloured from red to green, labelled `85 +-9`).
+//! one panel per course kind, success rate coloured from red to green, labelled `85 ±9`).
 //!
 //! Course kinds are grouped in order of first appearance in the table; a row is labelled by
 //! [`row_label`].
@@ -70,9 +70,9 @@ fn md_cell(cell: &Cell) -> String {
     )
 }
 
-/// A heatmap cell: the success rate and half the interval's width, percent (`85 +-9`).
+/// A heatmap cell: the success rate and half the interval's width, percent (`85 ±9`).
 fn heatmap_cell(cell: &Cell) -> String {
-    format!("{} +-{}", pct(cell.success_rate), pct(cell.ci_half_width()))
+    format!("{} ±{}", pct(cell.success_rate), pct(cell.ci_half_width()))
 }
 
 /// Per policy: the outcomes of all its episodes and, where the courses' feasibility is known,
@@ -358,9 +358,42 @@ fn rate_colour(rate: f64) -> Colour {
     )
 }
 
-/// Whether the heatmap's font draws `c` (characters it lacks share the glyph of `\0`).
+/// Glyphs the heatmap draws beyond the preview font's (same 5 × 9 cell, a row per byte,
+/// bit 4 the leftmost column): `±` for the cells, `·` `–` `×` for row labels and notes.
+fn extra_glyph(c: char) -> Option<[u8; 9]> {
+    match c {
+        '±' => Some([0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00, 0x1F, 0x00]),
+        '·' => Some([0x00, 0x00, 0x00, 0x0C, 0x0C, 0x00, 0x00, 0x00, 0x00]),
+        '–' => Some([0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00, 0x00, 0x00]),
+        '×' => Some([0x00, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x00, 0x00, 0x00]),
+        _ => None,
+    }
+}
+
+/// Whether the heatmap draws `c`: the preview font has it (characters it lacks share the
+/// glyph of `\0`) or [`extra_glyph`] does.
 fn drawn(c: char) -> bool {
-    c == '?' || glyph(c) != glyph('\0')
+    c == '?' || extra_glyph(c).is_some() || glyph(c) != glyph('\0')
+}
+
+/// Draws `text` like [`draw_text`], with the [`extra_glyph`]s too.
+fn draw_label(img: &mut RgbImage, x: i64, y: i64, text: &str, scale: u32, c: Colour) {
+    let sc = i64::from(scale);
+    for (k, ch) in text.chars().enumerate() {
+        let gx = x + k as i64 * 6 * sc;
+        match extra_glyph(ch) {
+            Some(rows) => {
+                for (row, bits) in rows.iter().enumerate() {
+                    for col in 0..5 {
+                        if bits & (0x10 >> col) != 0 {
+                            fill_rect(img, gx + col * sc, y + row as i64 * sc, sc, sc, c);
+                        }
+                    }
+                }
+            }
+            None => draw_text(img, gx, y, ch.encode_utf8(&mut [0; 4]), scale, c),
+        }
+    }
 }
 
 /// `text` with every character the heatmap's font lacks replaced by `?`.
@@ -553,7 +586,7 @@ fn heatmap_layout(table: &Table, cfg: &EvalConfig) -> Heatmap {
         text: "100".into(),
     });
     let notes = [
-        "cell: success rate +- half the 95 % Wilson interval".to_string(),
+        "cell: success rate ± half the 95 % Wilson interval".to_string(),
         format!(
             "{} per cell, goal {} m away within {} s",
             count(table.trials, "trial", "trials"),
@@ -590,7 +623,7 @@ fn heatmap_layout(table: &Table, cfg: &EvalConfig) -> Heatmap {
 
 /// The heatmap: one panel per course kind side by side, rows = value (largest on top),
 /// columns = policies (full names), each cell coloured by its success rate and labelled
-/// `rate +-half-interval` in percent; below, the colour scale, what a cell says, the trials
+/// `rate ±half-interval` in percent (`85 ±9`); below, the colour scale, what a cell says, the trials
 /// per cell and the courses' background.
 pub fn heatmap(table: &Table, cfg: &EvalConfig) -> RgbImage {
     let lay = heatmap_layout(table, cfg);
@@ -605,7 +638,7 @@ pub fn heatmap(table: &Table, cfg: &EvalConfig) -> RgbImage {
         fill_rect(&mut img, bx + k, by, 1, 7 * SCALE as i64, c);
     }
     for l in &lay.labels {
-        draw_text(&mut img, l.x, l.y, &l.text, SCALE, INK);
+        draw_label(&mut img, l.x, l.y, &l.text, SCALE, INK);
     }
     img
 }
@@ -736,7 +769,7 @@ mod tests {
                 let bottom = l.y as u32 + 9 * SCALE;
                 assert!(right <= lay.width && bottom <= lay.height, "{l:?} clipped");
                 for c in l.text.chars() {
-                    assert!(has_glyph(c), "{c:?} in {l:?}");
+                    assert!(has_glyph(c) || extra_glyph(c).is_some(), "{c:?} in {l:?}");
                 }
             }
             let texts: Vec<&str> = lay.labels.iter().map(|l| l.text.as_str()).collect();
@@ -762,7 +795,7 @@ mod tests {
             // every cell says its rate and interval
             for cell in &t.cells {
                 let want = format!(
-                    "{:.0} +-{:.0}",
+                    "{:.0} ±{:.0}",
                     cell.success_rate * 100.0,
                     (cell.ci_high - cell.ci_low) * 50.0
                 );
@@ -828,8 +861,30 @@ mod tests {
             ["a/student.onnx", "b/student.onnx", "builtin:high", "other"]
         );
         assert_eq!(drawable("pölicy"), "p?licy");
+        assert_eq!(drawable("85 ±9 · w 0.50 – 3×"), "85 ±9 · w 0.50 – 3×");
+        // the extra glyphs are drawn as their own shapes, not as the font's `?`
+        let ink = |text: &str| {
+            let mut img = RgbImage::from_pixel(40, 30, image::Rgb([255, 255, 255]));
+            draw_label(&mut img, 2, 2, text, 2, INK);
+            img.pixels()
+                .enumerate()
+                .filter(|(_, p)| p.0 != [255, 255, 255])
+                .map(|(k, _)| k)
+                .collect::<Vec<_>>()
+        };
+        let unknown = ink("?");
+        for c in ['±', '·', '–', '×'] {
+            let px = ink(&c.to_string());
+            assert!(!px.is_empty() && px != unknown, "{c:?}");
+        }
+        // ordinary characters as draw_text draws them
+        let mut a = RgbImage::from_pixel(80, 30, image::Rgb([255, 255, 255]));
+        let mut b = a.clone();
+        draw_label(&mut a, 1, 1, "85 [x]", 2, INK);
+        draw_text(&mut b, 1, 1, "85 [x]", 2, INK);
+        assert_eq!(a, b);
         for c in (' '..='~').chain(['ö', '±', '–']) {
-            assert_eq!(drawn(c), has_glyph(c), "{c:?}");
+            assert_eq!(drawn(c), has_glyph(c) || extra_glyph(c).is_some(), "{c:?}");
         }
         assert_eq!(policy_label("builtin:high"), "builtin:high");
         assert_eq!(policy_label("models/student.onnx"), "student");
