@@ -24,15 +24,17 @@ fn eval(dir: &Path, out: &str, extra: &[&str]) -> std::process::Output {
         "obstacle",
         "--trials",
         "3",
-        "--seed",
-        "5",
-        "--config",
-        "small.ron",
         "-j",
         "1",
         "--out",
         out,
     ];
+    // the seed and config unless `extra` gives its own
+    for (flag, default) in [("--seed", "5"), ("--config", "small.ron")] {
+        if !extra.contains(&flag) {
+            args.extend([flag, default]);
+        }
+    }
     args.extend(extra);
     let o = common::run(&args, dir);
     assert!(o.status.success(), "{args:?}: {}", common::stderr(&o));
@@ -98,6 +100,25 @@ fn broken_shard_sets_are_refused() {
         !o.status.success() && e.contains("another evaluation"),
         "{e}"
     );
+    // the second shard with another config: a different evaluation too
+    std::fs::write(
+        d.join("longer.ron"),
+        CONFIG.replace("time_limit: 12.0", "time_limit: 13.0"),
+    )
+    .unwrap();
+    eval(d, "other2", &["--shard", "1/2", "--config", "longer.ron"]);
+    std::fs::copy(
+        d.join("other2/shard-1-of-2.json"),
+        d.join("part/shard-1-of-2.json"),
+    )
+    .unwrap();
+    let o = common::run(&["merge", "part"], d);
+    let e = common::stderr(&o);
+    assert!(
+        !o.status.success() && e.contains("another evaluation") && e.contains("config"),
+        "{e}"
+    );
+    assert!(!d.join("part/results.md").exists());
     // a shard of another split beside them
     std::fs::remove_file(d.join("part/shard-1-of-2.json")).unwrap();
     eval(d, "part", &["--shard", "0/3"]);
@@ -143,4 +164,30 @@ fn broken_shard_sets_are_refused() {
         "{}",
         common::stderr(&o)
     );
+}
+
+#[test]
+fn bad_shard_specs_are_usage_errors_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for spec in ["2/2", "1/0", "x", "1", "-1/2", "1/2/3", ""] {
+        let flag = format!("--shard={spec}");
+        let o = common::run(
+            &[
+                "eval",
+                "--policy",
+                "builtin:high",
+                "--courses",
+                "obstacle",
+                &flag,
+                "--out",
+                "never",
+            ],
+            d,
+        );
+        assert_eq!(o.status.code(), Some(2), "--shard {spec:?}");
+        let e = common::stderr(&o);
+        assert!(e.contains("--shard") && e.contains("i/n"), "{spec:?}: {e}");
+        assert!(!d.join("never").exists(), "{spec:?}");
+    }
 }
