@@ -581,3 +581,70 @@ fn cells_carry_intervals_outcomes_and_the_commands_used() {
         .sum();
     assert_eq!(failures as usize, low_failed);
 }
+
+/// On rough ground the decisive cells are graded (a trial's ground may lift or lower the
+/// feature relative to the robot), but the paper's pattern holds by clear margins: High fails
+/// under the 0.50 m overhang that Low passes, Low fails the 0.25 m obstacle that High climbs,
+/// and only the teacher passes the combined course at 0.50 m.
+#[test]
+fn the_papers_pattern_holds_on_rough_ground_by_thresholds() {
+    let cfg = EvalConfig::default();
+    let specs: Vec<CourseSpec> = [
+        (CourseKind::Overhanging, 0.5),
+        (CourseKind::Obstacle, 0.25),
+        (CourseKind::Combined, 0.5),
+    ]
+    .into_iter()
+    .map(|(kind, value)| CourseSpec {
+        background: courses::Background::Rough,
+        seed: 11,
+        ..CourseSpec::flat(kind, value)
+    })
+    .collect();
+    let trials = 6;
+    let t = evaluate_specs(
+        &builder(&cfg),
+        &specs,
+        &sources(&POLICIES, &cfg),
+        &cfg,
+        trials,
+        2,
+        &|| {},
+    )
+    .unwrap();
+    let rates: Vec<[f64; 3]> = (0..3)
+        .map(|c| [0, 1, 2].map(|p| t.cell(c, p).success_rate))
+        .collect();
+    let [over, obstacle, combined] = [rates[0], rates[1], rates[2]];
+    let msg = format!("rates (high, low, teacher) per course: {rates:?}");
+    const PASS: f64 = 0.65;
+    const FAIL: f64 = 0.35;
+    assert!(over[0] <= FAIL && over[1] >= PASS, "{msg}");
+    assert!(obstacle[0] >= PASS && obstacle[1] <= FAIL, "{msg}");
+    assert!(
+        combined[0] <= FAIL && combined[1] <= FAIL && combined[2] >= PASS,
+        "{msg}"
+    );
+    for r in &rates {
+        assert!(r[2] >= r[0].max(r[1]) - 1.0 / trials as f64, "{msg}");
+    }
+    // every failure is explained by a block, none is a fall or a plain timeout; what stops
+    // High under the overhang is the ceiling, what stops Low at the obstacle a step
+    for cell in &t.cells {
+        let o = &cell.outcomes;
+        assert_eq!(
+            o.fell + o.timeout,
+            0,
+            "{}: {o:?}",
+            t.courses[cell.course].name()
+        );
+    }
+    assert_eq!(
+        t.cell(0, 0).outcomes.blocked_by_ceiling,
+        t.cell(0, 0).outcomes.failures()
+    );
+    assert_eq!(
+        t.cell(1, 1).outcomes.blocked_by_step,
+        t.cell(1, 1).outcomes.failures()
+    );
+}
