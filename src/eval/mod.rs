@@ -6,6 +6,7 @@
 //! or ONNX) → [`robot`] (the reduced-order model follows the 6D command).
 
 pub mod episode;
+pub mod feasibility;
 pub mod observe;
 pub mod policy;
 pub mod report;

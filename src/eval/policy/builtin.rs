@@ -6,13 +6,20 @@
 //!
 //! Both send one constant command for the whole episode: the courses start the robot facing
 //! the goal, so walking straight ahead reaches it if nothing stops the robot.
-//! - `teacher` is privileged: it reads the true floor and ceiling along its path ahead (the
-//!   clearance map, exactly from the solids) and chooses the body height that fits the nearest
-//!   constraints: high enough to step over what rises ahead, low enough to pass under what
-//!   hangs ahead; its pitch follows the slope of the ceiling over it (tilted plates). It walks
-//!   straight ahead and slows down while its body height is far from the one it needs.
+//! - `teacher` is privileged: at its first step it plans a path with the true geometry
+//!   ([`feasibility::plan`]: trunk poses heading start → goal, each with the body heights and
+//!   the roll or pitch that fit there, exactly from the solids), then follows it: it holds the
+//!   heading (yaw rate), moves along and across the path (vx, vy: sideways to line up with an
+//!   opening or to the high side of a rolled plate), takes the body height nearest
+//!   `high_height` that fits the path ahead from near to far, and the tilt of the tightest
+//!   position close ahead (roll under a rolled plate, pitch where it makes room). It slows
+//!   down while its height or tilt is far from the one it needs. Where no path reaches the
+//!   goal it walks to the farthest reachable position and stops there, at the height that
+//!   fits (standing in front of an obstacle too tall to climb; it never presses into a face it
+//!   cannot pass).
 
 use super::{Context, Policy, PolicySource};
+use crate::eval::feasibility::{self, Plan};
 use crate::eval::observe::{Needs, Observation};
 use crate::eval::robot::Command;
 use crate::Result;
@@ -50,7 +57,10 @@ impl PolicySource for Builtin {
     }
 
     fn instance(&self) -> Result<Box<dyn Policy>> {
-        Ok(Box::new(*self))
+        Ok(match self {
+            Builtin::Teacher => Box::new(Teacher::default()),
+            b => Box::new(*b),
+        })
     }
 }
 
@@ -59,134 +69,153 @@ impl Policy for Builtin {
         Needs::default()
     }
 
-    fn act(&mut self, _obs: &Observation, ctx: &Context) -> Result<Command> {
+    /// `high` and `low` send their constant command; `teacher` called here (not through
+    /// [`PolicySource::instance`]) plans afresh at every step.
+    fn act(&mut self, obs: &Observation, ctx: &Context) -> Result<Command> {
         let r = ctx.robot;
-        let (height, vx, pitch) = match self {
-            Builtin::High => (r.high_height, r.walk_speed, 0.0),
-            Builtin::Low => (r.low_height, r.walk_speed, 0.0),
-            Builtin::Teacher => {
-                let (h, pitch) = teacher_plan(ctx);
-                // slow down while the body is far from the height it needs
-                let error = (ctx.state.body_height - h).abs();
-                let slow = (1.0 - error / TEACHER_SLOWDOWN).clamp(0.25, 1.0);
-                (h, r.walk_speed * slow, pitch)
-            }
+        let height = match self {
+            Builtin::High => r.high_height,
+            Builtin::Low => r.low_height,
+            Builtin::Teacher => return Teacher::default().act(obs, ctx),
         };
         Ok(Command {
-            vx,
-            pitch,
+            vx: r.walk_speed,
             height,
             ..Command::default()
         })
     }
 }
 
-/// How far ahead of the trunk centre the teacher looks, m.
+/// How far ahead along its path the teacher plans its body height, m.
 pub const TEACHER_LOOKAHEAD: f32 = 1.6;
-/// Largest spacing of the teacher's samples along its path, m.
-const TEACHER_STEP: f32 = 0.05;
-/// Gap the teacher keeps between the trunk top and a ceiling, m.
-pub const TEACHER_HEAD_MARGIN: f32 = 0.03;
-/// Extra step clearance the teacher keeps over what rises ahead, m.
-pub const TEACHER_STEP_MARGIN: f32 = 0.03;
-/// Height error at which the teacher walks at a quarter of its speed, m.
+/// How far ahead along its path the teacher looks for the tilt it needs, m.
+pub const TEACHER_TILT_LOOKAHEAD: f32 = 0.6;
+/// Gap the teacher keeps between the trunk top and a ceiling, m (the plan's).
+pub const TEACHER_HEAD_MARGIN: f32 = feasibility::HEAD_MARGIN;
+/// Extra step clearance the teacher keeps over what rises ahead, m (the plan's).
+pub const TEACHER_STEP_MARGIN: f32 = feasibility::STEP_MARGIN;
+/// Height (or tilt × half trunk size) error at which the teacher walks at a quarter of its
+/// speed, m.
 const TEACHER_SLOWDOWN: f32 = 0.12;
+/// How far ahead along the path the teacher steers to, m.
+const TEACHER_CARROT: f32 = 0.3;
+/// Gain from position error to velocity, 1/s.
+const TEACHER_GAIN: f32 = 3.0;
+/// Gain from heading error to yaw rate, 1/s.
+const TEACHER_YAW_GAIN: f32 = 3.0;
 
-/// The teacher's body height and pitch. The pitch follows the slope of the true ceiling over
-/// the trunk where it stands (least squares over the footprint samples under an overhang;
-/// level when nothing or a level slab hangs above), within `max_tilt`. For the height, trunk
-/// positions ahead (from where it is to [`TEACHER_LOOKAHEAD`]) each bound it from below
-/// (step over the highest floor under the footprint, relative to the five-sample ground mean
-/// there) and from above (the pitched trunk's top under the lowest ceiling); the bounds are
-/// intersected from near to far until they conflict, and the height nearest to `high_height`
-/// within them is chosen, so the nearest constraints win.
-fn teacher_plan(ctx: &Context) -> (f32, f32) {
-    let r = ctx.robot;
-    let index = ctx.world.index();
-    let half = r.half_extents();
-    let heading = glam::Vec2::from_angle(ctx.state.yaw);
-    let side = heading.perp();
-    let centre = ctx.state.position.truncate();
-    let at = |u: f32, v: f32| centre + heading * u + side * v;
-    // the true floor and ceiling along three lines (the footprint's sides and middle), from
-    // the trunk's rear to one sample beyond its front at the farthest position
-    let nx = (r.trunk.0 / TEACHER_STEP).ceil().max(1.0) as usize;
-    let du = r.trunk.0 / nx as f32;
-    let steps = (TEACHER_LOOKAHEAD / du).ceil() as usize;
-    let lines = [-half.y, 0.0, half.y];
-    let profile: Vec<[(f32, f32); 3]> = (0..=steps + nx + 1)
-        .map(|m| {
-            let u = -half.x + m as f32 * du;
-            lines.map(|v| {
-                let p = at(u, v);
-                index
-                    .floor(p)
-                    .map_or((f32::NEG_INFINITY, f32::INFINITY), |f| {
-                        (f, index.ceiling(p, f))
-                    })
+/// The privileged teacher of one episode: its plan (made at its first step) and how far
+/// along it it is.
+#[derive(Debug, Clone, Default)]
+pub struct Teacher {
+    plan: Option<Plan>,
+    along: usize,
+}
+
+impl Teacher {
+    /// The plan, once made.
+    pub fn plan(&self) -> Option<&Plan> {
+        self.plan.as_ref()
+    }
+}
+
+impl Policy for Teacher {
+    fn needs(&self) -> Needs {
+        Needs::default()
+    }
+
+    fn act(&mut self, _obs: &Observation, ctx: &Context) -> Result<Command> {
+        let r = ctx.robot;
+        let s = ctx.state;
+        let here = s.position.truncate();
+        let plan = self.plan.get_or_insert_with(|| {
+            feasibility::plan(ctx.world, r, here, ctx.goal.truncate())
+        });
+        let path = &plan.path;
+        if path.is_empty() {
+            return Ok(Command {
+                height: r.high_height,
+                ..Command::default()
+            });
+        }
+        // progress: the nearest path point, never going back
+        let spacing = feasibility::ACROSS;
+        let window = (1.0 / spacing) as usize;
+        let last = path.len() - 1;
+        let from = self.along.min(last);
+        let to = (from + window).min(last);
+        self.along = (from..=to)
+            .min_by(|&a, &b| {
+                path[a]
+                    .at
+                    .distance_squared(here)
+                    .total_cmp(&path[b].at.distance_squared(here))
             })
+            .unwrap_or(from);
+        let k = self.along;
+        // the path ahead, by distance along it
+        let mut ahead = vec![(0.0f32, k)];
+        let mut d = 0.0;
+        for m in k + 1..=last {
+            d += path[m - 1].at.distance(path[m].at);
+            if d > TEACHER_LOOKAHEAD {
+                break;
+            }
+            ahead.push((d, m));
+        }
+        // height: intersect the intervals from near to far until they conflict
+        let (mut lo, mut hi) = r.height_range;
+        for &(_, m) in &ahead {
+            let (l, h) = (lo.max(path[m].lo), hi.min(path[m].hi));
+            if l > h {
+                break;
+            }
+            (lo, hi) = (l, h);
+        }
+        let height = r.high_height.clamp(lo, hi);
+        // tilt: that of the tightest tilted position close ahead
+        let (roll, pitch) = ahead
+            .iter()
+            .filter(|&&(d, m)| {
+                d <= TEACHER_TILT_LOOKAHEAD && (path[m].roll, path[m].pitch) != (0.0, 0.0)
+            })
+            .min_by(|a, b| {
+                let slack = |m: usize| path[m].hi - path[m].lo;
+                slack(a.1).total_cmp(&slack(b.1))
+            })
+            .map_or((0.0, 0.0), |&(_, m)| (path[m].roll, path[m].pitch));
+        // heading and motion towards a point a little ahead on the path
+        let carrot = ahead
+            .iter()
+            .find(|&&(d, _)| d >= TEACHER_CARROT)
+            .map_or(path[last].at, |&(_, m)| path[m].at);
+        let turn = wrap(plan.yaw - s.yaw);
+        let yaw_rate = TEACHER_YAW_GAIN * turn;
+        let half = r.half_extents();
+        let error = (s.body_height - height).abs()
+            + (s.roll - roll).abs() * half.y
+            + (s.pitch - pitch).abs() * half.x;
+        let slow = (1.0 - error / TEACHER_SLOWDOWN).clamp(0.25, 1.0)
+            * (1.0 - turn.abs() / 0.3).clamp(0.0, 1.0);
+        let speed = r.walk_speed * slow;
+        let want = (carrot - here) * TEACHER_GAIN;
+        let want = want.clamp_length_max(speed);
+        let local = glam::Vec2::from_angle(-s.yaw).rotate(want);
+        Ok(Command {
+            vx: local.x,
+            vy: local.y,
+            yaw_rate,
+            roll,
+            pitch,
+            height,
         })
-        .collect();
-    // pitch: nose down by the ceiling's slope over the footprint where it stands
-    let (mut n, mut su, mut sc, mut suu, mut suc) = (0.0f32, 0.0, 0.0, 0.0, 0.0);
-    for (m, row) in profile.iter().enumerate().take(nx + 1) {
-        let u = -half.x + m as f32 * du;
-        for &(_, c) in row {
-            if c.is_finite() {
-                (n, su, sc, suu, suc) = (n + 1.0, su + u, sc + c, suu + u * u, suc + u * c);
-            }
-        }
     }
-    let denominator = n * suu - su * su;
-    let slope = if n >= 6.0 && denominator > 1e-6 {
-        (n * suc - su * sc) / denominator
-    } else {
-        0.0
-    };
-    // a ceiling falling forward (slope < 0) asks for the nose down (positive pitch)
-    let pitch = (-slope).atan().clamp(-r.max_tilt.1, r.max_tilt.1);
-    let (sin, cos) = pitch.sin_cos();
-    let (mut lo, mut hi) = r.height_range;
-    for k in 0..=steps {
-        let u0 = k as f32 * du;
-        // the ground mean the robot would measure there (its five samples)
-        let mut sum = 0.0;
-        let mut n = 0;
-        for o in r.ground_sample_offsets() {
-            if let Some(f) = index.floor(at(u0 + o.x, o.y)) {
-                sum += f;
-                n += 1;
-            }
-        }
-        if n < 3 {
-            break; // an edge ahead: plan no further
-        }
-        let ground = sum / n as f32;
-        // the footprint and one sample beyond its front: what the legs and the trunk run
-        // into on the way to the next position
-        // (the trunk's top at offset u along it, pitched: centre + half.z·cos − u·sin)
-        let (mut top, mut room) = (f32::NEG_INFINITY, f32::INFINITY);
-        for (m, row) in profile[k..=k + nx + 1].iter().enumerate() {
-            let u = (-half.x + m as f32 * du).min(half.x);
-            for &(f, c) in row {
-                top = top.max(f);
-                room = room.min(c - (half.z * cos - u * sin));
-            }
-        }
-        let need = r.height_for_step(top - ground + TEACHER_STEP_MARGIN);
-        let fit = room - ground - TEACHER_HEAD_MARGIN;
-        let (l, h) = (lo.max(need), hi.min(fit));
-        if l > h {
-            if k == 0 {
-                // no height fits where it stands: keep under the ceiling
-                lo = lo.min(hi.min(fit).max(r.height_range.0));
-                hi = lo;
-            }
-            break;
-        }
-        (lo, hi) = (l, h);
-    }
-    (r.high_height.clamp(lo, hi), pitch)
+}
+
+/// An angle in (−π, π].
+fn wrap(a: f32) -> f32 {
+    let t = std::f32::consts::TAU;
+    a - t * ((a + std::f32::consts::PI) / t).floor()
 }
 
 #[cfg(test)]
@@ -195,61 +224,42 @@ mod tests {
     use crate::courses::{self, CourseKind, CourseParams, CourseSpec};
     use crate::eval::robot::{Robot, RobotConfig};
     use crate::eval::world::World;
-    use crate::solid::Shape;
     use crate::TileLibrary;
-    use glam::Quat;
 
-    /// Under a plate tilted nose-down by `tilt`, the teacher pitches the same way, and low
-    /// enough that the pitched trunk's top clears the plate.
-    #[test]
-    fn the_teacher_pitches_with_a_tilted_ceiling() {
+    fn first_command(spec: CourseSpec) -> (Teacher, Command) {
         let r = RobotConfig::default();
-        for tilt in [0.0f32, 0.15, -0.2] {
-            let mut c = courses::build(
-                &TileLibrary::default(),
-                &CourseParams::default(),
-                &CourseSpec::flat(CourseKind::Overhanging, 0.7),
-            )
-            .unwrap();
-            let k = c.terrain.overhangs[0].solid;
-            let Shape::Cuboid {
-                center, rotation, ..
-            } = &mut c.terrain.solids[k].shape
-            else {
-                panic!("the overhang is a cuboid");
-            };
-            *rotation = Quat::from_rotation_y(tilt);
-            let below = *center;
-            let world = World::new(&c.terrain).unwrap();
-            let robot = Robot::spawn(&r, &world, below.truncate(), 0.0).unwrap();
-            let ctx = Context {
-                world: &world,
-                state: &robot.state,
-                robot: &r,
-                goal: c.goal,
-                step: 0,
-            };
-            let cmd = Builtin::Teacher.act(&Observation::default(), &ctx).unwrap();
-            assert!(
-                (cmd.pitch - tilt).abs() < 0.01,
-                "tilt {tilt}: pitch {}",
-                cmd.pitch
-            );
-            // the plate's underside over the trunk's front and rear ends
-            let half = r.half_extents();
-            let bottom = |x: f32| {
-                let i = world.index();
-                let p = glam::Vec2::new(below.x + x, below.y);
-                i.ceiling(p, i.floor(p).unwrap())
-            };
-            for u in [-half.x, half.x] {
-                let top = cmd.height + half.z * cmd.pitch.cos() - u * cmd.pitch.sin();
-                assert!(
-                    top < bottom(u),
-                    "tilt {tilt}: top {top} at {u} under {}",
-                    bottom(u)
-                );
-            }
-        }
+        let c = courses::build(&TileLibrary::default(), &CourseParams::default(), &spec).unwrap();
+        let world = World::new(&c.terrain).unwrap();
+        let robot = Robot::spawn(&r, &world, c.start.truncate(), 0.0).unwrap();
+        let ctx = Context {
+            world: &world,
+            state: &robot.state,
+            robot: &r,
+            goal: c.goal,
+            step: 0,
+        };
+        let mut t = Teacher::default();
+        let cmd = t.act(&Observation::default(), &ctx).unwrap();
+        (t, cmd)
+    }
+
+    /// Under a rolled plate whose level crouch does not fit, the plan goes to the high side
+    /// rolled with the plate; before an obstacle too tall to climb it stops short of the
+    /// face, standing.
+    #[test]
+    fn the_teacher_plans_roll_and_stops_before_what_it_cannot_climb() {
+        let r = RobotConfig::default();
+        let (t, _) = first_command(CourseSpec::with_second(CourseKind::TiltedRoll, 0.20, 0.25));
+        let plan = t.plan().unwrap();
+        assert!(plan.reaches_goal);
+        let rolled = plan.path.iter().filter(|w| (w.roll - 0.25).abs() < 0.03).count();
+        assert!(rolled > 5, "{rolled}");
+        let (t, cmd) = first_command(CourseSpec::flat(CourseKind::Obstacle, 0.40));
+        let plan = t.plan().unwrap();
+        assert!(!plan.reaches_goal);
+        let end = plan.path.last().unwrap().at.x + r.half_extents().x;
+        let face = CourseParams::default().midpoint() as f32 - 0.5;
+        assert!(end < face && end > face - 0.15, "{end} {face}");
+        assert_eq!(cmd.height, r.high_height);
     }
 }

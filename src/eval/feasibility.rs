@@ -1,0 +1,523 @@
+//! Which courses the robot model can physically pass, and the privileged path search that
+//! decides it where no closed rule does (and that the teacher follows).
+//!
+//! [`feasible`] states, from the robot model's numbers ([`RobotConfig`]: trunk size, body
+//! height range, step clearance `step_gain · (h − step_zero_height)`, largest roll and pitch,
+//! `skin`), whether a course can be passed at all. With `hx, hy, hz` the trunk's half
+//! extents, `[h_min, h_max]` the body heights and `s(h)` the step clearance:
+//!
+//! - **Obstacle** of height `v`: feasible iff `v <= s(h_max)` (the legs step over it at the
+//!   highest body height; nothing hangs above).
+//! - **Overhanging** of clearance `v`: feasible iff `v >= h_min + hz + skin`: the slab is
+//!   longer than the trunk, so the whole trunk top must pass under it, and tilting only
+//!   raises one end.
+//! - **Combined** of clearance `v` over an obstacle of height `o`: feasible iff
+//!   `o <= s(h_max)` and `v >= h_min + hz + skin` (climb standing, crouch on its top).
+//! - **TiltedPitch** (clearance `v` at the low edge): the low edge sweeps over the whole
+//!   trunk, so as Overhanging: `v >= h_min + hz + skin`.
+//! - **TiltedRoll** (angle `a`, clearance `v` at the low edge `y_e`, corridor up to `y_w`):
+//!   the best pose hugs the high wall (trunk centre `y_c = y_w − hy − skin`) rolled with the
+//!   plate (roll `r = min(a, max roll)`); the plate's underside over the trunk's lower and
+//!   upper side must clear its top: feasible iff for `u = ±hy`
+//!   `v + (y_c + u − y_e)·tan a − (hz + u·sin r)/cos r − skin >= h_min`.
+//! - **NarrowOpening** of width `w` and height `h`: feasible iff `w >= 2·hy + 2·skin` (the
+//!   trunk passes heading straight through; the walls are taller than any step) and, with a
+//!   lintel, `h >= h_min + hz + skin`.
+//! - **Procedural**: no closed rule; [`plan`] searches for a path (below). When it finds
+//!   one the course is feasible (`Some(true)`); when it does not, the answer is `None`
+//!   (unknown): the search is conservative, so not finding a path proves nothing.
+//!
+//! [`plan`] is a search over trunk poses heading along start → goal, on a lattice of
+//! [`ALONG`] × [`ACROSS`] metres aligned to the world axes. From exact floor and ceiling
+//! samples ([`crate::index::SolidIndex`]) it gives every trunk position the interval of body
+//! heights that fit: above the step the legs must clear (the highest floor under the
+//! footprint, one sample wider all round, over the five-sample ground mean, plus
+//! [`STEP_MARGIN`]) and the trunk's bottom over the floor, below the ceiling under the trunk
+//! top (one sample wider all round, minus [`HEAD_MARGIN`]). The trunk is level unless that
+//! leaves less than [`TILT_SLACK`] of room; then roll or pitch (in steps of 0.05 rad up to the
+//! model's limits) is chosen to make the most room. Neighbouring positions connect when both
+//! have room and their intervals overlap; Dijkstra finds the shortest path to within
+//! [`GOAL_REACH`] of the goal, or else to the reachable position farthest along the way.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use glam::Vec2;
+
+use super::robot::RobotConfig;
+use super::world::World;
+use crate::courses::{Course, CourseKind};
+use crate::index::SolidIndex;
+
+/// Spacing of the search lattice along the way (start → goal), m.
+pub const ALONG: f32 = 0.05;
+/// Spacing of the search lattice across the way, m.
+pub const ACROSS: f32 = 0.025;
+/// Extra step clearance the search keeps over what rises under the legs, m.
+pub const STEP_MARGIN: f32 = 0.01;
+/// Gap the search keeps between the trunk top and a ceiling, m.
+pub const HEAD_MARGIN: f32 = 0.01;
+/// Room (m of body height) below which the search tries a tilted trunk.
+pub const TILT_SLACK: f32 = 0.03;
+/// The search ends within this distance of the goal, m.
+pub const GOAL_REACH: f32 = 0.3;
+/// Widest band across the way the search covers (centred on the start → goal line), m.
+pub const MAX_BAND: f32 = 12.0;
+
+/// Whether a course can be passed, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Feasibility {
+    /// `Some(true)` feasible, `Some(false)` not, `None` unknown.
+    pub feasible: Option<bool>,
+    /// The rule and the numbers that decided it.
+    pub reason: String,
+}
+
+impl Feasibility {
+    fn rule(ok: bool, reason: String) -> Feasibility {
+        Feasibility {
+            feasible: Some(ok),
+            reason,
+        }
+    }
+}
+
+/// Whether the robot model can pass `course` (the rules of the module docs).
+pub fn feasible(course: &Course, robot: &RobotConfig) -> Feasibility {
+    let r = robot;
+    let half = r.half_extents();
+    let (h_min, h_max) = r.height_range;
+    let lowest_top = h_min + half.z + r.skin;
+    let step = r.step_clearance(h_max);
+    let spec = course.spec;
+    let v = spec.value as f32;
+    let under = |what: &str, c: f32| {
+        Feasibility::rule(
+            c >= lowest_top - 1e-6,
+            format!(
+                "{what} {c} m vs. the lowest trunk top {lowest_top} m (h_min {h_min} + half \
+                 height {} + skin {})",
+                half.z, r.skin
+            ),
+        )
+    };
+    match spec.kind {
+        CourseKind::Obstacle => Feasibility::rule(
+            v <= step + 1e-6,
+            format!("obstacle {v} m vs. the largest step clearance {step} m"),
+        ),
+        CourseKind::Overhanging | CourseKind::TiltedPitch => under("clearance", v),
+        CourseKind::Combined => {
+            let o = course.feature.reference_height;
+            let mut f = under("clearance above the obstacle", v);
+            if o > step + 1e-6 {
+                f.feasible = Some(false);
+            }
+            f.reason += &format!("; obstacle {o} m vs. the largest step clearance {step} m");
+            f
+        }
+        CourseKind::TiltedRoll => {
+            let p = course
+                .terrain
+                .overhangs
+                .last()
+                .map(|o| (o.rpy.x, o.size.z, o.center.y, o.size.y));
+            let Some((a, t, yc_plate, w)) = p else {
+                return Feasibility {
+                    feasible: None,
+                    reason: "no plate".into(),
+                };
+            };
+            let (sin, cos) = a.sin_cos();
+            // the plate's low bottom edge and the high wall
+            let y_edge = yc_plate - w / 2.0 * cos + t / 2.0 * sin;
+            let y_wall = course
+                .feature
+                .overhang
+                .map_or(y_edge, |[_, max]| max.y.max(y_edge));
+            let y_c = y_wall - half.y - r.skin;
+            let roll = a.min(r.max_tilt.0);
+            let (rs, rc) = roll.sin_cos();
+            let best = [-half.y, half.y]
+                .map(|u| v + (y_c + u - y_edge) * a.tan() - (half.z + u * rs) / rc - r.skin)
+                .into_iter()
+                .fold(f32::INFINITY, f32::min);
+            Feasibility::rule(
+                best >= h_min - 1e-6,
+                format!(
+                    "rolled {roll} rad against the high wall the trunk centre fits {best:.4} m \
+                     high vs. h_min {h_min} m"
+                ),
+            )
+        }
+        CourseKind::NarrowOpening => {
+            let need = 2.0 * half.y + 2.0 * r.skin;
+            let wide = v >= need - 1e-6;
+            let mut reason = format!("opening {v} m wide vs. trunk width + 2 skin {need} m");
+            let mut ok = wide;
+            if let Some(h) = course.feature.clearance {
+                ok &= h >= lowest_top - 1e-6;
+                reason += &format!("; opening {h} m high vs. the lowest trunk top {lowest_top} m");
+            }
+            Feasibility::rule(ok, reason)
+        }
+        CourseKind::Procedural => match World::new(&course.terrain) {
+            Ok(world) => {
+                let p = plan(
+                    &world,
+                    r,
+                    course.start.truncate(),
+                    course.goal.truncate(),
+                );
+                if p.reaches_goal {
+                    Feasibility::rule(
+                        true,
+                        format!(
+                            "the search found a path of {:.1} m from start to goal",
+                            p.length()
+                        ),
+                    )
+                } else {
+                    Feasibility {
+                        feasible: None,
+                        reason: "the (conservative) search found no path: unknown".into(),
+                    }
+                }
+            }
+            Err(e) => Feasibility {
+                feasible: None,
+                reason: format!("no world: {e}"),
+            },
+        },
+    }
+}
+
+/// One trunk position of a [`Plan`]: where, and the body heights and tilt that fit there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Waypoint {
+    /// Trunk centre (x, y), world frame.
+    pub at: Vec2,
+    /// Lowest body height that fits.
+    pub lo: f32,
+    /// Highest body height that fits.
+    pub hi: f32,
+    /// Roll of the trunk there, rad.
+    pub roll: f32,
+    /// Pitch of the trunk there, rad.
+    pub pitch: f32,
+}
+
+/// A path of trunk positions from the start, heading `yaw` all the way.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Heading of the trunk along the whole path (start → goal), rad.
+    pub yaw: f32,
+    /// The positions, from the start.
+    pub path: Vec<Waypoint>,
+    /// Whether the path ends within [`GOAL_REACH`] of the goal (else it ends where the way
+    /// ahead is blocked).
+    pub reaches_goal: bool,
+}
+
+impl Plan {
+    /// Length of the path, m.
+    pub fn length(&self) -> f32 {
+        self.path.windows(2).map(|w| w[0].at.distance(w[1].at)).sum()
+    }
+}
+
+/// Floor and ceiling samples on a lattice aligned with the way.
+struct Lattice<'a> {
+    origin: Vec2,
+    axis: Vec2,
+    side: Vec2,
+    nu: usize,
+    nv: usize,
+    floor: Vec<f32>,
+    ceil: Vec<f32>,
+    robot: &'a RobotConfig,
+    /// footprint half size in samples (along, across)
+    ku: isize,
+    kv: isize,
+    /// tilt candidates (roll, pitch), level first
+    tilts: Vec<(f32, f32)>,
+}
+
+/// Per lattice position: (lo, hi, roll, pitch).
+type Fit = (f32, f32, f32, f32);
+
+impl Lattice<'_> {
+    fn point(&self, i: usize, j: usize) -> Vec2 {
+        self.origin + self.axis * (i as f32 * ALONG) + self.side * (j as f32 * ACROSS)
+    }
+
+    fn at(&self, i: isize, j: isize) -> Option<(f32, f32)> {
+        if i < 0 || j < 0 || i as usize >= self.nu || j as usize >= self.nv {
+            return None;
+        }
+        let k = j as usize * self.nu + i as usize;
+        Some((self.floor[k], self.ceil[k]))
+    }
+
+    /// The body heights and tilt that fit with the trunk centred at `(i, j)`; `None` where
+    /// the footprint leaves the lattice or ground.
+    fn fit(&self, i: usize, j: usize) -> Option<Fit> {
+        let (i, j) = (i as isize, j as isize);
+        let (ku, kv) = (self.ku, self.kv);
+        let r = self.robot;
+        let mut sum = 0.0;
+        for (di, dj) in [(0, 0), (ku, kv), (ku, -kv), (-ku, kv), (-ku, -kv)] {
+            let (f, _) = self.at(i + di, j + dj)?;
+            if !f.is_finite() {
+                return None;
+            }
+            sum += f;
+        }
+        let ground = sum / 5.0;
+        let mut top = f32::NEG_INFINITY;
+        for dj in -kv - 1..=kv + 1 {
+            for di in -ku - 1..=ku + 1 {
+                let (f, _) = self.at(i + di, j + dj)?;
+                if !f.is_finite() {
+                    return None;
+                }
+                top = top.max(f);
+            }
+        }
+        let (h_min, h_max) = r.height_range;
+        let legs = r.height_for_step(top - ground + STEP_MARGIN);
+        let half = r.half_extents();
+        let eval = |roll: f32, pitch: f32| -> (f32, f32) {
+            let (sr, cr) = roll.sin_cos();
+            let (sp, cp) = pitch.sin_cos();
+            let n = cr * cp;
+            let (mut room, mut under) = (f32::INFINITY, f32::NEG_INFINITY);
+            for dj in -kv - 1..=kv + 1 {
+                for di in -ku - 1..=ku + 1 {
+                    let Some((f, c)) = self.at(i + di, j + dj) else {
+                        continue;
+                    };
+                    let (x, y) = (di as f32 * ALONG, dj as f32 * ACROSS);
+                    let slope = -x * cr * sp + y * sr;
+                    room = room.min(c - (half.z + slope) / n);
+                    if di.abs() <= ku && dj.abs() <= kv {
+                        under = under.max(f - (-half.z + slope) / n);
+                    }
+                }
+            }
+            let lo = h_min.max(legs).max(under + r.skin + 0.005 - ground);
+            let hi = h_max.min(room - HEAD_MARGIN - ground);
+            (lo, hi)
+        };
+        let (lo, hi) = eval(0.0, 0.0);
+        let mut best = (lo, hi, 0.0, 0.0);
+        if hi - lo < TILT_SLACK {
+            for &(roll, pitch) in &self.tilts[1..] {
+                let (l, h) = eval(roll, pitch);
+                if h - l > best.1 - best.0 + 1e-4 {
+                    best = (l, h, roll, pitch);
+                }
+            }
+        }
+        Some(best)
+    }
+}
+
+/// Searches a path for the trunk from `start` to `goal` (module docs), heading along
+/// start → goal. Deterministic; costs a few tens of milliseconds on a 10 × 6 m course.
+pub fn plan(world: &World, robot: &RobotConfig, start: Vec2, goal: Vec2) -> Plan {
+    let index = world.index();
+    let way = goal - start;
+    let axis = way.try_normalize().unwrap_or(Vec2::X);
+    let side = axis.perp();
+    let yaw = axis.y.atan2(axis.x);
+    let half = robot.half_extents();
+    let reach = half.x.max(half.y) + 3.0 * ALONG;
+    // the band across the way: the terrain's extent, at most MAX_BAND
+    let ext = world.terrain().extent();
+    let corners = [Vec2::ZERO, Vec2::new(ext.x, 0.0), ext, Vec2::new(0.0, ext.y)];
+    let line = start.dot(side);
+    let (mut v0, mut v1) = corners
+        .iter()
+        .map(|c| c.dot(side))
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    v0 = v0.max(line - MAX_BAND / 2.0);
+    v1 = v1.min(line + MAX_BAND / 2.0);
+    let u0 = start.dot(axis) - reach - 0.5;
+    let u1 = goal.dot(axis) + reach + 0.5;
+    let snap = |x: f32, d: f32| (x / d).floor() * d;
+    let (u0, v0) = (snap(u0, ALONG), snap(v0, ACROSS));
+    let nu = ((u1 - u0) / ALONG).ceil().max(1.0) as usize + 1;
+    let nv = ((v1 - v0) / ACROSS).ceil().max(1.0) as usize + 1;
+    let origin = axis * u0 + side * v0;
+    let (floor, ceil) = samples(index, origin, axis, side, nu, nv);
+    let mut tilts = vec![(0.0, 0.0)];
+    for (m, both) in [(robot.max_tilt.0, true), (robot.max_tilt.1, false)] {
+        let steps = (m / 0.05 + 1e-3).floor() as usize;
+        for s in 1..=steps {
+            let a = (s as f32 * 0.05).min(m);
+            for a in [a, -a] {
+                tilts.push(if both { (a, 0.0) } else { (0.0, a) });
+            }
+        }
+    }
+    let lattice = Lattice {
+        origin,
+        axis,
+        side,
+        nu,
+        nv,
+        floor,
+        ceil,
+        robot,
+        ku: (half.x / ALONG).round() as isize,
+        kv: (half.y / ACROSS).round() as isize,
+        tilts,
+    };
+    search(&lattice, start, goal, yaw)
+}
+
+/// Floor and ceiling at every lattice point (`-∞` floor off the ground, `+∞` ceiling where
+/// nothing hangs).
+fn samples(
+    index: &SolidIndex,
+    origin: Vec2,
+    axis: Vec2,
+    side: Vec2,
+    nu: usize,
+    nv: usize,
+) -> (Vec<f32>, Vec<f32>) {
+    let mut floor = Vec::with_capacity(nu * nv);
+    let mut ceil = Vec::with_capacity(nu * nv);
+    for j in 0..nv {
+        for i in 0..nu {
+            let p = origin + axis * (i as f32 * ALONG) + side * (j as f32 * ACROSS);
+            match index.floor(p) {
+                Some(f) => {
+                    floor.push(f);
+                    ceil.push(index.ceiling(p, f));
+                }
+                None => {
+                    floor.push(f32::NEG_INFINITY);
+                    ceil.push(f32::INFINITY);
+                }
+            }
+        }
+    }
+    (floor, ceil)
+}
+
+/// Dijkstra over the lattice positions (8-neighbours) from the one nearest `start`.
+fn search(l: &Lattice, start: Vec2, goal: Vec2, yaw: f32) -> Plan {
+    let n = l.nu * l.nv;
+    let cell_of = |p: Vec2| {
+        let d = p - l.origin;
+        let i = (d.dot(l.axis) / ALONG).round().clamp(0.0, (l.nu - 1) as f32) as usize;
+        let j = (d.dot(l.side) / ACROSS).round().clamp(0.0, (l.nv - 1) as f32) as usize;
+        (i, j)
+    };
+    let mut fits: Vec<Option<Option<Fit>>> = vec![None; n];
+    let mut fit = |i: usize, j: usize| -> Option<Fit> {
+        let k = j * l.nu + i;
+        *fits[k].get_or_insert_with(|| l.fit(i, j))
+    };
+    let (si, sj) = cell_of(start);
+    let s = sj * l.nu + si;
+    let mut dist = vec![u64::MAX; n];
+    let mut prev = vec![usize::MAX; n];
+    let mut heap = BinaryHeap::new();
+    dist[s] = 0;
+    heap.push(Reverse((0u64, s)));
+    let axis_u = |k: usize| (k % l.nu) as f32;
+    let mut end = s;
+    let mut reached = false;
+    let steps: [(isize, isize, u64); 8] = {
+        let (a, c) = ((ALONG * 1000.0) as u64, (ACROSS * 1000.0) as u64);
+        let d = ((a * a + c * c) as f64).sqrt() as u64;
+        [
+            (1, 0, a),
+            (-1, 0, a),
+            (0, 1, c),
+            (0, -1, c),
+            (1, 1, d),
+            (1, -1, d),
+            (-1, 1, d),
+            (-1, -1, d),
+        ]
+    };
+    while let Some(Reverse((dk, k))) = heap.pop() {
+        if dk > dist[k] {
+            continue;
+        }
+        let (i, j) = (k % l.nu, k / l.nu);
+        if l.point(i, j).distance(goal) <= GOAL_REACH {
+            end = k;
+            reached = true;
+            break;
+        }
+        if (axis_u(k), Reverse(dist[k])) > (axis_u(end), Reverse(dist[end])) {
+            end = k;
+        }
+        let here = if k == s {
+            // the start may be tight: any height works there
+            fit(i, j).map(|(lo, hi, r, p)| (lo.min(hi), hi.max(lo), r, p))
+        } else {
+            fit(i, j)
+        };
+        let Some((lo, hi, _, _)) = here else {
+            continue;
+        };
+        for &(di, dj, w) in &steps {
+            let (ni, nj) = (i as isize + di, j as isize + dj);
+            if ni < 0 || nj < 0 || ni as usize >= l.nu || nj as usize >= l.nv {
+                continue;
+            }
+            let (ni, nj) = (ni as usize, nj as usize);
+            let Some((nlo, nhi, _, _)) = fit(ni, nj) else {
+                continue;
+            };
+            if nlo > nhi || lo.max(nlo) > hi.min(nhi) {
+                continue;
+            }
+            // prefer roomy positions: up to 4x the cost where there is no room to spare
+            let slack = (nhi - nlo).min(0.1);
+            let cost = w + (w as f32 * 3.0 * (0.1 - slack) / 0.1) as u64;
+            let nk = nj * l.nu + ni;
+            let nd = dk + cost;
+            if nd < dist[nk] {
+                dist[nk] = nd;
+                prev[nk] = k;
+                heap.push(Reverse((nd, nk)));
+            }
+        }
+    }
+    let mut ks = vec![end];
+    while let Some(&k) = ks.last() {
+        if prev[k] == usize::MAX {
+            break;
+        }
+        ks.push(prev[k]);
+    }
+    ks.reverse();
+    let path = ks
+        .into_iter()
+        .map(|k| {
+            let (i, j) = (k % l.nu, k / l.nu);
+            let (lo, hi, roll, pitch) = fit(i, j).unwrap_or((0.0, 0.0, 0.0, 0.0));
+            Waypoint {
+                at: l.point(i, j),
+                lo,
+                hi,
+                roll,
+                pitch,
+            }
+        })
+        .collect();
+    Plan {
+        yaw,
+        path,
+        reaches_goal: reached,
+    }
+}
