@@ -695,7 +695,7 @@ impl CourseParams {
             (CourseKind::TiltedPitch | CourseKind::TiltedRoll, a) => {
                 return Err(Error::config(
                     &field,
-                    format!("{a:?}"),
+                    shown(a),
                     &format!(
                         "the plate's angle in radians, greater than 0 and at most {MAX_ANGLE}"
                     ),
@@ -715,7 +715,7 @@ impl CourseParams {
             (CourseKind::NarrowOpening, h) => {
                 return Err(Error::config(
                     &field,
-                    format!("{h:?}"),
+                    shown(h),
                     &format!(
                         "the opening's height in metres, greater than 0 and at most {MAX_VALUE}"
                     ),
@@ -806,6 +806,11 @@ pub struct CourseSpec {
     /// serialised, so the paper's specs serialise as before).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub second: Option<f64>,
+}
+
+/// A second value as errors show it: the number, or `missing`.
+fn shown(x: Option<f64>) -> String {
+    x.map_or_else(|| "missing".to_string(), |x| x.to_string())
 }
 
 /// `value` with two decimals, or as many more (up to six) as it needs.

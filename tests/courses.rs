@@ -11,7 +11,7 @@ use common::stderr;
 use glam::Vec2;
 use terraingen::courses::{
     self, Background, Course, CourseBuilder, CourseKind, CourseParams, CourseSpec, Manifest,
-    ManifestEntry,
+    ManifestEntry, FLAT_MARGIN,
 };
 use terraingen::export::bundle::{Artifact, ExportOptions, Exporter, Format};
 use terraingen::export::meta::CourseInfo;
@@ -47,6 +47,9 @@ fn inside(x: f32, lo: f32, hi: f32) -> Option<bool> {
 
 /// The checks of one course against its own parameters, through the elevation map.
 fn check_course(c: &Course, p: &CourseParams) {
+    if c.spec.kind == CourseKind::Procedural {
+        return check_beyond_paper(c, p);
+    }
     let name = c.spec.name();
     let maps = ElevationMap::new(&c.terrain, RES).unwrap();
     let clearance: GridMap = maps.clearance();
@@ -84,6 +87,7 @@ fn check_course(c: &Course, p: &CourseParams) {
             p.combined_obstacle_height as f32,
             v,
         ),
+        _ => return check_beyond_paper(c, p),
     };
     let half = |d: Option<f64>| d.map(|d| d as f32 / 2.0);
     assert_eq!(
@@ -200,6 +204,206 @@ fn every_course_of_the_grid_is_where_its_parameters_say() {
     }
 }
 
+/// The kinds beyond the paper, checked through the elevation map: the tilted plates'
+/// clearance at their low edge and along their slope, the walls and the opening, the
+/// procedural terrain's start and goal on its sites.
+fn check_beyond_paper(c: &Course, p: &CourseParams) {
+    let name = c.spec.name();
+    let maps = ElevationMap::new(&c.terrain, RES).unwrap();
+    let clearance: GridMap = maps.clearance();
+    let floor = &maps.floor;
+    let v = c.spec.value as f32;
+    let second = c.spec.second.unwrap_or(0.0) as f32;
+    let mid = p.midpoint() as f32;
+    let wall_h = p.wall_height as f32;
+    // ground first, then overhangs, made through Overhang::new + add_overhang
+    let ground = c.terrain.solids_tagged(Tag::Ground).count();
+    assert!(
+        c.terrain.solids[..ground]
+            .iter()
+            .all(|s| s.tag == Tag::Ground),
+        "{name}"
+    );
+    for o in &c.terrain.overhangs {
+        let s = &c.terrain.solids[o.solid()];
+        assert_eq!((s.tag, &s.shape), (Tag::Overhang, &o.shape()), "{name}");
+    }
+    let cells = |f: &mut dyn FnMut(Vec2, usize, usize)| {
+        for iy in 0..floor.ny {
+            for ix in 0..floor.nx {
+                f(floor.cell_center(ix, iy), ix, iy);
+            }
+        }
+    };
+    match c.spec.kind {
+        CourseKind::TiltedPitch => {
+            // the plate falls towards the goal; its lowest point is v over every row
+            let o = &c.terrain.overhangs[0];
+            assert_eq!(o.kind, OverhangKind::TiltedPlate, "{name}");
+            assert_eq!(o.rpy, glam::Vec3::new(0.0, second, 0.0), "{name}");
+            let mut lowest = vec![f32::INFINITY; floor.ny];
+            let mut along = Vec::new();
+            cells(&mut |q, ix, iy| {
+                let got = clearance.get(ix, iy);
+                lowest[iy] = lowest[iy].min(got);
+                if iy == floor.ny / 2 && got.is_finite() {
+                    along.push((q.x, got));
+                }
+            });
+            let slack = RES * second.tan() + 1e-4;
+            for l in &lowest {
+                assert!(
+                    *l >= v - 1e-4 && *l <= v + slack,
+                    "{name}: lowest {l}, want {v}"
+                );
+            }
+            // the slope: clearance falls by tan(angle) per metre
+            // (away from the ends, where the raster meets the plate's end faces)
+            let ends = (along[0].0 + 0.2, along[along.len() - 1].0 - 0.2);
+            let inner: Vec<(f32, f32)> = along
+                .iter()
+                .copied()
+                .filter(|&(x, _)| x >= ends.0 && x <= ends.1)
+                .collect();
+            let (x0, c0) = inner[0];
+            let (x1, c1) = inner[inner.len() - 1];
+            let slope = (c0 - c1) / (x1 - x0);
+            assert!((slope - second.tan()).abs() < 0.02, "{name}: slope {slope}");
+            assert!(x0 < mid && x1 > mid, "{name}: over the midpoint");
+        }
+        CourseKind::TiltedRoll | CourseKind::NarrowOpening => {
+            let (depth, (lo, hi)) = if c.spec.kind == CourseKind::TiltedRoll {
+                (p.tilted_depth as f32, p.corridor())
+            } else {
+                (p.opening_depth as f32, p.opening(c.spec.value))
+            };
+            let (lo, hi) = (lo as f32, hi as f32);
+            let mut free = 0;
+            cells(&mut |q, ix, iy| {
+                let (Some(in_x), Some(in_y)) = (
+                    inside(q.x, mid - depth / 2.0, mid + depth / 2.0),
+                    inside(q.y, lo, hi),
+                ) else {
+                    return;
+                };
+                // a rough background is flat only near the feature
+                let flat = c.spec.background == Background::Flat
+                    || (q.x - mid).abs() < depth / 2.0 + FLAT_MARGIN as f32 - RES;
+                if !flat {
+                    return;
+                }
+                let f = floor.get(ix, iy);
+                let want = if in_x && !in_y { wall_h } else { 0.0 };
+                assert!(
+                    (f - want).abs() < 1e-6,
+                    "{name}: floor {f} at {q}, want {want}"
+                );
+                if !(in_x && in_y) {
+                    return;
+                }
+                free += 1;
+                let got = clearance.get(ix, iy);
+                if c.spec.kind == CourseKind::NarrowOpening {
+                    let want = if second < wall_h {
+                        second
+                    } else {
+                        f32::INFINITY
+                    };
+                    let close = got == want || (got - want).abs() < 1e-5;
+                    assert!(close, "{name}: opening height {got} at {q}, want {want}");
+                } else {
+                    // rising from v at the low edge by tan(angle) per metre across
+                    let o = &c.terrain.overhangs[0];
+                    let edge = lo + 0.001 + o.size.z * second.sin();
+                    let want = v + (q.y - edge) * second.tan();
+                    if q.y > edge + RES {
+                        assert!(
+                            (got - want).abs() < 2e-3,
+                            "{name}: {got} at {q}, want {want}"
+                        );
+                    }
+                }
+            });
+            assert!(free > 0, "{name}: the way through is open");
+            let width = if c.spec.kind == CourseKind::NarrowOpening {
+                c.spec.value as f32
+            } else {
+                p.corridor_width as f32
+            };
+            assert!((hi - lo - width).abs() < 1e-6);
+        }
+        CourseKind::Procedural => {
+            // start and goal are the terrain's first spawn and goal sites
+            let sites = find_sites(&c.terrain, &c.config.sites).unwrap();
+            assert_eq!(Some(&c.start), sites.spawns.first(), "{name}");
+            assert_eq!(Some(&c.goal), sites.goals.first(), "{name}");
+            assert!(!c.terrain.overhangs.is_empty(), "{name}: it has overhangs");
+            assert_eq!(c.terrain.seed, c.spec.seed);
+            assert!(c.spec.seed >= courses::PROCEDURAL_SEED_BASE, "held out");
+        }
+        _ => unreachable!(),
+    }
+}
+
+#[test]
+fn the_grids_beyond_the_paper_are_where_their_parameters_say() {
+    let p = CourseParams::default();
+    let all = courses::all(&p);
+    assert_eq!(
+        &all[..30],
+        &courses::grid(&p)[..],
+        "the paper's grid comes first"
+    );
+    let mut names: Vec<String> = all.iter().map(CourseSpec::name).collect();
+    names.sort();
+    names.dedup();
+    assert_eq!(names.len(), all.len(), "names are unique");
+    let count = |k| all.iter().filter(|s| s.kind == k).count();
+    assert_eq!(count(CourseKind::TiltedPitch), 9);
+    assert_eq!(count(CourseKind::TiltedRoll), 9);
+    assert_eq!(count(CourseKind::NarrowOpening), 15);
+    assert_eq!(count(CourseKind::Procedural), 10);
+    for spec in &all[30..] {
+        let c = builder().build(spec).unwrap();
+        check_course(&c, &p);
+    }
+    let s = CourseSpec::with_second(CourseKind::TiltedPitch, 0.45, 0.2);
+    assert_eq!(s.name(), "tilted_pitch0.20_0.45");
+    assert_eq!(s.label(), "pitch 0.20 · 0.45");
+    let s = CourseSpec::with_second(CourseKind::NarrowOpening, 0.5, 0.3);
+    assert_eq!(s.name(), "narrow_opening_w0.50_h0.30");
+    assert_eq!(
+        s.on(Background::Rough, 4).name(),
+        "narrow_opening_w0.50_h0.30_rough4"
+    );
+    assert_eq!(CourseSpec::procedural(3).name(), "procedural_1000000003");
+    assert_eq!(
+        CourseSpec::procedural(3).on(Background::Rough, 4),
+        CourseSpec::procedural(3)
+    );
+    // the paper's specs serialise as before: no second value
+    let text = serde_json::to_string(&CourseSpec::flat(CourseKind::Obstacle, 0.2)).unwrap();
+    assert_eq!(
+        text,
+        r#"{"kind":"obstacle","value":0.2,"background":"flat","seed":0}"#
+    );
+    // rough backgrounds keep the feature exact here too
+    let rough = builder()
+        .build(&CourseSpec::with_second(CourseKind::TiltedRoll, 0.2, 0.25).on(Background::Rough, 3))
+        .unwrap();
+    check_course(&rough, &p);
+    // a second value is required where the kind has one, refused elsewhere
+    for bad in [
+        CourseSpec::flat(CourseKind::TiltedRoll, 0.2),
+        CourseSpec::with_second(CourseKind::Obstacle, 0.2, 0.1),
+        CourseSpec::with_second(CourseKind::NarrowOpening, 9.0, 0.5),
+        CourseSpec::with_second(CourseKind::TiltedPitch, 0.3, 2.0),
+    ] {
+        let e = builder().build(&bad).unwrap_err().to_string();
+        assert!(e.contains("value"), "{e}");
+    }
+}
+
 #[test]
 fn sweeps_have_the_paper_values() {
     let p = CourseParams::default();
@@ -230,12 +434,13 @@ fn sweeps_have_the_paper_values() {
 #[test]
 fn rough_backgrounds_are_deterministic_and_keep_the_feature_exact() {
     let p = CourseParams::default();
-    for kind in CourseKind::ALL {
+    for kind in CourseKind::PAPER {
         let spec = CourseSpec {
             kind,
             value: 0.35,
             background: Background::Rough,
             seed: 11,
+            second: None,
         };
         let rough = builder().build(&spec).unwrap();
         assert_eq!(
@@ -356,6 +561,9 @@ fn check_course_metadata(meta: &serde_json::Value, course: &Course, entry: &Mani
     let text = serde_json::to_string(entry).unwrap();
     let mut want: serde_json::Value = serde_json::from_str(&text).unwrap();
     want.as_object_mut().unwrap().remove("files");
+    // the metadata's course record has no second value yet (REQUEST-courses.md): the name
+    // carries it
+    want.as_object_mut().unwrap().remove("second");
     assert_eq!(meta["course"], want, "{name}: metadata vs manifest entry");
     assert_eq!(meta["spawns"], serde_json::json!([want["start"]]), "{name}");
     assert_eq!(meta["goals"], serde_json::json!([want["goal"]]), "{name}");
@@ -372,7 +580,10 @@ fn a_course_writes_its_own_start_goal_and_feature() {
             value: 0.3,
             background: Background::Rough,
             seed: 5,
+            second: None,
         },
+        CourseSpec::with_second(CourseKind::NarrowOpening, 0.5, 0.5),
+        CourseSpec::procedural(1),
     ] {
         let c = builder().build(&spec).unwrap();
         let exporter = c.exporter(ExportOptions::default()).unwrap();
@@ -508,6 +719,56 @@ fn cli_course_files_carry_the_printed_start_and_goal() {
     assert!(dir.path().join("cf/obstacle_0.20_preview.png").is_file());
 }
 
+/// FNV-1a (64 bit) over `names` (sorted) in `dir`: each name, a 0 byte, its bytes, a 0 byte.
+fn files_hash(dir: &Path, names: &[String]) -> u64 {
+    let mut names = names.to_vec();
+    names.sort();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for n in &names {
+        let bytes = std::fs::read(dir.join(n)).unwrap();
+        for b in n.bytes().chain([0]).chain(bytes).chain([0]) {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// [`files_hash`] of the paper grid's obj and meta files as main's `terraingen course --all`
+/// wrote them before the kinds beyond the paper existed (main at fb1b732).
+const MAIN_PAPER_GRID_HASH: u64 = 0x34c0_29a9_c190_5a65;
+
+/// [`files_hash`] of main's `course --kind combined --value 0.4 --background rough --seed 3
+/// --formats obj,meta,mjcf`.
+const MAIN_ROUGH_COMBINED_HASH: u64 = 0x4ccc_2017_911a_a6e9;
+
+#[test]
+fn a_rough_paper_course_is_byte_for_byte_mains() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        &[
+            "--kind",
+            "combined",
+            "--value",
+            "0.4",
+            "--background",
+            "rough",
+            "--seed",
+            "3",
+            "--formats",
+            "obj,meta,mjcf",
+            "--out",
+            "r/",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let names = ["json", "obj", "xml"].map(|e| format!("combined_0.40_rough3.{e}"));
+    assert_eq!(
+        files_hash(&dir.path().join("r"), &names),
+        MAIN_ROUGH_COMBINED_HASH
+    );
+}
+
 #[test]
 fn cli_writes_the_whole_grid_with_a_manifest() {
     let dir = tempfile::tempdir().unwrap();
@@ -516,8 +777,12 @@ fn cli_writes_the_whole_grid_with_a_manifest() {
     let folder = dir.path().join("all");
     let manifest: Manifest =
         serde_json::from_slice(&std::fs::read(folder.join("manifest.json")).unwrap()).unwrap();
-    assert_eq!(manifest.courses.len(), 30);
+    let all = courses::all(&CourseParams::default());
+    assert_eq!(manifest.courses.len(), all.len());
     assert_eq!(manifest.params, CourseParams::default());
+    let names: Vec<String> = all.iter().map(CourseSpec::name).collect();
+    let written: Vec<String> = manifest.courses.iter().map(|e| e.name.clone()).collect();
+    assert_eq!(written, names, "every kind, in grid order");
     for e in &manifest.courses {
         assert_eq!(e.files.len(), 2, "obj and meta");
         for f in &e.files {
@@ -525,7 +790,9 @@ fn cli_writes_the_whole_grid_with_a_manifest() {
             let len = std::fs::metadata(folder.join(&f.path)).unwrap().len();
             assert_eq!(len, f.bytes, "{}", f.path);
         }
-        assert_eq!(e.goal.x - e.start.x, 6.0);
+        if e.kind != CourseKind::Procedural {
+            assert_eq!(e.goal.x - e.start.x, 6.0);
+        }
         let meta: serde_json::Value = serde_json::from_slice(
             &std::fs::read(folder.join(format!("{}.json", e.name))).unwrap(),
         )
@@ -535,10 +802,21 @@ fn cli_writes_the_whole_grid_with_a_manifest() {
             value: e.value,
             background: e.background,
             seed: e.seed,
+            second: e.second,
         };
+        assert_eq!(spec.name(), e.name);
         check_course_metadata(&meta, &builder().build(&spec).unwrap(), e);
     }
-    assert_eq!(std::fs::read_dir(&folder).unwrap().count(), 61);
+    assert_eq!(
+        std::fs::read_dir(&folder).unwrap().count(),
+        2 * all.len() + 1
+    );
+    // the paper's 30 courses are byte for byte what main wrote before the new kinds
+    let paper: Vec<String> = courses::grid(&CourseParams::default())
+        .iter()
+        .flat_map(|s| [format!("{}.json", s.name()), format!("{}.obj", s.name())])
+        .collect();
+    assert_eq!(files_hash(&folder, &paper), MAIN_PAPER_GRID_HASH);
     // one kind only, other formats
     let o = run(
         &[
@@ -599,4 +877,138 @@ fn cli_refuses_bad_input_without_output() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("obstacle_heights"), "{}", stderr(&o));
     assert!(!dir.path().join("grid").exists());
+}
+
+#[test]
+fn cli_writes_and_checks_the_kinds_beyond_the_paper() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        &[
+            "--kind",
+            "tilted_pitch",
+            "--value",
+            "0.4",
+            "--second",
+            "0.2",
+            "--formats",
+            "meta",
+            "--out",
+            "tp/",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let meta: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(dir.path().join("tp/tilted_pitch0.20_0.40.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(meta["course"]["kind"], "tilted_pitch");
+    assert_eq!(meta["course"]["value"], 0.4);
+    let c = builder()
+        .build(&CourseSpec::with_second(CourseKind::TiltedPitch, 0.4, 0.2))
+        .unwrap();
+    check_course_metadata(&meta, &c, &ManifestEntry::new(&c, vec![]));
+    for (args, name) in [
+        (
+            &[
+                "--kind",
+                "narrow_opening",
+                "--value",
+                "0.5",
+                "--second",
+                "0.3",
+            ][..],
+            "narrow_opening_w0.50_h0.30",
+        ),
+        (
+            &[
+                "--kind",
+                "tilted_roll",
+                "--value",
+                "0.2",
+                "--second",
+                "0.25",
+            ][..],
+            "tilted_roll0.25_0.20",
+        ),
+        (
+            &["--kind", "procedural", "--value", "2"][..],
+            "procedural_1000000002",
+        ),
+    ] {
+        let mut a = args.to_vec();
+        a.extend(["--formats", "obj", "--out", "more/"]);
+        let o = run(&a, dir.path());
+        assert!(o.status.success(), "{a:?}: {}", stderr(&o));
+        assert!(
+            dir.path().join(format!("more/{name}.obj")).is_file(),
+            "{a:?}: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+    }
+    // bad values: a clear error naming the flag, a failure status, nothing written
+    let dir = tempfile::tempdir().unwrap();
+    for (args, says) in [
+        (
+            &["--kind", "tilted_pitch", "--value", "0.4"][..],
+            "--second",
+        ),
+        (
+            &["--kind", "tilted_roll", "--value", "0.2", "--second", "2"][..],
+            "--second",
+        ),
+        (
+            &[
+                "--kind",
+                "tilted_roll",
+                "--value",
+                "0.2",
+                "--second",
+                "-0.1",
+            ][..],
+            "--second",
+        ),
+        (
+            &["--kind", "obstacle", "--value", "0.2", "--second", "0.1"][..],
+            "--second",
+        ),
+        (
+            &["--kind", "narrow_opening", "--value", "0.5"][..],
+            "--second",
+        ),
+        (
+            &[
+                "--kind",
+                "narrow_opening",
+                "--value",
+                "4.5",
+                "--second",
+                "0.5",
+            ][..],
+            "--value",
+        ),
+        (
+            &[
+                "--kind",
+                "narrow_opening",
+                "--value",
+                "0.5",
+                "--second",
+                "nan",
+            ][..],
+            "--second",
+        ),
+        (&["--kind", "procedural", "--value", "1.5"][..], "--value"),
+        (&["--kind", "procedural", "--value", "-1"][..], "--value"),
+        (&["--all", "--second", "0.2"][..], "--second"),
+    ] {
+        let mut a: Vec<&str> = args.to_vec();
+        a.extend(["--out", "new/x.obj"]);
+        let o = run(&a, dir.path());
+        assert!(!o.status.success(), "{a:?} succeeded");
+        let e = stderr(&o);
+        assert!(e.contains(says), "{a:?}: {e}");
+        assert!(o.stdout.is_empty(), "{a:?}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{a:?}");
+    }
 }

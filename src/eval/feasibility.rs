@@ -163,12 +163,7 @@ pub fn feasible(course: &Course, robot: &RobotConfig) -> Feasibility {
         }
         CourseKind::Procedural => match World::new(&course.terrain) {
             Ok(world) => {
-                let p = plan(
-                    &world,
-                    r,
-                    course.start.truncate(),
-                    course.goal.truncate(),
-                );
+                let p = plan(&world, r, course.start.truncate(), course.goal.truncate());
                 if p.reaches_goal {
                     Feasibility::rule(
                         true,
@@ -222,7 +217,10 @@ pub struct Plan {
 impl Plan {
     /// Length of the path, m.
     pub fn length(&self) -> f32 {
-        self.path.windows(2).map(|w| w[0].at.distance(w[1].at)).sum()
+        self.path
+            .windows(2)
+            .map(|w| w[0].at.distance(w[1].at))
+            .sum()
     }
 }
 
@@ -335,7 +333,12 @@ pub fn plan(world: &World, robot: &RobotConfig, start: Vec2, goal: Vec2) -> Plan
     let reach = half.x.max(half.y) + 3.0 * ALONG;
     // the band across the way: the terrain's extent, at most MAX_BAND
     let ext = world.terrain().extent();
-    let corners = [Vec2::ZERO, Vec2::new(ext.x, 0.0), ext, Vec2::new(0.0, ext.y)];
+    let corners = [
+        Vec2::ZERO,
+        Vec2::new(ext.x, 0.0),
+        ext,
+        Vec2::new(0.0, ext.y),
+    ];
     let line = start.dot(side);
     let (mut v0, mut v1) = corners
         .iter()
@@ -414,8 +417,12 @@ fn search(l: &Lattice, start: Vec2, goal: Vec2, yaw: f32) -> Plan {
     let n = l.nu * l.nv;
     let cell_of = |p: Vec2| {
         let d = p - l.origin;
-        let i = (d.dot(l.axis) / ALONG).round().clamp(0.0, (l.nu - 1) as f32) as usize;
-        let j = (d.dot(l.side) / ACROSS).round().clamp(0.0, (l.nv - 1) as f32) as usize;
+        let i = (d.dot(l.axis) / ALONG)
+            .round()
+            .clamp(0.0, (l.nu - 1) as f32) as usize;
+        let j = (d.dot(l.side) / ACROSS)
+            .round()
+            .clamp(0.0, (l.nv - 1) as f32) as usize;
         (i, j)
     };
     let mut fits: Vec<Option<Option<Fit>>> = vec![None; n];

@@ -28,6 +28,7 @@ pub fn value_meaning(kind: CourseKind, cfg: &EvalConfig) -> String {
             "overhang clearance above the {} m obstacle's top, m",
             cfg.courses.combined_obstacle_height
         ),
+        k => k.value_meaning(&cfg.courses),
     }
 }
 
@@ -36,6 +37,7 @@ fn kind_title(kind: CourseKind) -> &'static str {
         CourseKind::Overhanging => "Overhanging",
         CourseKind::Obstacle => "Obstacle",
         CourseKind::Combined => "Combined",
+        k => k.title(),
     }
 }
 
@@ -186,6 +188,7 @@ fn row_meaning(kind: CourseKind, cfg: &EvalConfig) -> String {
             "clearance (m) above the top of the {} m obstacle",
             cfg.courses.combined_obstacle_height
         ),
+        k => k.value_meaning(&cfg.courses),
     }
 }
 

@@ -19,11 +19,15 @@ use crate::output::{count, in_new_dir, print_files, Output};
 /// Options of `terraingen course`.
 #[derive(Args, Debug)]
 pub struct CourseArgs {
-    /// Which course: overhanging, obstacle or combined (with --all: only that kind).
+    /// Which course: overhanging, obstacle, combined, tilted_pitch, tilted_roll,
+    /// narrow_opening or procedural (with --all: only that kind).
     #[arg(long, required_unless_present = "all")]
     kind: Option<CourseKind>,
     /// Metres: the overhang's clearance above the ground (overhanging), the obstacle's height
-    /// (obstacle), or the clearance above the 0.25 m obstacle's top (combined).
+    /// (obstacle), the clearance above the 0.25 m obstacle's top (combined), the clearance at
+    /// the tilted plate's low edge (tilted_pitch, tilted_roll), the opening's width
+    /// (narrow_opening); for procedural the index k of the held-out terrain (seed
+    /// 1000000000 + k).
     #[arg(
         long,
         value_name = "METRES",
@@ -32,8 +36,17 @@ pub struct CourseArgs {
         conflicts_with = "all"
     )]
     value: Option<f64>,
-    /// Write every course of the grid (the three sweeps) into the --out folder, with a
-    /// manifest.json.
+    /// The second parameter of tilted_pitch and tilted_roll (the plate's angle, radians) and
+    /// of narrow_opening (the opening's height, metres).
+    #[arg(
+        long,
+        value_name = "NUMBER",
+        allow_negative_numbers = true,
+        conflicts_with = "all"
+    )]
+    second: Option<f64>,
+    /// Write every course of every grid (the paper's three sweeps, the tilted ceilings, the
+    /// narrow openings and the procedural set) into the --out folder, with a manifest.json.
     #[arg(long)]
     all: bool,
     /// The ground around the feature: flat, or rough (WFC ground from --seed; the feature's
@@ -75,11 +88,23 @@ pub fn run(args: &CourseArgs) -> Result<()> {
         Some(p) => CourseParams::load(p)?,
         None => CourseParams::default(),
     };
-    let spec = |kind, value| CourseSpec {
-        kind,
-        value,
-        background: args.background,
-        seed: args.seed,
+    let spec = |kind, value| {
+        let spec = CourseSpec {
+            kind,
+            value,
+            background: args.background,
+            seed: args.seed,
+            second: args.second,
+        };
+        if kind == CourseKind::Procedural {
+            // its seed is its terrain's; a fractional index is refused by check_spec
+            CourseSpec {
+                value,
+                ..CourseSpec::procedural(value.max(0.0) as usize)
+            }
+        } else {
+            spec
+        }
     };
     // the export budgets depend only on the courses' extent
     let extent = Config {
@@ -90,10 +115,14 @@ pub fn run(args: &CourseArgs) -> Result<()> {
     match (args.kind, args.value) {
         (Some(kind), Some(value)) if !args.all => {
             let field = format!("{kind} value");
-            params
-                .check_value(kind, value)
-                .map_err(|e| flag_error(e, &[(field.as_str(), "--value")]))?;
+            let second = format!("{kind} second value");
             let spec = spec(kind, value);
+            params.check_spec(&spec).map_err(|e| {
+                flag_error(
+                    e,
+                    &[(field.as_str(), "--value"), (second.as_str(), "--second")],
+                )
+            })?;
             let name = args.name.clone().unwrap_or_else(|| spec.name());
             let out = args.out.as_deref().unwrap_or(Path::new(DEFAULT_OUT));
             let output = Output::new(out, &args.export)?;
@@ -120,11 +149,8 @@ pub fn run(args: &CourseArgs) -> Result<()> {
             output.print(&files);
         }
         _ => {
-            let specs: Vec<CourseSpec> = courses::grid(&params)
-                .into_iter()
-                .filter(|s| args.kind.is_none_or(|k| k == s.kind))
-                .map(|s| spec(s.kind, s.value))
-                .collect();
+            let kinds = args.kind.map_or(CourseKind::ALL.to_vec(), |k| vec![k]);
+            let specs = courses::specs(&params, &kinds, args.background, args.seed);
             let out = args.out.as_deref().unwrap_or(Path::new(DEFAULT_OUT_ALL));
             let output = Output::folder(out, &args.export)?;
             let options = args.export.checked_options(output.artifacts(), &extent)?;

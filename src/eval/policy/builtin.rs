@@ -128,9 +128,9 @@ impl Policy for Teacher {
         let r = ctx.robot;
         let s = ctx.state;
         let here = s.position.truncate();
-        let plan = self.plan.get_or_insert_with(|| {
-            feasibility::plan(ctx.world, r, here, ctx.goal.truncate())
-        });
+        let plan = self
+            .plan
+            .get_or_insert_with(|| feasibility::plan(ctx.world, r, here, ctx.goal.truncate()));
         let path = &plan.path;
         if path.is_empty() {
             return Ok(Command {
@@ -252,7 +252,11 @@ mod tests {
         let (t, _) = first_command(CourseSpec::with_second(CourseKind::TiltedRoll, 0.20, 0.25));
         let plan = t.plan().unwrap();
         assert!(plan.reaches_goal);
-        let rolled = plan.path.iter().filter(|w| (w.roll - 0.25).abs() < 0.03).count();
+        let rolled = plan
+            .path
+            .iter()
+            .filter(|w| (w.roll - 0.25).abs() < 0.03)
+            .count();
         assert!(rolled > 5, "{rolled}");
         let (t, cmd) = first_command(CourseSpec::flat(CourseKind::Obstacle, 0.40));
         let plan = t.plan().unwrap();
