@@ -8,6 +8,7 @@
 //! episodes (whole or as [`shard`]s), [`stats`] and [`report`] summarise them.
 
 pub mod episode;
+pub mod feasibility;
 pub mod observe;
 pub mod policy;
 pub mod report;

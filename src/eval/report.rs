@@ -27,32 +27,19 @@ use crate::Result;
 pub const FILES: [&str; 4] = ["results.md", "results.csv", "results.json", "heatmap.png"];
 
 /// What a course kind's value means, for table headings.
-#[allow(unreachable_patterns)] // kinds added later fall back to a generic text
 pub fn value_meaning(kind: CourseKind, cfg: &EvalConfig) -> String {
-    match kind {
-        CourseKind::Overhanging => "overhang clearance above the ground, m".into(),
-        CourseKind::Obstacle => "obstacle height, m".into(),
-        CourseKind::Combined => format!(
-            "overhang clearance above the {} m obstacle's top, m",
-            cfg.courses.combined_obstacle_height
-        ),
-        _ => format!("the {} course's value", kind.name()),
-    }
+    kind.value_meaning(&cfg.courses)
 }
 
-/// A course's row label: its swept value (`0.45`).
+/// A course's row label: its swept value (`0.45`), or for the kinds with a second
+/// parameter both (`pitch 0.20 · 0.45`; see [`CourseSpec::label`]).
 pub fn row_label(spec: &CourseSpec) -> String {
-    value_text(spec.value)
+    spec.label()
 }
 
-/// A kind's title: its name capitalised (`Overhanging`).
-fn kind_title(kind: CourseKind) -> String {
-    let name = kind.name().replace('_', " ");
-    let mut chars = name.chars();
-    match chars.next() {
-        Some(c) => c.to_uppercase().chain(chars).collect(),
-        None => name,
-    }
+/// A kind's title (`Overhanging`, `Tilted ceiling (pitch)`).
+fn kind_title(kind: CourseKind) -> &'static str {
+    kind.title()
 }
 
 /// A rate in whole percent.
@@ -429,7 +416,6 @@ fn policy_labels(policies: &[String]) -> Vec<String> {
 }
 
 /// What a panel's rows are, with the unit: a short form of [`value_meaning`].
-#[allow(unreachable_patterns)] // kinds added later fall back to a generic text
 fn row_meaning(kind: CourseKind, cfg: &EvalConfig) -> String {
     match kind {
         CourseKind::Overhanging => "clearance (m) above the ground".into(),
@@ -438,7 +424,7 @@ fn row_meaning(kind: CourseKind, cfg: &EvalConfig) -> String {
             "clearance (m) above the top of the {} m obstacle",
             cfg.courses.combined_obstacle_height
         ),
-        _ => value_meaning(kind, cfg),
+        k => k.value_meaning(&cfg.courses),
     }
 }
 
