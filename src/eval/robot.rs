@@ -15,7 +15,7 @@
 //!    high and is stopped by lower obstacles. What the legs already overlap at the start of a
 //!    step (the ground they stand on) does not stop them.
 //! 4. The ground height is the mean of five downward rapier ray casts (trunk centre and the
-//!    four corners of its footprint), as in the paper. Fewer than three hits within
+//!    four corners of its footprint, inset by `skin`), as in the paper. Fewer than three hits within
 //!    `leg_reach` below the feet, or a drop of the mean by more than `max_drop` in one step,
 //!    is a fall.
 //! 5. The trunk moves vertically towards ground + body-height set point; rising, it is cast
@@ -29,12 +29,13 @@
 use glam::{Quat, Vec2, Vec3};
 use rapier3d::parry::query::ShapeCastOptions;
 use rapier3d::parry::shape::Cuboid;
-use rapier3d::prelude::{ColliderHandle, Pose, QueryFilter, QueryPipeline};
+use rapier3d::prelude::{Collider, ColliderHandle, Pose, QueryFilter, QueryPipeline};
 use serde::{Deserialize, Serialize};
 
 use super::world::World;
 use crate::config::positive;
 use crate::error::parse_ron;
+use crate::solid::Tag;
 use crate::{Error, Result};
 
 /// The documented defaults (what `Default` gives, checked by a unit test).
@@ -223,10 +224,13 @@ impl RobotConfig {
         self.step_zero_height + rise.max(0.0) / self.step_gain
     }
 
-    /// The five ground-sample points (trunk centre, then the footprint corners) in the
-    /// yaw-aligned frame, z = 0.
+    /// The five ground-sample points (trunk centre, then the footprint corners inset by
+    /// `skin`) in the yaw-aligned frame, z = 0. The inset keeps a corner sample off the top
+    /// of a solid the leg box touches (within its tolerance) beside it: such a sample would
+    /// raise the ground mean, and with it the legs, over a riser they cannot clear.
     pub fn ground_sample_offsets(&self) -> [Vec2; 5] {
-        let (hx, hy) = (self.trunk.0 * 0.5, self.trunk.1 * 0.5);
+        let inset = |half: f32| (half - self.skin).max(half * 0.5);
+        let (hx, hy) = (inset(self.trunk.0 * 0.5), inset(self.trunk.1 * 0.5));
         [
             Vec2::ZERO,
             Vec2::new(hx, hy),
@@ -359,12 +363,19 @@ fn attitude(yaw: f32, roll: f32, pitch: f32) -> Quat {
 /// What happened during one step.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct StepEvents {
-    /// The trunk touched the world (horizontally, rising into an overhang, or tilting).
+    /// The trunk touched the world: it was stopped moving horizontally, rising (into an
+    /// overhang), lowering (onto something under it), turning or tilting, or the step's
+    /// motion was refused because the trunk would not fit.
     pub trunk_contact: bool,
-    /// The legs were stopped by something higher than the step clearance.
+    /// The legs were stopped by something higher than the step clearance: moving, turning, or
+    /// when the new ground would have put a solid into the leg box.
     pub legs_blocked: bool,
     /// The robot fell (no ground under it, or a drop larger than `max_drop`).
     pub fell: bool,
+    /// The trunk touched an overhang-tagged solid (a ceiling): one of the trunk contacts above
+    /// was with an overhang, or the step's motion was refused because under the ceiling there
+    /// the legs could not hold the body up (body height below `height_range.0`).
+    pub ceiling_contact: bool,
 }
 
 /// The robot in a world.
@@ -376,38 +387,50 @@ pub struct Robot<'c> {
 }
 
 impl<'c> Robot<'c> {
-    /// Puts the robot at `start` (x, y) heading `yaw`, standing at `initial_height` on the
-    /// ground there. Errors if there is no ground under it.
+    /// Puts the robot at `start` (x, y) heading `yaw`, standing on the ground there at
+    /// `initial_height`, or, where that does not fit (a low ceiling, a riser under the
+    /// footprint), at the nearest body height in `height_range` (steps of 1 cm) at which the
+    /// trunk and the leg box are clear of every solid; that height is also the set point.
+    /// Errors if there is no ground under it or no body height fits.
     pub fn spawn(cfg: &'c RobotConfig, world: &World, start: Vec2, yaw: f32) -> Result<Robot<'c>> {
         let top = world.terrain().bounds().max.z + 1.0;
-        let mut state = RobotState {
-            position: start.extend(top),
+        let at = |what: &str| {
+            Error::config(
+                "start",
+                format!("({}, {})", start.x, start.y),
+                &format!("a start point with {what}"),
+            )
+        };
+        let reach = top - world.terrain().bottom + 1.0;
+        let ground = ground_mean(cfg, world, start.extend(top), yaw, reach)
+            .ok_or_else(|| at("ground under the whole robot"))?;
+        let probe = Probe::new(cfg, world);
+        let height = spawn_heights(cfg)
+            .into_iter()
+            .find(|&h| {
+                probe
+                    .blocker(start.extend(ground + h), yaw, 0.0, 0.0, ground)
+                    .is_none()
+            })
+            .ok_or_else(|| at("room for the trunk and the legs at some body height"))?;
+        let state = RobotState {
+            position: start.extend(ground + height),
             yaw,
             roll: 0.0,
             pitch: 0.0,
             velocity: Vec3::ZERO,
             angular_velocity: Vec3::ZERO,
-            body_height: cfg.initial_height,
-            ground: 0.0,
+            body_height: height,
+            ground,
             planar_velocity: Vec2::ZERO,
             yaw_rate: 0.0,
-            height_setpoint: cfg.initial_height,
+            height_setpoint: height,
             command: Command {
-                height: cfg.initial_height,
+                height,
                 ..Command::default()
             },
             time: 0.0,
         };
-        let reach = top - world.terrain().bottom + 1.0;
-        let ground = ground_mean(cfg, world, state.position, yaw, reach).ok_or_else(|| {
-            Error::config(
-                "start",
-                format!("({}, {})", start.x, start.y),
-                "a start point with ground under the whole robot",
-            )
-        })?;
-        state.ground = ground;
-        state.position.z = ground + cfg.initial_height;
         Ok(Robot { cfg, state })
     }
 
@@ -417,7 +440,8 @@ impl<'c> Robot<'c> {
     }
 
     /// Advances the robot by `dt` seconds following `command`, in the phases of the module
-    /// docs: set points, yaw, horizontal motion, ground, vertical motion and tilt.
+    /// docs: set points, yaw, horizontal motion, placement (ground and vertical motion, or
+    /// refusal of the motion), tilt.
     pub fn step(&mut self, world: &World, command: Command, dt: f32) -> StepEvents {
         let cfg = self.cfg;
         let cmd = command.clamped(cfg);
@@ -429,22 +453,57 @@ impl<'c> Robot<'c> {
         let (roll, pitch) = track_set_points(cfg, s, cmd, dt);
         let probe = Probe::new(cfg, world);
         probe.turn(s, dt, &mut ev);
-        probe.slide(cfg, world, s, dt, &mut ev);
-        let Some(ground) = find_ground(cfg, world, s) else {
-            ev.fell = true;
-            return ev;
+        let applied = probe.slide(s, dt, &mut ev);
+        let (at, placed) = match probe.place(s, s.position + applied, s.yaw) {
+            Placement::NoGround => {
+                s.position += applied;
+                ev.fell = true;
+                return ev;
+            }
+            Placement::Placed(p) => (s.position + applied, p),
+            Placement::Refused(c) => {
+                probe.note(&mut ev, c);
+                probe.retreat(s, applied, old.yaw)
+            }
         };
-        if old.ground - ground > cfg.max_drop {
+        if let Some(c) = placed.stop {
+            probe.note(&mut ev, c);
+        }
+        if old.ground - placed.ground > cfg.max_drop {
             ev.fell = true;
         }
-        s.ground = ground;
-        probe.move_vertically(s, ground, &mut ev);
+        s.position = Vec3::new(at.x, at.y, placed.z);
+        s.ground = placed.ground;
+        s.body_height = s.position.z - s.ground;
+        if s.body_height < s.height_setpoint {
+            // held down (under a ceiling): the set point does not wind up above the body
+            let (lo, hi) = cfg.height_range;
+            s.height_setpoint = s.body_height.clamp(lo, hi);
+        }
         probe.tilt(s, roll, pitch, &mut ev);
         s.velocity = (s.position - old.position) / dt;
         s.angular_velocity =
             Vec3::new(s.roll - old.roll, s.pitch - old.pitch, s.yaw - old.yaw) / dt;
         ev
     }
+}
+
+/// The body heights [`Robot::spawn`] tries: `initial_height`, then every centimetre of
+/// `height_range` by its distance from it (lower first on a tie), then the range's ends.
+fn spawn_heights(cfg: &RobotConfig) -> Vec<f32> {
+    let (lo, hi) = cfg.height_range;
+    let h0 = cfg.initial_height;
+    let mut heights = vec![h0];
+    for k in 1..=((hi - lo) / 0.01).ceil() as usize {
+        let d = 0.01 * k as f32;
+        heights.extend(
+            [h0 - d, h0 + d]
+                .into_iter()
+                .filter(|h| (lo..=hi).contains(h)),
+        );
+    }
+    heights.extend([lo, hi]);
+    heights
 }
 
 /// Step phase 1: the set points follow the clamped command with first-order lags and rate
@@ -470,27 +529,107 @@ fn track_set_points(cfg: &RobotConfig, s: &mut RobotState, cmd: Command, dt: f32
     (roll, pitch)
 }
 
-/// Step phase 4: the ground under the new position ([`ground_mean`] from the trunk's bottom
-/// down to `leg_reach` below the last ground); `None` is a fall.
-fn find_ground(cfg: &RobotConfig, world: &World, s: &RobotState) -> Option<f32> {
-    let from = s.position.z - cfg.half_extents().z;
-    let reach = (from - s.ground).max(0.0) + cfg.leg_reach;
-    let probe = Vec3::new(s.position.x, s.position.y, from);
-    ground_mean(cfg, world, probe, s.yaw, reach)
+/// Step phase 4: the ground under a trunk centred at `at` heading `yaw` ([`ground_mean`] from
+/// the trunk's bottom down to `leg_reach` below the last ground `last`); `None` is a fall.
+fn find_ground(cfg: &RobotConfig, world: &World, at: Vec3, yaw: f32, last: f32) -> Option<f32> {
+    let from = at.z - cfg.half_extents().z;
+    let reach = (from - last).max(0.0) + cfg.leg_reach;
+    ground_mean(cfg, world, Vec3::new(at.x, at.y, from), yaw, reach)
 }
 
-/// The trunk's shape and the world's queries, shared by the phases of one step that test or
-/// cast the trunk.
-struct Probe<'w> {
+/// A cast hit that starts closer than this fraction of its motion began within the skin
+/// (parry then reports the contact normal instead of the cast's).
+const START_TOI: f32 = 1e-4;
+
+/// A hit at the start of a cast whose normal is within this cosine of perpendicular to the
+/// motion only grazes the collider (a ceiling above a horizontal motion): the motion does not
+/// go deeper, so the cast ignores that collider and goes on. The validity test after each
+/// phase catches what this tolerance could let creep in.
+const GRAZE: f32 = 1e-3;
+
+/// A hit within `skin` of travel from the start whose normal is within this cosine of
+/// perpendicular to the motion (about 6°) is a surface the box already touches, not one it
+/// moves into: parry reports such hits, with a slightly tilted normal, for a trunk pressed
+/// under a flat ceiling and moving sideways. They are grazes too.
+const SHALLOW: f32 = 0.1;
+
+/// Colliders one cast may ignore as grazed.
+const MAX_GRAZED: usize = 4;
+
+/// Halvings when a phase's full motion is refused and the largest acceptable part is sought.
+const BISECTIONS: usize = 8;
+
+/// How far (m) below `height_range.0` a ceiling may hold the body before the motion that
+/// led there is refused.
+const SQUEEZE: f32 = 1e-4;
+
+/// Which box of the robot a contact concerns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Part {
+    Trunk,
+    Legs,
+}
+
+/// A box of the robot touching a collider.
+#[derive(Debug, Clone, Copy)]
+struct Contact {
+    part: Part,
+    handle: ColliderHandle,
+}
+
+/// The first collider a cast stops at: fraction of the motion, the collider's outward normal
+/// (world frame), and the contact.
+#[derive(Debug, Clone, Copy)]
+struct Hit {
+    t: f32,
+    normal: Vec3,
+    contact: Contact,
+}
+
+/// Where the robot stands after a horizontal motion: the ground mean, the trunk centre's
+/// height, and the contact that stopped the vertical motion short of its target, if any.
+#[derive(Debug, Clone, Copy)]
+struct Placed {
+    ground: f32,
+    z: f32,
+    stop: Option<Contact>,
+}
+
+/// Whether the robot can stand at a horizontal position.
+#[derive(Debug, Clone, Copy)]
+enum Placement {
+    /// Fewer than three ground samples find ground: a fall.
+    NoGround,
+    /// It does not fit there: the trunk or the leg box would intersect a solid, or a ceiling
+    /// would hold the body below the lowest height the legs can hold.
+    Refused(Contact),
+    /// It stands there.
+    Placed(Placed),
+}
+
+/// The robot's boxes, the world's queries and the cast options, shared by the phases of one
+/// step.
+struct Probe<'a, 't> {
+    cfg: &'a RobotConfig,
+    world: &'a World<'t>,
     trunk: Cuboid,
-    queries: QueryPipeline<'w>,
+    /// The trunk shrunk by the validity margin (half the skin) on every side.
+    trunk_guard: Cuboid,
+    margin: f32,
+    queries: QueryPipeline<'a>,
     options: ShapeCastOptions,
 }
 
-impl<'w> Probe<'w> {
-    fn new(cfg: &RobotConfig, world: &'w World) -> Probe<'w> {
+impl<'a, 't> Probe<'a, 't> {
+    fn new(cfg: &'a RobotConfig, world: &'a World<'t>) -> Probe<'a, 't> {
+        let half = cfg.half_extents();
+        let margin = cfg.skin * 0.5;
         Probe {
-            trunk: Cuboid::new(cfg.half_extents()),
+            cfg,
+            world,
+            trunk: Cuboid::new(half),
+            trunk_guard: Cuboid::new((half - Vec3::splat(margin)).max(Vec3::splat(1e-4))),
+            margin,
             queries: world.queries(QueryFilter::new()),
             options: ShapeCastOptions {
                 max_time_of_impact: 1.0,
@@ -501,135 +640,286 @@ impl<'w> Probe<'w> {
         }
     }
 
-    /// Whether the trunk at `p` with this attitude intersects the world.
-    fn touching(&self, p: Vec3, yaw: f32, roll: f32, pitch: f32) -> bool {
-        let pose = Pose::from_parts(p, attitude(yaw, roll, pitch));
-        self.queries
-            .intersect_shape(pose, &self.trunk)
-            .next()
-            .is_some()
-    }
-
-    /// The trunk's pose at `p` with the state's attitude.
-    fn trunk_pose(s: &RobotState, p: Vec3) -> Pose {
-        let mut pose = Pose::from_parts(Vec3::ZERO, s.orientation());
-        pose.translation = p;
-        pose
-    }
-
-    /// Step phase 2: the yaw turns, if the turned trunk stays clear.
-    fn turn(&self, s: &mut RobotState, dt: f32, ev: &mut StepEvents) {
-        let yaw = s.yaw + s.yaw_rate * dt;
-        if s.yaw_rate != 0.0 {
-            if self.touching(s.position, yaw, s.roll, s.pitch) {
+    /// Records a contact in the step's events.
+    fn note(&self, ev: &mut StepEvents, c: Contact) {
+        match c.part {
+            Part::Trunk => {
                 ev.trunk_contact = true;
-            } else {
-                s.yaw = yaw;
+                if self.world.tag(c.handle) == Tag::Overhang {
+                    ev.ceiling_contact = true;
+                }
             }
+            Part::Legs => ev.legs_blocked = true,
         }
     }
 
-    /// Step phase 3: the horizontal motion, by shape casts of the trunk and the legs, sliding
-    /// along what they hit (up to three contacts).
-    fn slide(
-        &self,
-        cfg: &RobotConfig,
-        world: &World,
-        s: &mut RobotState,
-        dt: f32,
-        ev: &mut StepEvents,
-    ) {
-        let motion = (Quat::from_rotation_z(s.yaw) * s.planar_velocity.extend(0.0)) * dt;
-        let legs = legs(cfg, s.position, s.yaw, s.ground);
-        let standing_on: Vec<ColliderHandle> = legs
-            .as_ref()
-            .map(|(pose, shape)| {
-                self.queries
-                    .intersect_shape(*pose, shape)
-                    .map(|(h, _)| h)
-                    .collect()
+    /// Casts `shape` at `pose` along `motion` against every collider, skipping colliders it
+    /// only grazes ([`GRAZE`]); the cast stops `skin` short of what it hits.
+    fn cast(&self, pose: &Pose, motion: Vec3, shape: &Cuboid, part: Part) -> Option<Hit> {
+        let dir = motion.normalize_or_zero();
+        let length = motion.length();
+        let mut grazed = [None::<ColliderHandle>; MAX_GRAZED];
+        let mut n = 0;
+        loop {
+            let found = if n == 0 {
+                self.queries.cast_shape(pose, motion, shape, self.options)
+            } else {
+                let skip = |h: ColliderHandle, _: &Collider| !grazed[..n].contains(&Some(h));
+                self.world
+                    .queries(QueryFilter::new().predicate(&skip))
+                    .cast_shape(pose, motion, shape, self.options)
+            };
+            let (handle, h) = found?;
+            let t = h.time_of_impact.clamp(0.0, 1.0);
+            let approach = -h.normal1.dot(dir);
+            let grazing = (t < START_TOI && approach < GRAZE)
+                || (t * length < self.cfg.skin && approach < SHALLOW);
+            if n < MAX_GRAZED && grazing {
+                grazed[n] = Some(handle);
+                n += 1;
+                continue;
+            }
+            return Some(Hit {
+                t,
+                normal: h.normal1,
+                contact: Contact { part, handle },
+            });
+        }
+    }
+
+    /// The validity test: the first solid the trunk (centre `p`, attitude `yaw`, `roll`,
+    /// `pitch`) or the leg box over `ground` intersects by more than the margin (the boxes
+    /// shrunk by half the skin intersect it).
+    fn blocker(&self, p: Vec3, yaw: f32, roll: f32, pitch: f32, ground: f32) -> Option<Contact> {
+        self.trunk_blocker(p, attitude(yaw, roll, pitch))
+            .or_else(|| self.legs_blocker(p, yaw, ground))
+    }
+
+    fn trunk_blocker(&self, p: Vec3, q: Quat) -> Option<Contact> {
+        let pose = Pose::from_parts(p, q);
+        self.queries
+            .intersect_shape(pose, &self.trunk_guard)
+            .next()
+            .map(|(handle, _)| Contact {
+                part: Part::Trunk,
+                handle,
             })
-            .unwrap_or_default();
-        let not_under =
-            |h: ColliderHandle, _: &rapier3d::prelude::Collider| !standing_on.contains(&h);
-        let leg_queries = world.queries(QueryFilter::new().predicate(&not_under));
+    }
+
+    fn legs_blocker(&self, p: Vec3, yaw: f32, ground: f32) -> Option<Contact> {
+        let (pose, shape) = legs(self.cfg, p, yaw, ground)?;
+        let half = shape.half_extents - Vec3::splat(self.margin);
+        if half.min_element() <= 0.0 {
+            return None;
+        }
+        self.queries
+            .intersect_shape(pose, &Cuboid::new(half))
+            .next()
+            .map(|(handle, _)| Contact {
+                part: Part::Legs,
+                handle,
+            })
+    }
+
+    /// Step phase 2: the yaw turns, if the turned trunk and the turned leg box stay clear.
+    fn turn(&self, s: &mut RobotState, dt: f32, ev: &mut StepEvents) {
+        if s.yaw_rate == 0.0 {
+            return;
+        }
+        let yaw = s.yaw + s.yaw_rate * dt;
+        match self.blocker(s.position, yaw, s.roll, s.pitch, s.ground) {
+            Some(c) => self.note(ev, c),
+            None => s.yaw = yaw,
+        }
+    }
+
+    /// Step phase 3: the horizontal motion, by shape casts of the trunk and the leg box
+    /// against every collider, sliding along what they hit (up to three contacts). Returns
+    /// the motion (z = 0); [`Probe::place`] decides whether the robot can stand there.
+    fn slide(&self, s: &RobotState, dt: f32, ev: &mut StepEvents) -> Vec3 {
+        let motion = (Quat::from_rotation_z(s.yaw) * s.planar_velocity.extend(0.0)) * dt;
+        let legs = legs(self.cfg, s.position, s.yaw, s.ground);
+        let trunk_q = s.orientation();
         let mut applied = Vec3::ZERO;
         let mut remaining = motion;
         for _ in 0..3 {
             if remaining.length_squared() < 1e-12 {
                 break;
             }
-            let pose = Self::trunk_pose(s, s.position + applied);
-            let mut hit: Option<(f32, Vec3, bool)> = None;
-            if let Some((_, h)) =
-                self.queries
-                    .cast_shape(&pose, remaining, &self.trunk, self.options)
-            {
-                hit = Some((h.time_of_impact, h.normal1, true));
-            }
-            if let Some((lp, shape)) = &legs {
-                let mut lp = *lp;
+            let pose = Pose::from_parts(s.position + applied, trunk_q);
+            let mut hit = self.cast(&pose, remaining, &self.trunk, Part::Trunk);
+            if let Some((mut lp, shape)) = legs {
                 lp.translation += applied;
-                if let Some((_, h)) = leg_queries.cast_shape(&lp, remaining, shape, self.options) {
-                    if hit.is_none_or(|(t, _, _)| h.time_of_impact < t) {
-                        hit = Some((h.time_of_impact, h.normal1, false));
+                if let Some(h) = self.cast(&lp, remaining, &shape, Part::Legs) {
+                    if hit.is_none_or(|t| h.t < t.t) {
+                        hit = Some(h);
                     }
                 }
             }
-            let Some((t, normal, by_trunk)) = hit else {
+            let Some(h) = hit else {
                 applied += remaining;
                 break;
             };
-            if by_trunk {
-                ev.trunk_contact = true;
-            } else {
-                ev.legs_blocked = true;
-            }
-            let t = t.clamp(0.0, 1.0);
-            applied += remaining * t;
-            remaining *= 1.0 - t;
-            let n = Vec3::new(normal.x, normal.y, 0.0).normalize_or_zero();
-            if n == Vec3::ZERO {
+            self.note(ev, h.contact);
+            applied += remaining * h.t;
+            remaining *= 1.0 - h.t;
+            // slide: drop the part of the motion into the contact, keeping it horizontal
+            let n = Vec2::new(h.normal.x, h.normal.y);
+            let nn = n.length_squared();
+            if nn < 1e-12 {
                 break;
             }
-            let into = remaining.dot(n);
+            let into = remaining.truncate().dot(n);
             if into < 0.0 {
-                remaining -= n * into;
+                remaining -= (n * (into / nn)).extend(0.0);
             }
         }
-        s.position += Vec3::new(applied.x, applied.y, 0.0);
+        Vec3::new(applied.x, applied.y, 0.0)
     }
 
-    /// Step phase 5a: vertically towards `ground` + the height set point; rising, the trunk
-    /// is cast upwards and stops under an overhang.
-    fn move_vertically(&self, s: &mut RobotState, ground: f32, ev: &mut StepEvents) {
+    /// Step phases 4 and 5a: whether the robot, moved horizontally to `at` (z: the trunk's
+    /// current height) with heading `yaw`, can stand there, and where. The ground is the new
+    /// ground mean; the robot there must pass the validity test at its current height; then
+    /// the trunk moves vertically towards ground + set point (rising it is cast upwards and
+    /// stops under a ceiling; lowering the trunk and the leg box's bottom are cast downwards
+    /// and stop on what is under them), and must pass the validity test again; and a ceiling
+    /// must not hold the body below `height_range.0`.
+    fn place(&self, s: &RobotState, at: Vec3, yaw: f32) -> Placement {
+        let cfg = self.cfg;
+        let Some(ground) = find_ground(cfg, self.world, at, yaw, s.ground) else {
+            return Placement::NoGround;
+        };
+        if let Some(c) = self.blocker(at, yaw, s.roll, s.pitch, ground) {
+            return Placement::Refused(c);
+        }
         let target = ground + s.height_setpoint;
-        let dz = target - s.position.z;
-        if dz > 0.0 {
-            let pose = Self::trunk_pose(s, s.position);
-            let up = Vec3::new(0.0, 0.0, dz);
-            match self
-                .queries
-                .cast_shape(&pose, up, &self.trunk, self.options)
-            {
-                Some((_, h)) => {
-                    ev.trunk_contact = true;
-                    s.position.z += dz * h.time_of_impact.clamp(0.0, 1.0);
-                }
-                None => s.position.z = target,
+        let (z, stop) = self.move_vertically(at, yaw, s.roll, s.pitch, ground, target);
+        if let Some(c) = stop {
+            if z < ground + cfg.height_range.0 - SQUEEZE {
+                return Placement::Refused(c);
             }
-        } else {
-            s.position.z = target;
         }
-        s.body_height = s.position.z - ground;
+        Placement::Placed(Placed { ground, z, stop })
     }
 
-    /// Step phase 5b: roll and pitch change only if the tilted trunk stays clear.
+    /// The vertical motion from `at` (which passes the validity test) towards `target`:
+    /// the trunk's height and the contact that stopped it short, if any (a leg box resting
+    /// on what is under it stops the lowering silently).
+    fn move_vertically(
+        &self,
+        at: Vec3,
+        yaw: f32,
+        roll: f32,
+        pitch: f32,
+        ground: f32,
+        target: f32,
+    ) -> (f32, Option<Contact>) {
+        let cfg = self.cfg;
+        let z0 = at.z;
+        let dz = target - z0;
+        if dz == 0.0 {
+            return (z0, None);
+        }
+        let q = attitude(yaw, roll, pitch);
+        let mut t = 1.0;
+        let mut stop = None;
+        if let Some(h) = self.cast(
+            &Pose::from_parts(at, q),
+            Vec3::Z * dz,
+            &self.trunk,
+            Part::Trunk,
+        ) {
+            t = h.t;
+            stop = Some(h.contact);
+        }
+        if dz < 0.0 {
+            // the leg box's bottom comes down with the step clearance
+            if let Some((pose, shape)) = legs(cfg, at, yaw, ground) {
+                let b0 = ground + cfg.step_clearance(z0 - ground);
+                let b1 = ground + cfg.step_clearance(target - ground);
+                if b1 < b0 {
+                    if let Some(h) = self.cast(&pose, Vec3::Z * (b1 - b0), &shape, Part::Legs) {
+                        let bottom = b0 + (b1 - b0) * h.t;
+                        let z_legs = ground + cfg.height_for_step(bottom - ground);
+                        let tl = ((z_legs - z0) / dz).clamp(0.0, 1.0);
+                        if tl < t {
+                            t = tl;
+                            stop = None;
+                        }
+                    }
+                }
+            }
+        }
+        let mut z = if t >= 1.0 { target } else { z0 + dz * t };
+        let at_z = |z: f32| Vec3::new(at.x, at.y, z);
+        if let Some(c) = self.blocker(at_z(z), yaw, roll, pitch, ground) {
+            // the casts' tolerance let something in: the largest part that passes
+            stop = Some(c);
+            let (mut lo, mut hi) = (0.0, t);
+            for _ in 0..BISECTIONS {
+                let mid = 0.5 * (lo + hi);
+                if self
+                    .blocker(at_z(z0 + dz * mid), yaw, roll, pitch, ground)
+                    .is_some()
+                {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            z = z0 + dz * lo;
+        }
+        (z, stop)
+    }
+
+    /// When the robot cannot stand where the step's horizontal motion `applied` took it: the
+    /// largest part of the motion at which it can; else no motion; else not even the step's
+    /// turn (the heading goes back to `old_yaw`); else it stays exactly where it was.
+    fn retreat(&self, s: &mut RobotState, applied: Vec3, old_yaw: f32) -> (Vec3, Placed) {
+        if applied != Vec3::ZERO {
+            let (mut lo, mut hi) = (0.0, 1.0);
+            let mut best = None;
+            for _ in 0..BISECTIONS {
+                let mid = 0.5 * (lo + hi);
+                let at = s.position + applied * mid;
+                match self.place(s, at, s.yaw) {
+                    Placement::Placed(p) => {
+                        best = Some((at, p));
+                        lo = mid;
+                    }
+                    _ => hi = mid,
+                }
+            }
+            if let Some(found) = best {
+                return found;
+            }
+            if let Placement::Placed(p) = self.place(s, s.position, s.yaw) {
+                return (s.position, p);
+            }
+        }
+        if s.yaw != old_yaw {
+            s.yaw = old_yaw;
+            if let Placement::Placed(p) = self.place(s, s.position, s.yaw) {
+                return (s.position, p);
+            }
+        }
+        let stay = Placed {
+            ground: s.ground,
+            z: s.position.z,
+            stop: None,
+        };
+        (s.position, stay)
+    }
+
+    /// Step phase 5b: roll and pitch change only if the tilted trunk passes the validity
+    /// test.
     fn tilt(&self, s: &mut RobotState, roll: f32, pitch: f32, ev: &mut StepEvents) {
-        if (roll, pitch) != (s.roll, s.pitch) {
-            if self.touching(s.position, s.yaw, roll, pitch) {
-                ev.trunk_contact = true;
-            } else {
+        if (roll, pitch) == (s.roll, s.pitch) {
+            return;
+        }
+        match self.trunk_blocker(s.position, attitude(s.yaw, roll, pitch)) {
+            Some(c) => self.note(ev, c),
+            None => {
                 s.roll = roll;
                 s.pitch = pitch;
             }
@@ -653,7 +943,8 @@ fn ground_mean(cfg: &RobotConfig, world: &World, p: Vec3, yaw: f32, reach: f32) 
 }
 
 /// The leg box under a trunk centred at `p` over ground `ground`: pose and shape, or `None`
-/// when the legs are no longer than the step clearance.
+/// when the legs are no longer than the step clearance. It has the trunk's footprint (yaw
+/// only) and reaches from `ground + step_clearance(p.z - ground)` up to the trunk's bottom.
 fn legs(cfg: &RobotConfig, p: Vec3, yaw: f32, ground: f32) -> Option<(Pose, Cuboid)> {
     let half = cfg.half_extents();
     let bottom = ground + cfg.step_clearance(p.z - ground);
