@@ -3,7 +3,8 @@
 //!
 //! `cargo bench --bench eval` prints two tables. Per-step rows give microseconds per step
 //! (median over episodes) and steps per second on one core; each row's last column relates it
-//! to the robot model's step alone (no observation, no policy) measured in the same run. The
+//! to the robot model's step alone (no observation, no policy) measured in the same run; a
+//! second robot-step row times its worst case, every step refused against an obstacle. The
 //! table rows time the whole grid (30 courses) with 10 trials per cell and four policies
 //! (high, low, teacher and an ONNX student: the example's size, then a larger encoder of
 //! about 1.2 ms in tract) on the current rayon pool, with how many steps the student ran.
@@ -54,6 +55,33 @@ fn per_step(
     median(times)
 }
 
+/// Microseconds per robot step alone (median of 5 full episodes) walking at 0.8 m/s from
+/// `start`: at 0.52 m, or at 0.60 m with the yaw rate switching between ±1 rad/s every 0.4 s.
+fn robot_step(world: &World, cfg: &EvalConfig, start: glam::Vec2, wiggle: bool) -> f64 {
+    let times = (0..5)
+        .map(|_| {
+            let mut robot = Robot::spawn(&cfg.robot, world, start, 0.0).unwrap();
+            let n = cfg.episode.max_steps();
+            let t = Instant::now();
+            for k in 0..n {
+                let cmd = Command {
+                    vx: 0.8,
+                    yaw_rate: match (wiggle, (k / 20) % 2) {
+                        (false, _) => 0.0,
+                        (true, 0) => 1.0,
+                        (true, _) => -1.0,
+                    },
+                    height: if wiggle { 0.60 } else { 0.52 },
+                    ..Command::default()
+                };
+                robot.step(world, cmd, 1.0 / cfg.episode.policy_rate);
+            }
+            t.elapsed().as_secs_f64() * 1e6 / n as f64
+        })
+        .collect();
+    median(times)
+}
+
 fn main() {
     let library = TileLibrary::default();
     let cfg = EvalConfig::default();
@@ -70,25 +98,18 @@ fn main() {
     };
 
     // baseline: the robot model's step alone
-    let baseline = {
-        let times = (0..5)
-            .map(|_| {
-                let mut robot = Robot::spawn(&cfg.robot, &world, trial.start, 0.0).unwrap();
-                let cmd = Command {
-                    vx: 0.8,
-                    height: 0.52,
-                    ..Command::default()
-                };
-                let n = cfg.episode.max_steps();
-                let t = Instant::now();
-                for _ in 0..n {
-                    robot.step(&world, cmd, 1.0 / cfg.episode.policy_rate);
-                }
-                t.elapsed().as_secs_f64() * 1e6 / n as f64
-            })
-            .collect();
-        median(times)
-    };
+    let baseline = robot_step(&world, &cfg, trial.start, false);
+    // the worst case: at full height, wiggling the yaw pressed against a 0.40 m obstacle its
+    // legs cannot clear (every step refused and retreated by bisection)
+    let obstacle = builder
+        .build(&CourseSpec::flat(CourseKind::Obstacle, 0.40))
+        .unwrap();
+    let blocked = robot_step(
+        &World::new(&obstacle.terrain).unwrap(),
+        &cfg,
+        obstacle.start.truncate(),
+        true,
+    );
 
     let dir = tempfile::tempdir().unwrap();
     let student = dir.path().join("student.onnx");
@@ -100,7 +121,13 @@ fn main() {
     let model = onnx_models::student_sized(2, 64, 128, 256);
     std::fs::write(&large, onnx_models::encode(&model)).unwrap();
     let large = large.display().to_string();
-    let mut rows: Vec<(String, f64)> = vec![("robot step alone (baseline)".into(), baseline)];
+    let mut rows: Vec<(String, f64)> = vec![
+        ("robot step alone (baseline)".into(), baseline),
+        (
+            "robot step alone, yaw wiggle at 0.60 m against a 0.40 m obstacle".into(),
+            blocked,
+        ),
+    ];
     for (name, spec, reps) in [
         ("builtin:high", "builtin:high", 7),
         ("builtin:low", "builtin:low", 7),

@@ -1,30 +1,52 @@
 //! The reduced-order robot: an ANYmal-C-sized trunk that follows the low-level policy's 6D
 //! command, moved through the [`World`] by rapier shape casts.
 //!
+//! The robot is two boxes: the **trunk** (with its yaw, roll and pitch) and the **legs**, a
+//! box with the trunk's footprint (yaw only) from the step clearance above the ground mean up
+//! to the trunk's bottom. The step clearance is `step_gain · (body height − step_zero_height)`,
+//! so a crouched robot cannot lift its feet high and is stopped by lower obstacles.
+//!
+//! # Invariants
+//!
+//! Whatever the command sequence (turning, rolling, pitching, changing height, reversing,
+//! strafing, in any order), after every step that is not a fall:
+//! - **No penetration.** Neither the trunk nor the leg box intersects any solid deeper than
+//!   `skin`: every change of the state passes the *validity test* (the boxes shrunk by half
+//!   the skin intersect nothing), or is refused.
+//! - **Step clearance.** The legs never get onto a riser taller than the current step
+//!   clearance: such a riser would be inside the leg box. The corner ground samples are inset
+//!   by `skin`, so a riser the leg box merely touches cannot raise the ground mean (and with
+//!   it the legs) either.
+//! - **Ceilings never pin the robot.** A trunk pressed against a ceiling can lower (down to
+//!   `height_range.0`, or until the legs rest on what is under them) and move away along or
+//!   under it: hits of a cast on a surface the box already touches and moves
+//!   parallel to (within about 6°) are grazes and do not stop the motion, and a body held
+//!   down by a ceiling resets its height set point to where it is.
+//!
 //! Each step of `dt` seconds:
 //! 1. The command is clamped to the limits of [`RobotConfig`]; velocities, yaw rate, roll,
 //!    pitch and the body-height set point track it with a first-order lag (time constants
 //!    `velocity_lag`, `attitude_lag`, `height_lag`) and rate limits (`max_acceleration`,
 //!    `max_tilt_rate`, `max_height_rate`).
-//! 2. The yaw turns unless the turned robot would intersect the world.
-//! 3. The horizontal motion is resolved by shape casts of two boxes against every collider,
-//!    sliding along what they hit (up to three contacts per step): the **trunk** (with its roll
-//!    and pitch) and the **legs**, a box with the trunk's footprint (yaw only) from the step
-//!    clearance above the ground up to the trunk's bottom. The step clearance is
-//!    `step_gain · (body height − step_zero_height)`, so a crouched robot cannot lift its feet
-//!    high and is stopped by lower obstacles. What the legs already overlap at the start of a
-//!    step (the ground they stand on) does not stop them.
+//! 2. The yaw turns unless the turned trunk or leg box fails the validity test.
+//! 3. The horizontal motion is resolved by shape casts of both boxes against every collider,
+//!    sliding along what they hit (up to three contacts per step); grazes are skipped.
 //! 4. The ground height is the mean of five downward rapier ray casts (trunk centre and the
-//!    four corners of its footprint, inset by `skin`), as in the paper. Fewer than three hits within
-//!    `leg_reach` below the feet, or a drop of the mean by more than `max_drop` in one step,
-//!    is a fall.
-//! 5. The trunk moves vertically towards ground + body-height set point; rising, it is cast
-//!    upwards and stops under an overhang (a trunk contact). Roll and pitch change only if the
-//!    tilted trunk stays clear of the world.
+//!    four corners of its footprint, inset by `skin`), as in the paper. Fewer than three hits
+//!    within `leg_reach` below the feet, or a drop of the mean by more than `max_drop` in one
+//!    step, is a fall.
+//! 5. Placement: the robot at the new position must pass the validity test; the trunk then
+//!    moves vertically towards ground + body-height set point (rising, it is cast upwards and
+//!    stops under an overhang; lowering, the trunk and the leg box's bottom are cast down and
+//!    stop on what is under them) and must pass it again, and a ceiling must not hold the body
+//!    below `height_range.0`. If not, the motion is refused: the largest part of it that
+//!    places (by bisection), else none, else not even the turn. Roll and pitch then change
+//!    only if the tilted trunk passes the validity test.
 //!
-//! Trunk contacts and leg blocks are reported per step. What this does not model: leg
-//! kinematics and individual footholds, slipping, dynamics of the trunk (mass, inertia,
-//! momentum), and contacts of the legs with overhangs above the trunk.
+//! Trunk contacts, ceiling contacts and leg blocks are reported per step ([`StepEvents`]).
+//! What this does not model: leg kinematics and individual footholds, slipping, dynamics of
+//! the trunk (mass, inertia, momentum), and contacts of the legs with overhangs above the
+//! trunk.
 
 use glam::{Quat, Vec2, Vec3};
 use rapier3d::parry::query::ShapeCastOptions;
@@ -79,7 +101,8 @@ pub struct RobotConfig {
     pub max_drop: f32,
     /// How far below the feet the ground samples look, m.
     pub leg_reach: f32,
-    /// Gap kept to the world when a cast stops the robot, m.
+    /// Gap kept to the world when a cast stops the robot, m; also the deepest any box of the
+    /// robot may penetrate a solid, and the inset of the corner ground samples.
     pub skin: f32,
     /// Body height of the built-in `high` policy.
     pub high_height: f32,
