@@ -134,12 +134,15 @@ pub enum Outcome {
     /// Fell off an edge.
     Fell,
     /// Time ran out at a step: in the last [`BLOCK_WINDOW`] seconds the robot got less than
-    /// [`STALL_DISTANCE`] nearer the goal while its legs were stopped by something too high
-    /// to step over, or its trunk touched the world while the ground just ahead of its front
-    /// rises above the trunk's bottom (it ran its trunk into a step's face).
+    /// [`STALL_DISTANCE`] nearer the goal while its legs were stopped or its trunk touched the
+    /// world, and the ground just ahead of its front (obstacles included) rises above what
+    /// its legs can step over; or its legs were stopped with neither such a step nor an
+    /// overhang found (a bump under a corner).
     BlockedByStep,
-    /// Time ran out with the trunk touching the world in the last [`BLOCK_WINDOW`] seconds
-    /// and nothing rising ahead above the trunk's bottom: it is pressed against a ceiling.
+    /// Time ran out with the robot stopped by an overhang: its trunk touched the world in the
+    /// last [`BLOCK_WINDOW`] seconds while still creeping on, or it stalled there touching
+    /// with no step ahead and an overhang over its trunk or at its front (or with only its
+    /// trunk touching): pressed under a ceiling or into an overhang's face.
     BlockedByCeiling,
     /// Time ran out without either block: too slow, lost, or stopped by the policy.
     Timeout,
@@ -439,45 +442,84 @@ pub fn run_episode(
         result.commands = CommandMeans::from_array(sums.map(|s| (s / taken as f64) as f32));
     }
     if result.outcome == Outcome::Timeout {
-        let rising = rises_ahead(world, &bot.state, robot);
-        result.outcome = classify_timeout(&to_go, last_blocked, last_contact, rising, window);
+        let at = ahead(world, &bot.state, robot);
+        result.outcome = classify_timeout(&to_go, last_blocked, last_contact, at, window);
     }
     Ok(result)
 }
 
-/// Whether the ground (obstacles included, overhangs not) just ahead of the trunk's front,
-/// at its centre line or near either side, rises above the trunk's bottom.
-fn rises_ahead(world: &World, state: &super::RobotState, robot: &RobotConfig) -> bool {
+/// How far ahead of the trunk's front [`ahead`] looks for a step, m.
+const AHEAD: [f32; 3] = [0.02, 0.05, 0.1];
+
+/// Slack under the legs' bottom within which ground counts as rising into them, m.
+const STEP_SLACK: f32 = 0.02;
+
+/// Slack over the trunk's top within which an overhang counts as pressing on it, m.
+const HEAD_SLACK: f32 = 0.02;
+
+/// What the robot stands at when time runs out (from the solids, exactly).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Ahead {
+    /// The ground just ahead of the trunk's front ([`AHEAD`]), anywhere across its width,
+    /// rises above the bottom of the legs (the step clearance over the ground mean, less
+    /// [`STEP_SLACK`]): something the legs cannot step over.
+    step: bool,
+    /// An overhang's bottom is below the trunk's top (plus [`HEAD_SLACK`]) over the trunk's
+    /// footprint or just ahead of it: the trunk is under a ceiling or at an overhang's face.
+    overhang: bool,
+}
+
+/// [`Ahead`] of the robot in `state`.
+fn ahead(world: &World, state: &super::RobotState, robot: &RobotConfig) -> Ahead {
+    let index = world.index();
     let h = robot.half_extents();
     let forward = Vec2::from_angle(state.yaw);
     let side = forward.perp();
-    let (top, bottom) = (state.position.z + h.z, state.position.z - h.z);
-    let reach = top - world.terrain().bottom + 1.0;
-    [-0.8f32, 0.0, 0.8].iter().any(|&s| {
-        let p = state.position.truncate() + forward * (h.x + 0.05) + side * (h.y * s);
-        world
-            .ground_below(p.extend(top), reach)
-            .is_some_and(|z| z > bottom)
-    })
+    let centre = state.position.truncate();
+    let top = state.position.z + h.z + HEAD_SLACK;
+    let legs = state.ground + robot.step_clearance(state.body_height) - STEP_SLACK;
+    let across = [-0.99f32, -0.5, 0.0, 0.5, 0.99].map(|s| side * (h.y * s));
+    let at = |u: f32| across.map(|v| centre + forward * u + v);
+    let front = AHEAD.iter().flat_map(|&d| at(h.x + d));
+    let step = front
+        .clone()
+        .any(|p| index.floor(p).is_some_and(|f| f > legs));
+    let over = [-1.0f32, -0.5, 0.0, 0.5, 1.0]
+        .iter()
+        .flat_map(|&u| at(h.x * u * 0.99))
+        .chain(front);
+    let overhang = over.into_iter().any(|p| {
+        index
+            .floor(p)
+            .is_some_and(|f| index.ceiling(p, f.min(state.ground)) < top)
+    });
+    Ahead { step, overhang }
 }
 
 /// Why time ran out: `to_go[k]` is the distance to the goal after `k` steps, `last_blocked`
-/// and `last_contact` the last steps (0-based) with blocked legs and trunk contact, `rising`
-/// whether the ground ahead rises above the trunk's bottom at the end, `window` the steps
-/// looked back over (see [`Outcome`]).
+/// and `last_contact` the last steps (0-based) with blocked legs and trunk contact, `ahead`
+/// what the robot stands at in the end ([`Ahead`]), `window` the steps looked back over (see
+/// [`Outcome`]).
 fn classify_timeout(
     to_go: &[f32],
     last_blocked: Option<usize>,
     last_contact: Option<usize>,
-    rising: bool,
+    ahead: Ahead,
     window: usize,
 ) -> Outcome {
     let steps = to_go.len() - 1;
     let from = steps.saturating_sub(window);
     let recent = |s: Option<usize>| s.is_some_and(|s| s >= from);
     let stalled = to_go[from] - to_go[steps] < STALL_DISTANCE;
-    if stalled && (recent(last_blocked) || (recent(last_contact) && rising)) {
-        Outcome::BlockedByStep
+    if stalled && (recent(last_blocked) || recent(last_contact)) {
+        if ahead.step {
+            Outcome::BlockedByStep
+        } else if ahead.overhang || !recent(last_blocked) {
+            Outcome::BlockedByCeiling
+        } else {
+            // legs stopped by the ground with no step found ahead (a bump at a corner)
+            Outcome::BlockedByStep
+        }
     } else if recent(last_contact) {
         Outcome::BlockedByCeiling
     } else {
@@ -493,42 +535,49 @@ mod tests {
     fn timeouts_are_classified_by_the_last_window() {
         let stalled = vec![5.0, 4.0, 3.0, 3.0, 3.0, 3.0];
         let moving = vec![5.0, 4.5, 4.0, 3.5, 3.0, 2.5];
-        // blocked legs in the window and no progress: a step; with progress it is not
+        let c = classify_timeout;
+        let at = |step, overhang| Ahead { step, overhang };
+        // stalled with blocked legs or trunk contact: a step if the ground ahead rises, an
+        // overhang (a face at leg or trunk height, or a ceiling) if one is there
+        for (blocked, contact) in [(Some(3), None), (None, Some(4)), (Some(4), Some(4))] {
+            for overhang in [false, true] {
+                assert_eq!(
+                    c(&stalled, blocked, contact, at(true, overhang), 3),
+                    Outcome::BlockedByStep
+                );
+            }
+            assert_eq!(
+                c(&stalled, blocked, contact, at(false, true), 3),
+                Outcome::BlockedByCeiling
+            );
+        }
+        // neither found: stopped legs are the ground's doing, a touching trunk the world's
         assert_eq!(
-            classify_timeout(&stalled, Some(3), None, false, 3),
+            c(&stalled, Some(4), None, at(false, false), 3),
             Outcome::BlockedByStep
         );
         assert_eq!(
-            classify_timeout(&moving, Some(3), None, false, 3),
-            Outcome::Timeout
-        );
-        // blocked long before the window: not a block
-        assert_eq!(
-            classify_timeout(&stalled, Some(0), None, true, 3),
-            Outcome::Timeout
-        );
-        // trunk contact in the window: a ceiling, even while creeping on
-        assert_eq!(
-            classify_timeout(&moving, None, Some(4), false, 3),
+            c(&stalled, None, Some(4), at(false, false), 3),
             Outcome::BlockedByCeiling
         );
-        // trunk against a rising face, stalled: a step
+        // still moving: blocked legs are no block, trunk contact is a ceiling (creeping
+        // under it)
         assert_eq!(
-            classify_timeout(&stalled, None, Some(4), true, 3),
-            Outcome::BlockedByStep
-        );
-        assert_eq!(
-            classify_timeout(&stalled, None, Some(4), false, 3),
-            Outcome::BlockedByCeiling
-        );
-        assert_eq!(
-            classify_timeout(&stalled, Some(4), Some(4), false, 3),
-            Outcome::BlockedByStep
-        );
-        assert_eq!(
-            classify_timeout(&[1.0], None, None, false, 3),
+            c(&moving, Some(3), None, at(true, false), 3),
             Outcome::Timeout
         );
+        assert_eq!(
+            c(&moving, None, Some(4), at(false, true), 3),
+            Outcome::BlockedByCeiling
+        );
+        // blocked or touching long before the window: not a block
+        assert_eq!(
+            c(&stalled, Some(0), Some(1), at(true, true), 3),
+            Outcome::Timeout
+        );
+        // stalled with nothing touched: the policy stopped
+        assert_eq!(c(&stalled, None, None, at(true, true), 3), Outcome::Timeout);
+        assert_eq!(c(&[1.0], None, None, at(false, false), 3), Outcome::Timeout);
     }
 
     #[test]
