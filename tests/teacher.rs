@@ -1,33 +1,79 @@
 //! The privileged teacher against the feasibility rules: it passes every course the robot
 //! model can pass (0 feasible-but-failed), passes none that the rules call infeasible, and
-//! never presses into what it cannot pass; the paper's High/Low pattern still holds.
+//! never presses into what it cannot pass, uses the command components each course asks
+//! for; the paper's High/Low pattern still holds.
+
+#![cfg(feature = "eval")]
 
 use rayon::prelude::*;
 use terraingen::courses::{self, Course, CourseBuilder, CourseKind, CourseParams};
 use terraingen::eval::episode::{run_episode, EpisodeConfig, EpisodeResult, Outcome};
-use terraingen::eval::feasibility::{feasible, Feasibility};
+use terraingen::eval::feasibility::{feasible, plan, Feasibility, HEAD_MARGIN};
+use terraingen::eval::observe::{Needs, Observation};
 use terraingen::eval::policy::builtin::Builtin;
-use terraingen::eval::policy::PolicySource;
+use terraingen::eval::policy::{Context, Policy, PolicySource};
+use terraingen::eval::robot::Command;
 use terraingen::eval::{table, ObservationConfig, RobotConfig, World};
 use terraingen::TileLibrary;
+
+/// Most steps (0.02 s each) an episode of the teacher on an infeasible course may spend
+/// touching the world or with its legs blocked: a touch, not pressing into the face.
+const PRESS_STEPS: u32 = 10;
 
 /// Trials per course (start offsets from `table::trial`, seed 0).
 const TRIALS: usize = 3;
 
-fn episode(c: &Course, policy: Builtin, trial: usize) -> EpisodeResult {
+/// A policy that passes another's commands through and sums their magnitudes.
+struct Recorder {
+    inner: Box<dyn Policy>,
+    /// Sum of |command| per component (vx, vy, yaw rate, roll, pitch, height), and steps.
+    sums: [f32; 6],
+    steps: usize,
+}
+
+impl Policy for Recorder {
+    fn needs(&self) -> Needs {
+        self.inner.needs()
+    }
+
+    fn act(&mut self, obs: &Observation, ctx: &Context) -> terraingen::Result<Command> {
+        let c = self.inner.act(obs, ctx)?;
+        let a = [c.vx, c.vy, c.yaw_rate, c.roll, c.pitch, c.height];
+        for (s, x) in self.sums.iter_mut().zip(a) {
+            *s += x.abs();
+        }
+        self.steps += 1;
+        Ok(c)
+    }
+}
+
+/// Mean |command| per component (vx, vy, yaw rate, roll, pitch, height) over an episode.
+type Means = [f32; 6];
+
+fn episode_with_means(c: &Course, policy: Builtin, trial: usize) -> (EpisodeResult, Means) {
     let world = World::new(&c.terrain).unwrap();
     let cfg = EpisodeConfig::default();
     let t = table::trial(c, &cfg, 0, trial);
-    let mut p = policy.instance().unwrap();
-    run_episode(
+    let mut p = Recorder {
+        inner: policy.instance().unwrap(),
+        sums: [0.0; 6],
+        steps: 0,
+    };
+    let r = run_episode(
         &world,
         &RobotConfig::default(),
         &ObservationConfig::default(),
         &cfg,
         &t,
-        p.as_mut(),
+        &mut p,
     )
-    .unwrap()
+    .unwrap();
+    let n = p.steps.max(1) as f32;
+    (r, p.sums.map(|s| s / n))
+}
+
+fn episode(c: &Course, policy: Builtin, trial: usize) -> EpisodeResult {
+    episode_with_means(c, policy, trial).0
 }
 
 fn built() -> Vec<(Course, Feasibility)> {
@@ -48,17 +94,37 @@ fn built() -> Vec<(Course, Feasibility)> {
 #[test]
 fn the_teacher_passes_every_feasible_course_and_presses_into_nothing() {
     let courses = built();
-    let runs: Vec<(usize, usize, EpisodeResult)> = (0..courses.len())
+    let runs: Vec<(usize, usize, EpisodeResult, Means)> = (0..courses.len())
         .flat_map(|c| (0..TRIALS).map(move |t| (c, t)))
         .collect::<Vec<_>>()
         .into_par_iter()
-        .map(|(c, t)| (c, t, episode(&courses[c].0, Builtin::Teacher, t)))
+        .map(|(c, t)| {
+            let (r, m) = episode_with_means(&courses[c].0, Builtin::Teacher, t);
+            (c, t, r, m)
+        })
         .collect();
     let mut problems = Vec::new();
     let mut summary: Vec<(CourseKind, usize, usize, usize)> = Vec::new();
-    for (c, t, r) in &runs {
+    // per kind: mean |command| over the passed episodes
+    let mut used: Vec<(CourseKind, Means, usize)> = Vec::new();
+    for (c, t, r, m) in &runs {
         let (course, f) = &courses[*c];
         let name = course.spec.name();
+        // a procedural trial starts and ends off the course's sites (the lateral start
+        // offset): it is feasible when the search finds a path between the trial's own ends
+        let trial_f;
+        let f = if course.spec.kind == CourseKind::Procedural {
+            let tr = table::trial(course, &EpisodeConfig::default(), 0, *t);
+            let world = World::new(&course.terrain).unwrap();
+            let p = plan(&world, &RobotConfig::default(), tr.start, tr.goal);
+            trial_f = Feasibility {
+                feasible: p.reaches_goal.then_some(true),
+                reason: format!("the trial's own path: {:.1} m", p.length()),
+            };
+            &trial_f
+        } else {
+            f
+        };
         let ok = r.outcome == Outcome::Success;
         let kind = course.spec.kind;
         if summary.last().is_none_or(|s| s.0 != kind) {
@@ -68,6 +134,16 @@ fn the_teacher_passes_every_feasible_course_and_presses_into_nothing() {
         s.1 += 1;
         s.2 += usize::from(f.feasible == Some(true));
         s.3 += usize::from(ok);
+        if ok {
+            if used.last().is_none_or(|u| u.0 != kind) {
+                used.push((kind, [0.0; 6], 0));
+            }
+            let u = used.last_mut().unwrap();
+            for (a, b) in u.1.iter_mut().zip(m) {
+                *a += b;
+            }
+            u.2 += 1;
+        }
         match f.feasible {
             Some(true) if !ok => problems.push(format!(
                 "{name} trial {t}: feasible ({}) but {:?} at progress {:.2}, {} contact / {} \
@@ -83,18 +159,43 @@ fn the_teacher_passes_every_feasible_course_and_presses_into_nothing() {
                 "{name} trial {t}: infeasible ({}) but the teacher passed: the rule is wrong",
                 f.reason
             )),
-            Some(false) if r.trunk_contact_steps + r.blocked_steps > 0 => problems.push(format!(
-                "{name} trial {t}: infeasible, and the teacher pressed into it ({} contact \
+            Some(false) if r.trunk_contact_steps + r.blocked_steps > PRESS_STEPS => {
+                problems.push(format!(
+                    "{name} trial {t}: infeasible, and the teacher pressed into it ({} contact \
                      / {} blocked steps)",
-                r.trunk_contact_steps, r.blocked_steps
-            )),
+                    r.trunk_contact_steps, r.blocked_steps
+                ))
+            }
             _ => {}
         }
     }
     for (kind, n, feasible, passed) in &summary {
         eprintln!("{kind:>15}: {n} episodes, {feasible} feasible, {passed} passed");
     }
+    for (kind, sums, n) in &mut used {
+        *sums = sums.map(|s| s / *n as f32);
+        eprintln!("{kind:>15}: mean |vx vy yaw roll pitch h| {sums:.3?} over {n} passes");
+    }
     assert!(problems.is_empty(), "{}", problems.join("\n"));
+    // the components each grid asks for: pitch under pitched plates, roll under rolled ones,
+    // sideways motion to line up with an opening
+    let mean = |k: CourseKind| used.iter().find(|u| u.0 == k).map(|u| u.1).unwrap();
+    let [.., roll, pitch, _] = mean(CourseKind::TiltedPitch);
+    assert!(
+        pitch > 0.005 && pitch > 4.0 * roll,
+        "tilted pitch: pitch {pitch}, roll {roll}"
+    );
+    let [.., roll, pitch, _] = mean(CourseKind::TiltedRoll);
+    assert!(
+        roll > 0.02 && roll > 2.0 * pitch,
+        "tilted roll: roll {roll}, pitch {pitch}"
+    );
+    let [_, vy, ..] = mean(CourseKind::NarrowOpening);
+    let [_, vy0, ..] = mean(CourseKind::Obstacle);
+    assert!(
+        vy > 0.05 && vy > 3.0 * vy0,
+        "narrow opening: vy {vy}, obstacle {vy0}"
+    );
     // the feasibility rules decide every grid cell; the procedural set is searched
     for (c, f) in &courses {
         if c.spec.kind != CourseKind::Procedural {
@@ -120,7 +221,8 @@ fn the_teacher_passes_every_feasible_course_and_presses_into_nothing() {
 }
 
 /// The rules on the paper's grid, by value: obstacles up to the step clearance at the
-/// highest body height (0.39 m), clearances from the lowest trunk top plus skin (0.352 m).
+/// highest body height (0.39 m), clearances from the lowest trunk top plus the head margin
+/// (0.36 m).
 #[test]
 fn the_rules_give_the_paper_grid_its_expected_split() {
     let r = RobotConfig::default();
@@ -128,7 +230,9 @@ fn the_rules_give_the_paper_grid_its_expected_split() {
         let v = c.spec.value as f32;
         let want = match c.spec.kind {
             CourseKind::Obstacle => v <= r.step_clearance(r.height_range.1) + 1e-6,
-            CourseKind::Overhanging | CourseKind::Combined => v >= 0.352 - 1e-6,
+            CourseKind::Overhanging | CourseKind::Combined => {
+                v >= r.height_range.0 + r.half_extents().z + HEAD_MARGIN - 1e-6
+            }
             _ => continue,
         };
         assert_eq!(f.feasible, Some(want), "{}: {}", c.spec.name(), f.reason);

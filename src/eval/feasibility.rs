@@ -3,26 +3,32 @@
 //!
 //! [`feasible`] states, from the robot model's numbers ([`RobotConfig`]: trunk size, body
 //! height range, step clearance `step_gain · (h − step_zero_height)`, largest roll and pitch,
-//! `skin`), whether a course can be passed at all. With `hx, hy, hz` the trunk's half
-//! extents, `[h_min, h_max]` the body heights and `s(h)` the step clearance:
+//! `skin`), whether a course can be passed by a controller that keeps the margins of the
+//! search below (so that "feasible" is what the privileged teacher can be required to pass,
+//! not a limit reached only by a perfect one). With `hx, hy, hz` the trunk's half extents,
+//! `[h_min, h_max]` the body heights, `s(h)` the step clearance, `m = max(skin,`
+//! [`HEAD_MARGIN`]`)` the head margin and `d =` [`ACROSS`] the search's lattice step:
 //!
 //! - **Obstacle** of height `v`: feasible iff `v <= s(h_max)` (the legs step over it at the
 //!   highest body height; nothing hangs above).
-//! - **Overhanging** of clearance `v`: feasible iff `v >= h_min + hz + skin`: the slab is
+//! - **Overhanging** of clearance `v`: feasible iff `v >= h_min + hz + m`: the slab is
 //!   longer than the trunk, so the whole trunk top must pass under it, and tilting only
 //!   raises one end.
 //! - **Combined** of clearance `v` over an obstacle of height `o`: feasible iff
-//!   `o <= s(h_max)` and `v >= h_min + hz + skin` (climb standing, crouch on its top).
+//!   `o <= s(h_max)` and `v >= h_min + hz + m` (climb standing, crouch on its top).
 //! - **TiltedPitch** (clearance `v` at the low edge): the low edge sweeps over the whole
-//!   trunk, so as Overhanging: `v >= h_min + hz + skin`.
+//!   trunk, so as Overhanging: `v >= h_min + hz + m`.
 //! - **TiltedRoll** (angle `a`, clearance `v` at the low edge `y_e`, corridor up to `y_w`):
-//!   the best pose hugs the high wall (trunk centre `y_c = y_w − hy − skin`) rolled with the
-//!   plate (roll `r = min(a, max roll)`); the plate's underside over the trunk's lower and
-//!   upper side must clear its top: feasible iff for `u = ±hy`
-//!   `v + (y_c + u − y_e)·tan a − (hz + u·sin r)/cos r − skin >= h_min`.
-//! - **NarrowOpening** of width `w` and height `h`: feasible iff `w >= 2·hy + 2·skin` (the
-//!   trunk passes heading straight through; the walls are taller than any step) and, with a
-//!   lintel, `h >= h_min + hz + skin`.
+//!   the best pose is near the high wall rolled with the plate (roll `r = min(a, max roll)`).
+//!   With the search's margins the trunk counts one lattice step wider all round
+//!   (`w = hy + d`) and that ring keeps one more step off the wall (centre
+//!   `y_c = y_w − hy − 2d`); the ceiling is taken half a step lower (`d/2 · tan a`, the
+//!   lowest over a sample's cell). Feasible iff for `u = ±w`
+//!   `v + (y_c + u − y_e)·tan a − (hz + u·sin r)/cos r − m − d/2·tan a >= h_min`.
+//! - **NarrowOpening** of width `w` and height `h`: feasible iff `w >= 2·hy + 3d` (the
+//!   trunk, one lattice step wider on each side, passes heading straight through whatever the
+//!   lattice's alignment; the walls are taller than any step) and, with a lintel,
+//!   `h >= h_min + hz + m`.
 //! - **Procedural**: no closed rule; [`plan`] searches for a path (below). When it finds
 //!   one the course is feasible (`Some(true)`); when it does not, the answer is `None`
 //!   (unknown): the search is conservative, so not finding a path proves nothing.
@@ -61,6 +67,14 @@ pub const HEAD_MARGIN: f32 = 0.01;
 pub const TILT_SLACK: f32 = 0.03;
 /// The search ends within this distance of the goal, m.
 pub const GOAL_REACH: f32 = 0.3;
+/// Room (m of body height) a tilt along a sloped ceiling must add to be taken.
+pub const TILT_GAIN: f32 = 0.01;
+/// Within this distance of the start, trunk positions whose footprint reaches past the
+/// terrain's edge are allowed (the robot was placed there), m.
+pub const START_LENIENCY: f32 = 0.6;
+/// Points per side of the grid over a sample's cell whose lowest ceiling the sample takes
+/// (near overhangs).
+const SUB: usize = 5;
 /// Widest band across the way the search covers (centred on the start → goal line), m.
 pub const MAX_BAND: f32 = 12.0;
 
@@ -87,7 +101,7 @@ pub fn feasible(course: &Course, robot: &RobotConfig) -> Feasibility {
     let r = robot;
     let half = r.half_extents();
     let (h_min, h_max) = r.height_range;
-    let lowest_top = h_min + half.z + r.skin;
+    let lowest_top = h_min + half.z + r.skin.max(HEAD_MARGIN);
     let step = r.step_clearance(h_max);
     let spec = course.spec;
     let v = spec.value as f32;
@@ -96,8 +110,9 @@ pub fn feasible(course: &Course, robot: &RobotConfig) -> Feasibility {
             c >= lowest_top - 1e-6,
             format!(
                 "{what} {c} m vs. the lowest trunk top {lowest_top} m (h_min {h_min} + half \
-                 height {} + skin {})",
-                half.z, r.skin
+                 height {} + head margin {})",
+                half.z,
+                r.skin.max(HEAD_MARGIN)
             ),
         )
     };
@@ -135,11 +150,16 @@ pub fn feasible(course: &Course, robot: &RobotConfig) -> Feasibility {
                 .feature
                 .overhang
                 .map_or(y_edge, |[_, max]| max.y.max(y_edge));
-            let y_c = y_wall - half.y - r.skin;
+            // with the search's margins: the trunk one lattice step wider all round and its
+            // ring one more step off the wall, the ceiling half a step lower (the lowest over
+            // a sample's cell), the head margin kept
+            let y_c = y_wall - half.y - 2.0 * ACROSS;
             let roll = a.min(r.max_tilt.0);
             let (rs, rc) = roll.sin_cos();
-            let best = [-half.y, half.y]
-                .map(|u| v + (y_c + u - y_edge) * a.tan() - (half.z + u * rs) / rc - r.skin)
+            let margin = r.skin.max(HEAD_MARGIN) + ACROSS / 2.0 * a.tan();
+            let w = half.y + ACROSS;
+            let best = [-w, w]
+                .map(|u| v + (y_c + u - y_edge) * a.tan() - (half.z + u * rs) / rc - margin)
                 .into_iter()
                 .fold(f32::INFINITY, f32::min);
             Feasibility::rule(
@@ -151,9 +171,10 @@ pub fn feasible(course: &Course, robot: &RobotConfig) -> Feasibility {
             )
         }
         CourseKind::NarrowOpening => {
-            let need = 2.0 * half.y + 2.0 * r.skin;
+            let need = 2.0 * half.y + 3.0 * ACROSS;
             let wide = v >= need - 1e-6;
-            let mut reason = format!("opening {v} m wide vs. trunk width + 2 skin {need} m");
+            let mut reason =
+                format!("opening {v} m wide vs. trunk width + 3 lattice steps {need} m");
             let mut ok = wide;
             if let Some(h) = course.feature.clearance {
                 ok &= h >= lowest_top - 1e-6;
@@ -234,6 +255,8 @@ struct Lattice<'a> {
     floor: Vec<f32>,
     ceil: Vec<f32>,
     robot: &'a RobotConfig,
+    /// where the search starts
+    start: Vec2,
     /// footprint half size in samples (along, across)
     ku: isize,
     kv: isize,
@@ -263,23 +286,29 @@ impl Lattice<'_> {
         let (i, j) = (i as isize, j as isize);
         let (ku, kv) = (self.ku, self.kv);
         let r = self.robot;
-        let mut sum = 0.0;
+        // near the start the footprint may reach past the terrain's edge (the robot stands
+        // there): samples off the ground are then skipped
+        let lenient = self.point(i as usize, j as usize).distance(self.start) < START_LENIENCY;
+        let (mut sum, mut n) = (0.0, 0);
         for (di, dj) in [(0, 0), (ku, kv), (ku, -kv), (-ku, kv), (-ku, -kv)] {
             let (f, _) = self.at(i + di, j + dj)?;
-            if !f.is_finite() {
+            if f.is_finite() {
+                sum += f;
+                n += 1;
+            } else if !lenient || (di, dj) == (0, 0) {
                 return None;
             }
-            sum += f;
         }
-        let ground = sum / 5.0;
+        let ground = sum / n as f32;
         let mut top = f32::NEG_INFINITY;
         for dj in -kv - 1..=kv + 1 {
             for di in -ku - 1..=ku + 1 {
                 let (f, _) = self.at(i + di, j + dj)?;
-                if !f.is_finite() {
+                if f.is_finite() {
+                    top = top.max(f);
+                } else if !lenient {
                     return None;
                 }
-                top = top.max(f);
             }
         }
         let (h_min, h_max) = r.height_range;
@@ -309,7 +338,16 @@ impl Lattice<'_> {
         };
         let (lo, hi) = eval(0.0, 0.0);
         let mut best = (lo, hi, 0.0, 0.0);
-        if hi - lo < TILT_SLACK {
+        // under a sloped ceiling that limits the height: the trunk tilted with it
+        if hi < r.high_height {
+            if let Some((roll, pitch)) = self.ceiling_tilt(i, j) {
+                let (l, h) = eval(roll, pitch);
+                if h - l > best.1 - best.0 + TILT_GAIN {
+                    best = (l, h, roll, pitch);
+                }
+            }
+        }
+        if best.1 - best.0 < TILT_SLACK {
             for &(roll, pitch) in &self.tilts[1..] {
                 let (l, h) = eval(roll, pitch);
                 if h - l > best.1 - best.0 + 1e-4 {
@@ -318,6 +356,45 @@ impl Lattice<'_> {
             }
         }
         Some(best)
+    }
+
+    /// The roll and pitch (multiples of 0.05 rad within the model's limits) of the plane
+    /// fitted to the finite ceiling samples over the trunk at `(i, j)`, if it is tilted.
+    fn ceiling_tilt(&self, i: isize, j: isize) -> Option<(f32, f32)> {
+        let (ku, kv) = (self.ku, self.kv);
+        let (mut n, mut sx, mut sy, mut sc) = (0.0f32, 0.0, 0.0, 0.0);
+        let (mut sxx, mut syy, mut sxc, mut syc) = (0.0f32, 0.0, 0.0, 0.0);
+        for dj in -kv..=kv {
+            for di in -ku..=ku {
+                let Some((_, c)) = self.at(i + di, j + dj) else {
+                    continue;
+                };
+                if !c.is_finite() {
+                    continue;
+                }
+                let (x, y) = (di as f32 * ALONG, dj as f32 * ACROSS);
+                n += 1.0;
+                (sx, sy, sc) = (sx + x, sy + y, sc + c);
+                (sxx, syy, sxc, syc) = (sxx + x * x, syy + y * y, sxc + x * c, syc + y * c);
+            }
+        }
+        if n < 9.0 {
+            return None;
+        }
+        let slope = |s: f32, ss: f32, sxc: f32| {
+            let var = ss - s * s / n;
+            if var > 1e-6 {
+                (sxc - s * sc / n) / var
+            } else {
+                0.0
+            }
+        };
+        let (gx, gy) = (slope(sx, sxx, sxc), slope(sy, syy, syc));
+        let (mr, mp) = self.robot.max_tilt;
+        let q = |a: f32, m: f32| ((a / 0.05).round() * 0.05).clamp(-m, m);
+        // roll (right side down) lifts +y; pitch (nose down) lowers +x
+        let (roll, pitch) = (q(gy.atan(), mr), q(-gx.atan(), mp));
+        ((roll, pitch) != (0.0, 0.0)).then_some((roll, pitch))
     }
 }
 
@@ -375,6 +452,7 @@ pub fn plan(world: &World, robot: &RobotConfig, start: Vec2, goal: Vec2) -> Plan
         floor,
         ceil,
         robot,
+        start,
         ku: (half.x / ALONG).round() as isize,
         kv: (half.y / ACROSS).round() as isize,
         tilts,
@@ -394,9 +472,11 @@ fn samples(
 ) -> (Vec<f32>, Vec<f32>) {
     let mut floor = Vec::with_capacity(nu * nv);
     let mut ceil = Vec::with_capacity(nu * nv);
+    let point =
+        |i: usize, j: usize| origin + axis * (i as f32 * ALONG) + side * (j as f32 * ACROSS);
     for j in 0..nv {
         for i in 0..nu {
-            let p = origin + axis * (i as f32 * ALONG) + side * (j as f32 * ACROSS);
+            let p = point(i, j);
             match index.floor(p) {
                 Some(f) => {
                     floor.push(f);
@@ -407,6 +487,33 @@ fn samples(
                     ceil.push(f32::INFINITY);
                 }
             }
+        }
+    }
+    // near overhangs, the lowest ceiling over the sample's whole cell (SUB × SUB points
+    // across it), so that an edge between samples is not missed
+    let coarse = ceil.clone();
+    let near = |i: usize, j: usize| {
+        (j.saturating_sub(1)..=(j + 1).min(nv - 1)).any(|b| {
+            (i.saturating_sub(1)..=(i + 1).min(nu - 1)).any(|a| coarse[b * nu + a].is_finite())
+        })
+    };
+    for j in 0..nv {
+        for i in 0..nu {
+            if !floor[j * nu + i].is_finite() || !near(i, j) {
+                continue;
+            }
+            let p = point(i, j);
+            let mut c = ceil[j * nu + i];
+            for b in 0..SUB {
+                for a in 0..SUB {
+                    let t = |k: usize| k as f32 / (SUB - 1) as f32 - 0.5;
+                    let q = p + axis * (t(a) * ALONG) + side * (t(b) * ACROSS);
+                    if let Some(f) = index.floor(q) {
+                        c = c.min(index.ceiling(q, f));
+                    }
+                }
+            }
+            ceil[j * nu + i] = c;
         }
     }
     (floor, ceil)

@@ -173,12 +173,11 @@ impl Policy for Teacher {
             (lo, hi) = (l, h);
         }
         let height = r.high_height.clamp(lo, hi);
-        // tilt: that of the tightest tilted position close ahead
+        // tilt: that of the tightest position close ahead (level where a level trunk is
+        // what fits the tightest place, e.g. under a pitched plate's low edge)
         let (roll, pitch) = ahead
             .iter()
-            .filter(|&&(d, m)| {
-                d <= TEACHER_TILT_LOOKAHEAD && (path[m].roll, path[m].pitch) != (0.0, 0.0)
-            })
+            .filter(|&&(d, _)| d <= TEACHER_TILT_LOOKAHEAD)
             .min_by(|a, b| {
                 let slack = |m: usize| path[m].hi - path[m].lo;
                 slack(a.1).total_cmp(&slack(b.1))
