@@ -94,6 +94,9 @@ pub const TEACHER_TILT_LOOKAHEAD: f32 = 0.6;
 pub const TEACHER_HEAD_MARGIN: f32 = feasibility::HEAD_MARGIN;
 /// Extra step clearance the teacher keeps over what rises ahead, m (the plan's).
 pub const TEACHER_STEP_MARGIN: f32 = feasibility::STEP_MARGIN;
+/// Body height the teacher keeps over the lowest that fits the path ahead, where the
+/// highest allows it, m.
+pub const TEACHER_HEIGHT_MARGIN: f32 = 0.04;
 /// Height (or tilt × half trunk size) error at which the teacher walks at a quarter of its
 /// speed, m.
 const TEACHER_SLOWDOWN: f32 = 0.12;
@@ -172,7 +175,9 @@ impl Policy for Teacher {
             }
             (lo, hi) = (l, h);
         }
-        let height = r.high_height.clamp(lo, hi);
+        // with some room over the lowest that fits where there is room for it (the legs then
+        // clear what rises a little off the path too)
+        let height = r.high_height.max(lo + TEACHER_HEIGHT_MARGIN).min(hi);
         // tilt: that of the tightest position close ahead (level where a level trunk is
         // what fits the tightest place, e.g. under a pitched plate's low edge)
         let (roll, pitch) = ahead
