@@ -334,7 +334,7 @@ fn no_drive_penetrates_anything_on_generated_terrains_with_overhangs() {
     let (mut contacts, mut checked, mut spawned, mut overhangs) = (0, 0, 0, 0);
     for seed in 1..=4 {
         let terrain = generated(seed);
-        overhangs += terrain.overhangs.len();
+        overhangs += terrain.overhangs().len();
         let world = World::new(&terrain).unwrap();
         let b = terrain.bounds();
         let mut starts = 0;
