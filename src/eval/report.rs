@@ -897,4 +897,58 @@ mod tests {
             ["clearance", "(m) above", "the ground"]
         );
     }
+
+    #[test]
+    fn feasible_but_failed_is_counted_once_feasibility_is_known() {
+        let cfg = EvalConfig::default();
+        let mut t = table(&["builtin:high", "builtin:low"], 3, Background::Flat, 0);
+        // unknown: null counts, no section
+        assert!(policy_summaries(&t)
+            .iter()
+            .all(|p| p.feasible_but_failed.is_none()));
+        assert!(!markdown(&t, &cfg).contains("Feasible but failed"));
+        // courses 0 and 1 feasible, 2 not, the rest unknown
+        for cell in &mut t.cells {
+            cell.feasible = match cell.course {
+                0 | 1 => Some(true),
+                2 => Some(false),
+                _ => None,
+            };
+        }
+        let s = policy_summaries(&t);
+        for (p, summary) in s.iter().enumerate() {
+            let failed: Vec<usize> = [0, 1]
+                .into_iter()
+                .map(|c| t.cell(c, p).outcomes.failures())
+                .collect();
+            assert_eq!(summary.feasible_cells, Some(2));
+            assert_eq!(
+                summary.feasible_but_failed,
+                Some(failed.iter().filter(|&&f| f > 0).count())
+            );
+            assert_eq!(
+                summary.feasible_but_failed_episodes,
+                Some(failed.iter().sum())
+            );
+        }
+        // the helper's rates cycle, so High passes 0 of 3 on course 0 and 1 of 3 on course
+        // 1: both feasible cells failed, with 3 + 2 failed episodes
+        assert_eq!(s[0].feasible_but_failed, Some(2));
+        assert_eq!(s[0].feasible_but_failed_episodes, Some(5));
+        let md = markdown(&t, &cfg);
+        assert!(md.contains("## Feasible but failed"), "{md}");
+        assert!(
+            md.contains(&format!(
+                "- builtin:high: 2 of 2 feasible cells failed at least once ({} episodes)",
+                s[0].feasible_but_failed_episodes.unwrap()
+            )),
+            "{md}"
+        );
+        let json: serde_json::Value = serde_json::from_str(&json(&t, &cfg)).unwrap();
+        assert_eq!(json["policy_summary"][0]["feasible_cells"], 2);
+        // cells are course-major: course 2's first cell is cell 4
+        assert_eq!(json["cells"][4]["feasible"], false);
+        assert_eq!(json["cells"][2]["feasible"], true);
+        assert!(json["cells"][6]["feasible"].is_null());
+    }
 }

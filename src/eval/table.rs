@@ -297,10 +297,10 @@ impl Table {
         }
         let mut cells = Vec::with_capacity(courses.len() * np);
         let mut it = episodes.into_iter();
-        for c in 0..courses.len() {
+        for (c, &f) in feasible.iter().enumerate() {
             for p in 0..np {
                 let chunk: Vec<EpisodeResult> = it.by_ref().take(trials).collect();
-                cells.push(summarise(c, p, feasible[c], chunk));
+                cells.push(summarise(c, p, f, chunk));
             }
         }
         Ok(Table {
