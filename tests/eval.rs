@@ -212,6 +212,27 @@ fn tables_are_identical_for_any_thread_count_and_change_with_the_seed() {
     assert_eq!(one, run(2, 3));
     assert_eq!(one, run(3, 3));
     assert_ne!(one, run(2, 4), "another seed moves the starts");
+    // rough courses, a new ground per trial built on whichever thread: the same too
+    let rough: Vec<CourseSpec> = specs[1..]
+        .iter()
+        .map(|s| CourseSpec {
+            background: courses::Background::Rough,
+            seed: 5,
+            ..*s
+        })
+        .collect();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let t = pool
+            .install(|| evaluate_specs(&builder, &rough, &policies, &cfg, 3, 3, &|| {}).unwrap());
+        report::json(&t, &cfg)
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
 }
 
 #[test]
