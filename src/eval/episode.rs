@@ -31,8 +31,10 @@ pub struct EpisodeConfig {
     /// random offset in ±this, m.
     pub start_jitter: f32,
     /// Each trial turns the robot's start heading away from the goal direction by a uniform
-    /// random angle in ±this, rad. Default 0: the built-in policies walk straight ahead and
-    /// do not steer, so a turned start would make them miss the goal whatever the terrain.
+    /// random angle in ±this, rad. Default 0.05: `builtin:high` and `builtin:low` send
+    /// constant commands and do not steer, and over the courses' 6 m a turn of 0.05 rad moves
+    /// them at most 0.30 m sideways, within `goal_radius`; larger turns would make them miss
+    /// the goal whatever the terrain.
     pub start_yaw: f32,
     /// Each trial multiplies the robot's `velocity_lag`, `attitude_lag` and `height_lag`
     /// (each drawn on its own) by a uniform factor in `1 ± this` (0.2: 0.8 to 1.2).
@@ -49,7 +51,7 @@ impl Default for EpisodeConfig {
             time_limit: 30.0,
             goal_radius: 0.5,
             start_jitter: 0.5,
-            start_yaw: 0.0,
+            start_yaw: 0.05,
             lag_jitter: 0.2,
             speed_jitter: 0.1,
         }

@@ -249,7 +249,7 @@ pub fn markdown(table: &Table, cfg: &EvalConfig) -> String {
 /// The CSV report: a header and one line per cell.
 pub fn csv(table: &Table) -> String {
     let mut s = String::from(
-        "kind,value,background,course,policy,trials,successes,success_rate,mean_success_time,\
+        "kind,value,second,background,course,policy,trials,successes,success_rate,mean_success_time,\
          mean_progress,falls,trunk_contacts,ci_low,ci_high,blocked_by_step,blocked_by_ceiling,\
          timeouts,feasible,cmd_vx,cmd_vy,cmd_yaw_rate,cmd_roll,cmd_pitch,cmd_height\n",
     );
@@ -264,10 +264,11 @@ pub fn csv(table: &Table) -> String {
         };
         let m = cell.commands.to_array();
         s += &format!(
-            "{},{},{},{},{},{},{},{},{},{:.4},{},{},{:.4},{:.4},{},{},{},{},{:.4},{:.4},{:.4},\
+            "{},{},{},{},{},{},{},{},{},{},{:.4},{},{},{:.4},{:.4},{},{},{},{},{:.4},{:.4},{:.4},\
              {:.4},{:.4},{:.4}\n",
             c.kind,
             value_text(c.value),
+            c.second.map_or(String::new(), value_text),
             c.background,
             quote(&c.name()),
             quote(&table.policies[cell.policy]),

@@ -128,10 +128,10 @@ pub fn trial_spec(spec: &CourseSpec, trial: usize) -> CourseSpec {
 /// Whether `robot` can pass `course` at all, from the model's numbers; `None` when unknown.
 /// Filled into [`Cell::feasible`]; reports count the feasible cells a policy failed.
 ///
-/// Always `None` for now: the rule lives with the course kinds and is wired in here.
+/// The verdict of [`super::feasibility::feasible`] (its rules per course kind, or its path
+/// search for procedural courses), from the course's own start to its goal.
 pub fn feasible(course: &Course, robot: &RobotConfig) -> Option<bool> {
-    let _ = (course, robot);
-    None
+    super::feasibility::feasible(course, robot).feasible
 }
 
 /// Episodes of a cell by how they ended.

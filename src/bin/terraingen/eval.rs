@@ -26,7 +26,9 @@ pub struct EvalArgs {
         required_unless_present = "print_config"
     )]
     policies: Vec<String>,
-    /// Which course sweeps: all, or a comma-separated list of overhanging, obstacle, combined.
+    /// Which course grids: all, paper (overhanging, obstacle, combined), or a comma-separated
+    /// list of overhanging, obstacle, combined, tilted_pitch, tilted_roll, narrow_opening,
+    /// procedural.
     #[arg(long, value_name = "LIST", default_value = "all", value_parser = parse_kinds)]
     courses: Kinds,
     /// The ground around the features: flat, or rough (trial t of every course walks a new
@@ -84,15 +86,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         .collect::<terraingen::Result<Vec<Arc<dyn PolicySource>>>>()?;
     let library = crate::load_library(args.tiles.as_deref())?;
     let builder = CourseBuilder::new(&library, &cfg.courses)?;
-    let specs: Vec<CourseSpec> = courses::grid(&cfg.courses)
-        .into_iter()
-        .filter(|s| kinds.contains(&s.kind))
-        .map(|s| CourseSpec {
-            background: args.background,
-            seed: args.seed,
-            ..s
-        })
-        .collect();
+    let specs: Vec<CourseSpec> = courses::specs(&cfg.courses, kinds, args.background, args.seed);
     let total = terraingen::eval::table::episode_count(specs.len(), policies.len(), args.trials)?;
     let pool = thread_pool(args.jobs)?;
     if let Some(part) = args.shard {

@@ -183,16 +183,20 @@ impl Formats {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub(crate) struct Kinds(pub(crate) Vec<CourseKind>);
 
-/// `--courses all` or a comma-separated list of course kinds.
+/// `--courses all`, `--courses paper` (the paper's three grids) or a comma-separated list
+/// of course kinds.
 pub(crate) fn parse_kinds(list: &str) -> Result<Kinds, String> {
     if list.trim().eq_ignore_ascii_case("all") {
         return Ok(Kinds(CourseKind::ALL.to_vec()));
+    }
+    if list.trim().eq_ignore_ascii_case("paper") {
+        return Ok(Kinds(CourseKind::PAPER.to_vec()));
     }
     let mut kinds = Vec::new();
     for name in list.split(',').map(str::trim) {
         let kind: CourseKind = name
             .parse()
-            .map_err(|e| format!("{e}; give all, or a comma-separated list"))?;
+            .map_err(|e| format!("{e}; give all, paper, or a comma-separated list"))?;
         kinds.push(kind);
     }
     kinds.sort();
