@@ -123,9 +123,11 @@ enum Drive {
     StandUp,
 }
 
-const DRIVES: [Drive; 7] = [
+const DRIVES: [Drive; 9] = [
     Drive::Random(1),
     Drive::Random(2),
+    Drive::Random(3),
+    Drive::Random(4),
     Drive::YawWiggle,
     Drive::OscillatingHeight,
     Drive::MaxTilt,
@@ -332,7 +334,7 @@ fn generated(seed: u64) -> Terrain {
 fn no_drive_penetrates_anything_on_generated_terrains_with_overhangs() {
     let cfg = RobotConfig::default();
     let (mut contacts, mut checked, mut spawned, mut overhangs) = (0, 0, 0, 0);
-    for seed in 1..=4 {
+    for seed in 1..=6 {
         let terrain = generated(seed);
         overhangs += terrain.overhangs.len();
         let world = World::new(&terrain).unwrap();
@@ -363,8 +365,8 @@ fn no_drive_penetrates_anything_on_generated_terrains_with_overhangs() {
         }
         spawned += starts;
     }
-    assert!(overhangs > 0 && spawned >= 12, "{overhangs} {spawned}");
-    assert!(contacts > 0 && checked > 0, "{contacts} {checked}");
+    assert!(overhangs > 0 && spawned >= 18, "{overhangs} {spawned}");
+    assert!(contacts > 100 && checked > 10, "{contacts} {checked}");
 }
 
 /// Exploit (a): at 0.60 m the step clearance is 0.39 m; wiggling the yaw must not get the legs
@@ -501,5 +503,36 @@ fn standing_up_under_an_overhang_does_not_pin_the_robot() {
             r.state
         );
         assert!((r.state.body_height - 0.60).abs() < 0.01, "{:?}", r.state);
+    }
+}
+
+/// Spawning under an overhang stands the robot at the highest body height near the initial
+/// one that fits (at most touching the ceiling), and refuses where none does.
+#[test]
+fn spawning_under_an_overhang_finds_a_body_height_that_fits() {
+    let cfg = RobotConfig::default();
+    let half = cfg.half_extents();
+    for value in courses::sweep(&CourseParams::default(), CourseKind::Overhanging) {
+        let c = course(CourseKind::Overhanging, value);
+        let world = World::new(&c.terrain).unwrap();
+        let [near, far] = c.feature.overhang.unwrap();
+        let under = Vec2::new(0.5 * (near.x + far.x), c.start.y);
+        let room = value as f32 - half.z;
+        match Robot::spawn(&cfg, &world, under, 0.0) {
+            Ok(r) => {
+                let h = r.state.body_height;
+                assert!(penetration(&world, &cfg, &r).is_none(), "{value}");
+                assert!(h <= room + 1e-4 || h == cfg.initial_height, "{value}: {h}");
+                if room >= cfg.initial_height {
+                    assert_eq!(h, cfg.initial_height, "{value}");
+                } else {
+                    assert!(h > room - 0.011, "{value}: {h} well below {room}");
+                }
+                assert_eq!(r.state.height_setpoint, h);
+            }
+            Err(e) => {
+                assert!(room < cfg.height_range.0, "{value}: {e}");
+            }
+        }
     }
 }
