@@ -48,6 +48,8 @@
 //! the trunk (mass, inertia, momentum), and contacts of the legs with overhangs above the
 //! trunk.
 
+use std::cell::Cell;
+
 use glam::{Quat, Vec2, Vec3};
 use rapier3d::parry::query::ShapeCastOptions;
 use rapier3d::parry::shape::Cuboid;
@@ -476,8 +478,8 @@ impl<'c> Robot<'c> {
         let (roll, pitch) = track_set_points(cfg, s, cmd, dt);
         let probe = Probe::new(cfg, world);
         probe.turn(s, dt, &mut ev);
-        let applied = probe.slide(s, dt, &mut ev);
-        let (at, placed) = match probe.place(s, s.position + applied, s.yaw) {
+        let (applied, swept) = probe.slide(s, dt, &mut ev);
+        let (at, placed) = match probe.place(s, s.position + applied, s.yaw, swept) {
             Placement::NoGround => {
                 s.position += applied;
                 ev.fell = true;
@@ -639,6 +641,8 @@ struct Probe<'a, 't> {
     /// The trunk shrunk by the validity margin (half the skin) on every side.
     trunk_guard: Cuboid,
     margin: f32,
+    /// Grazes the casts have skipped so far (see [`Probe::cast`]).
+    grazes: Cell<u32>,
     queries: QueryPipeline<'a>,
     options: ShapeCastOptions,
 }
@@ -653,6 +657,7 @@ impl<'a, 't> Probe<'a, 't> {
             trunk: Cuboid::new(half),
             trunk_guard: Cuboid::new((half - Vec3::splat(margin)).max(Vec3::splat(1e-4))),
             margin,
+            grazes: Cell::new(0),
             queries: world.queries(QueryFilter::new()),
             options: ShapeCastOptions {
                 max_time_of_impact: 1.0,
@@ -699,6 +704,7 @@ impl<'a, 't> Probe<'a, 't> {
                 || (t * length < self.cfg.skin && approach < SHALLOW);
             if n < MAX_GRAZED && grazing {
                 grazed[n] = Some(handle);
+                self.grazes.set(self.grazes.get() + 1);
                 n += 1;
                 continue;
             }
@@ -758,13 +764,16 @@ impl<'a, 't> Probe<'a, 't> {
 
     /// Step phase 3: the horizontal motion, by shape casts of the trunk and the leg box
     /// against every collider, sliding along what they hit (up to three contacts). Returns
-    /// the motion (z = 0); [`Probe::place`] decides whether the robot can stand there.
-    fn slide(&self, s: &RobotState, dt: f32, ev: &mut StepEvents) -> Vec3 {
+    /// the motion (z = 0), and whether the casts found the whole of it clear (no hit, no
+    /// graze skipped); [`Probe::place`] decides whether the robot can stand there.
+    fn slide(&self, s: &RobotState, dt: f32, ev: &mut StepEvents) -> (Vec3, bool) {
         let motion = (Quat::from_rotation_z(s.yaw) * s.planar_velocity.extend(0.0)) * dt;
         let legs = legs(self.cfg, s.position, s.yaw, s.ground);
         let trunk_q = s.orientation();
         let mut applied = Vec3::ZERO;
         let mut remaining = motion;
+        let grazes = self.grazes.get();
+        let mut swept = true;
         for _ in 0..3 {
             if remaining.length_squared() < 1e-12 {
                 break;
@@ -783,6 +792,7 @@ impl<'a, 't> Probe<'a, 't> {
                 applied += remaining;
                 break;
             };
+            swept = false;
             self.note(ev, h.contact);
             applied += remaining * h.t;
             remaining *= 1.0 - h.t;
@@ -797,7 +807,8 @@ impl<'a, 't> Probe<'a, 't> {
                 remaining -= (n * (into / nn)).extend(0.0);
             }
         }
-        Vec3::new(applied.x, applied.y, 0.0)
+        swept &= self.grazes.get() == grazes;
+        (Vec3::new(applied.x, applied.y, 0.0), swept)
     }
 
     /// Step phases 4 and 5a: whether the robot, moved horizontally to `at` (z: the trunk's
@@ -806,14 +817,21 @@ impl<'a, 't> Probe<'a, 't> {
     /// the trunk moves vertically towards ground + set point (rising it is cast upwards and
     /// stops under a ceiling; lowering the trunk and the leg box's bottom are cast downwards
     /// and stop on what is under them), and must pass the validity test again; and a ceiling
-    /// must not hold the body below `height_range.0`.
-    fn place(&self, s: &RobotState, at: Vec3, yaw: f32) -> Placement {
+    /// must not hold the body below `height_range.0`. `swept`: the casts found the way from
+    /// the state's position to `at` clear (same heading and attitude); then the first validity
+    /// test is needed only if the new ground lowers the leg box's bottom.
+    fn place(&self, s: &RobotState, at: Vec3, yaw: f32, swept: bool) -> Placement {
         let cfg = self.cfg;
         let Some(ground) = find_ground(cfg, self.world, at, yaw, s.ground) else {
             return Placement::NoGround;
         };
-        if let Some(c) = self.blocker(at, yaw, s.roll, s.pitch, ground) {
-            return Placement::Refused(c);
+        let bottom = |z: f32, ground: f32| ground + cfg.step_clearance(z - ground);
+        let known_clear =
+            swept && yaw == s.yaw && bottom(at.z, ground) >= bottom(s.position.z, s.ground);
+        if !known_clear {
+            if let Some(c) = self.blocker(at, yaw, s.roll, s.pitch, ground) {
+                return Placement::Refused(c);
+            }
         }
         let target = ground + s.height_setpoint;
         let (z, stop) = self.move_vertically(at, yaw, s.roll, s.pitch, ground, target);
@@ -905,7 +923,7 @@ impl<'a, 't> Probe<'a, 't> {
             for _ in 0..BISECTIONS {
                 let mid = 0.5 * (lo + hi);
                 let at = s.position + applied * mid;
-                match self.place(s, at, s.yaw) {
+                match self.place(s, at, s.yaw, false) {
                     Placement::Placed(p) => {
                         best = Some((at, p));
                         lo = mid;
@@ -916,13 +934,13 @@ impl<'a, 't> Probe<'a, 't> {
             if let Some(found) = best {
                 return found;
             }
-            if let Placement::Placed(p) = self.place(s, s.position, s.yaw) {
+            if let Placement::Placed(p) = self.place(s, s.position, s.yaw, false) {
                 return (s.position, p);
             }
         }
         if s.yaw != old_yaw {
             s.yaw = old_yaw;
-            if let Placement::Placed(p) = self.place(s, s.position, s.yaw) {
+            if let Placement::Placed(p) = self.place(s, s.position, s.yaw, false) {
                 return (s.position, p);
             }
         }
