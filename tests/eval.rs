@@ -8,7 +8,7 @@ use std::sync::{Arc, OnceLock};
 
 use glam::Vec2;
 use terraingen::courses::{self, Course, CourseBuilder, CourseKind, CourseSpec};
-use terraingen::eval::episode::{run_episode, Outcome, Trial};
+use terraingen::eval::episode::{run_episode, Outcome, Trial, STOP_AHEAD};
 use terraingen::eval::policy::{self, PolicySource};
 use terraingen::eval::table::{trial, trial_spec};
 use terraingen::eval::{evaluate, evaluate_specs, report, EvalConfig, Table, World};
@@ -159,25 +159,38 @@ fn failures_are_blocks_in_front_of_the_feature_not_falls() {
                 _ => {}
             }
             if e.outcome.timed_out() {
-                // stopped with the trunk's front at the feature's near face
+                // stopped with the trunk's front at the feature's near face, pressing into
+                // it; or, touching nothing, at most STOP_AHEAD before it (the teacher stops
+                // in front of what it cannot pass)
                 let faces = feature_starts(course, cfg);
                 let front = e.final_position.x + cfg.robot.half_extents().x;
+                let touched = e.blocked_steps > 0 || e.trunk_contact_steps > 0;
+                let gap = if touched { 0.01 } else { STOP_AHEAD + 0.01 };
                 assert!(
-                    faces.iter().any(|f| (front - f).abs() < 0.01),
+                    faces.iter().any(|f| front < f + 0.01 && front > f - gap),
                     "{} {}: stopped with its front at {front}, the features start at {faces:?}",
                     t.policies[cell.policy],
                     course.name()
                 );
                 assert!(e.progress < 1.0 && e.final_position.x > start);
-                assert!(e.blocked_steps > 0 || e.trunk_contact_steps > 0);
+                // only the teacher stops of its own accord, and only where it cannot pass
+                if !touched {
+                    assert_eq!(t.policies[cell.policy], "builtin:teacher");
+                    assert_eq!(cell.feasible, Some(false), "{}", course.name());
+                }
             }
         }
     }
 }
 
+/// The course of `spec`.
+fn builder_course(spec: &CourseSpec, cfg: &EvalConfig) -> Course {
+    courses::build(library(), &cfg.courses, spec).unwrap()
+}
+
 /// Where the features start along x (the obstacle's and the overhang's near faces).
 fn feature_starts(spec: &CourseSpec, cfg: &EvalConfig) -> Vec<f32> {
-    let c = courses::build(library(), &cfg.courses, spec).unwrap();
+    let c = builder_course(spec, cfg);
     [c.feature.obstacle, c.feature.overhang]
         .into_iter()
         .flatten()
@@ -552,7 +565,16 @@ fn cells_carry_intervals_outcomes_and_the_commands_used() {
         let (lo, hi) = terraingen::eval::stats::wilson(cell.successes, t.trials, 1.96);
         assert_eq!((cell.ci_low, cell.ci_high), (lo, hi));
         assert!(lo <= cell.success_rate && cell.success_rate <= hi && hi - lo > 0.3);
-        assert_eq!(cell.feasible, None);
+        // the cell carries the feasibility rule's verdict on its course
+        let course = builder_course(&t.courses[cell.course], &cfg);
+        assert_eq!(
+            cell.feasible,
+            terraingen::eval::feasibility::feasible(&course, &cfg.robot).feasible
+        );
+        assert!(
+            cell.feasible.is_some(),
+            "the paper's kinds have closed rules"
+        );
         // High and Low command their one height throughout
         let h = cell.commands.height;
         match cell.policy {
@@ -560,8 +582,8 @@ fn cells_carry_intervals_outcomes_and_the_commands_used() {
             1 => assert!((h - cfg.robot.low_height).abs() < 1e-4, "{h}"),
             _ => assert!(h >= cfg.robot.height_range.0 && h <= cfg.robot.height_range.1),
         }
-        assert!(cell.commands.vx > 0.1);
         if cell.policy < 2 {
+            assert!(cell.commands.vx > 0.1);
             // the baselines send one command and never turn
             assert_eq!(cell.commands.yaw_rate, 0.0);
             assert_eq!(cell.commands.vy, 0.0);

@@ -139,12 +139,17 @@ pub enum Outcome {
     /// [`STALL_DISTANCE`] nearer the goal while its legs were stopped or its trunk touched the
     /// world, and the ground just ahead of its front (obstacles included) rises above what
     /// its legs can step over; or its legs were stopped with neither such a step nor an
-    /// overhang found (a bump under a corner).
+    /// overhang found (a bump under a corner); or it stalled touching nothing with such a
+    /// step within [`STOP_AHEAD`] of its front (it stopped in front of a step it cannot
+    /// climb).
     BlockedByStep,
     /// Time ran out with the robot stopped by an overhang: its trunk touched the world in the
     /// last [`BLOCK_WINDOW`] seconds while still creeping on, or it stalled there touching
     /// with no step ahead and an overhang over its trunk or at its front (or with only its
-    /// trunk touching): pressed under a ceiling or into an overhang's face.
+    /// trunk touching): pressed under a ceiling or into an overhang's face; or it stalled
+    /// touching nothing, with no step but an overhang lower than its trunk's top within
+    /// [`STOP_AHEAD`] of its front (it stopped in front of a ceiling it cannot pass at its
+    /// height).
     BlockedByCeiling,
     /// Time ran out without either block: too slow, lost, or stopped by the policy.
     Timeout,
@@ -444,14 +449,19 @@ pub fn run_episode(
         result.commands = CommandMeans::from_array(sums.map(|s| (s / taken as f64) as f32));
     }
     if result.outcome == Outcome::Timeout {
-        let at = ahead(world, &bot.state, robot);
-        result.outcome = classify_timeout(&to_go, last_blocked, last_contact, at, window);
+        let at = ahead(world, &bot.state, robot, &AHEAD);
+        let before = ahead(world, &bot.state, robot, &[0.15, STOP_AHEAD]);
+        result.outcome = classify_timeout(&to_go, last_blocked, last_contact, at, before, window);
     }
     Ok(result)
 }
 
 /// How far ahead of the trunk's front [`ahead`] looks for a step, m.
 const AHEAD: [f32; 3] = [0.02, 0.05, 0.1];
+
+/// How far ahead of the trunk's front [`ahead`] looks for what a robot that stalled without
+/// touching anything stopped in front of, m.
+pub const STOP_AHEAD: f32 = 0.25;
 
 /// Slack under the legs' bottom within which ground counts as rising into them, m.
 const STEP_SLACK: f32 = 0.02;
@@ -471,8 +481,8 @@ struct Ahead {
     overhang: bool,
 }
 
-/// [`Ahead`] of the robot in `state`.
-fn ahead(world: &World, state: &super::RobotState, robot: &RobotConfig) -> Ahead {
+/// [`Ahead`] of the robot in `state`, looking `reach` (m) ahead of its front.
+fn ahead(world: &World, state: &super::RobotState, robot: &RobotConfig, reach: &[f32]) -> Ahead {
     let index = world.index();
     let h = robot.half_extents();
     let forward = Vec2::from_angle(state.yaw);
@@ -482,7 +492,7 @@ fn ahead(world: &World, state: &super::RobotState, robot: &RobotConfig) -> Ahead
     let legs = state.ground + robot.step_clearance(state.body_height) - STEP_SLACK;
     let across = [-0.99f32, -0.5, 0.0, 0.5, 0.99].map(|s| side * (h.y * s));
     let at = |u: f32| across.map(|v| centre + forward * u + v);
-    let front = AHEAD.iter().flat_map(|&d| at(h.x + d));
+    let front = reach.iter().flat_map(|&d| at(h.x + d));
     let step = front
         .clone()
         .any(|p| index.floor(p).is_some_and(|f| f > legs));
@@ -500,13 +510,14 @@ fn ahead(world: &World, state: &super::RobotState, robot: &RobotConfig) -> Ahead
 
 /// Why time ran out: `to_go[k]` is the distance to the goal after `k` steps, `last_blocked`
 /// and `last_contact` the last steps (0-based) with blocked legs and trunk contact, `ahead`
-/// what the robot stands at in the end ([`Ahead`]), `window` the steps looked back over (see
-/// [`Outcome`]).
+/// what the robot stands at in the end ([`Ahead`]), `before` what lies up to [`STOP_AHEAD`]
+/// ahead of it, `window` the steps looked back over (see [`Outcome`]).
 fn classify_timeout(
     to_go: &[f32],
     last_blocked: Option<usize>,
     last_contact: Option<usize>,
     ahead: Ahead,
+    before: Ahead,
     window: usize,
 ) -> Outcome {
     let steps = to_go.len() - 1;
@@ -524,6 +535,10 @@ fn classify_timeout(
         }
     } else if recent(last_contact) {
         Outcome::BlockedByCeiling
+    } else if stalled && (ahead.step || before.step) {
+        Outcome::BlockedByStep
+    } else if stalled && (ahead.overhang || before.overhang) {
+        Outcome::BlockedByCeiling
     } else {
         Outcome::Timeout
     }
@@ -539,47 +554,57 @@ mod tests {
         let moving = vec![5.0, 4.5, 4.0, 3.5, 3.0, 2.5];
         let c = classify_timeout;
         let at = |step, overhang| Ahead { step, overhang };
+        let none = at(false, false);
         // stalled with blocked legs or trunk contact: a step if the ground ahead rises, an
         // overhang (a face at leg or trunk height, or a ceiling) if one is there
         for (blocked, contact) in [(Some(3), None), (None, Some(4)), (Some(4), Some(4))] {
             for overhang in [false, true] {
                 assert_eq!(
-                    c(&stalled, blocked, contact, at(true, overhang), 3),
+                    c(&stalled, blocked, contact, at(true, overhang), none, 3),
                     Outcome::BlockedByStep
                 );
             }
             assert_eq!(
-                c(&stalled, blocked, contact, at(false, true), 3),
+                c(&stalled, blocked, contact, at(false, true), none, 3),
                 Outcome::BlockedByCeiling
             );
         }
         // neither found: stopped legs are the ground's doing, a touching trunk the world's
         assert_eq!(
-            c(&stalled, Some(4), None, at(false, false), 3),
+            c(&stalled, Some(4), None, at(false, false), none, 3),
             Outcome::BlockedByStep
         );
         assert_eq!(
-            c(&stalled, None, Some(4), at(false, false), 3),
+            c(&stalled, None, Some(4), at(false, false), none, 3),
             Outcome::BlockedByCeiling
         );
         // still moving: blocked legs are no block, trunk contact is a ceiling (creeping
         // under it)
         assert_eq!(
-            c(&moving, Some(3), None, at(true, false), 3),
+            c(&moving, Some(3), None, at(true, false), none, 3),
             Outcome::Timeout
         );
         assert_eq!(
-            c(&moving, None, Some(4), at(false, true), 3),
+            c(&moving, None, Some(4), at(false, true), none, 3),
             Outcome::BlockedByCeiling
         );
-        // blocked or touching long before the window: not a block
+        // blocked or touching long before the window, or never: stopped in front of what
+        // lies ahead (at the front or up to STOP_AHEAD before it), else a plain timeout
+        for (blocked, contact) in [(Some(0), Some(1)), (None, None)] {
+            let c = |a, b| c(&stalled, blocked, contact, a, b, 3);
+            assert_eq!(c(at(true, true), none), Outcome::BlockedByStep);
+            assert_eq!(c(none, at(true, false)), Outcome::BlockedByStep);
+            assert_eq!(c(none, at(false, true)), Outcome::BlockedByCeiling);
+            assert_eq!(c(none, none), Outcome::Timeout);
+        }
         assert_eq!(
-            c(&stalled, Some(0), Some(1), at(true, true), 3),
+            c(&moving, None, None, none, at(true, true), 3),
             Outcome::Timeout
         );
-        // stalled with nothing touched: the policy stopped
-        assert_eq!(c(&stalled, None, None, at(true, true), 3), Outcome::Timeout);
-        assert_eq!(c(&[1.0], None, None, at(false, false), 3), Outcome::Timeout);
+        assert_eq!(
+            c(&[1.0], None, None, at(false, false), none, 3),
+            Outcome::Timeout
+        );
     }
 
     #[test]
