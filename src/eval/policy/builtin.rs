@@ -14,9 +14,9 @@
 //!   `high_height` that fits the path ahead from near to far, and the tilt of the tightest
 //!   position close ahead (roll under a rolled plate, pitch where it makes room). It slows
 //!   down while its height or tilt is far from the one it needs. Where no path reaches the
-//!   goal it walks to the farthest reachable position and stops there, at the height that
-//!   fits (standing in front of an obstacle too tall to climb; it never presses into a face it
-//!   cannot pass).
+//!   goal it walks to the farthest reachable position with a level trunk and stops there, at
+//!   the height that fits (standing in front of an obstacle too tall to climb, or of an
+//!   overhang too low to pass; it never presses into a face it cannot pass).
 
 use super::{Context, Policy, PolicySource};
 use crate::eval::feasibility::{self, Plan};
@@ -131,9 +131,21 @@ impl Policy for Teacher {
         let r = ctx.robot;
         let s = ctx.state;
         let here = s.position.truncate();
-        let plan = self
-            .plan
-            .get_or_insert_with(|| feasibility::plan(ctx.world, r, here, ctx.goal.truncate()));
+        let plan = self.plan.get_or_insert_with(|| {
+            let mut p = feasibility::plan(ctx.world, r, here, ctx.goal.truncate());
+            // a way that does not reach the goal ends before what blocks it, level: not
+            // with the nose tilted under an overhang it cannot pass
+            if !p.reaches_goal {
+                while p.path.len() > 1
+                    && p.path
+                        .last()
+                        .is_some_and(|w| (w.roll, w.pitch) != (0.0, 0.0))
+                {
+                    p.path.pop();
+                }
+            }
+            p
+        });
         let path = &plan.path;
         if path.is_empty() {
             return Ok(Command {
