@@ -249,15 +249,34 @@ fn the_paper_pattern_still_holds() {
         .map(|(c, _)| c)
         .filter(|c| c.spec.kind.is_paper())
         .collect();
-    let outcomes: Vec<(String, bool, bool)> = courses
+    let outcomes: Vec<(String, bool, bool, bool)> = courses
         .par_iter()
         .map(|c| {
             let ok = |p| episode(c, p, 0).outcome == Outcome::Success;
-            (c.spec.name(), ok(Builtin::High), ok(Builtin::Low))
+            (
+                c.spec.name(),
+                ok(Builtin::High),
+                ok(Builtin::Low),
+                ok(Builtin::Teacher),
+            )
         })
         .collect();
+    // the teacher passes whatever a baseline passes, and more on the cells that need height
+    // adaptation
+    let mut better = 0;
+    for (name, high, low, teacher) in &outcomes {
+        assert!(
+            *teacher || !(*high || *low),
+            "{name}: a baseline passes, the teacher not"
+        );
+        better += usize::from(*teacher && !*high && !*low);
+    }
+    assert!(
+        better >= 7,
+        "the teacher beats both baselines on {better} cells"
+    );
     let half = r.half_extents().z;
-    for ((name, high, low), c) in outcomes.iter().zip(&courses) {
+    for ((name, high, low, _), c) in outcomes.iter().zip(&courses) {
         let v = c.spec.value as f32;
         match c.spec.kind {
             CourseKind::Obstacle => {
