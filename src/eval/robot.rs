@@ -1,30 +1,54 @@
 //! The reduced-order robot: an ANYmal-C-sized trunk that follows the low-level policy's 6D
 //! command, moved through the [`World`] by rapier shape casts.
 //!
+//! The robot is two boxes: the **trunk** (with its yaw, roll and pitch) and the **legs**, a
+//! box with the trunk's footprint (yaw only) from the step clearance above the ground mean up
+//! to the trunk's bottom. The step clearance is `step_gain · (body height − step_zero_height)`,
+//! so a crouched robot cannot lift its feet high and is stopped by lower obstacles.
+//!
+//! # Invariants
+//!
+//! Whatever the command sequence (turning, rolling, pitching, changing height, reversing,
+//! strafing, in any order), after every step that is not a fall:
+//! - **No penetration.** Neither the trunk nor the leg box intersects any solid deeper than
+//!   `skin`: every change of the state passes the *validity test* (the boxes shrunk by half
+//!   the skin intersect nothing), or is refused.
+//! - **Step clearance.** The legs never get onto a riser taller than the current step
+//!   clearance: such a riser would be inside the leg box. The corner ground samples are inset
+//!   by `skin`, so a riser the leg box merely touches cannot raise the ground mean (and with
+//!   it the legs) either.
+//! - **Ceilings never pin the robot.** A trunk pressed against a ceiling can lower (down to
+//!   `height_range.0`, or until the legs rest on what is under them) and move away along or
+//!   under it: hits of a cast on a surface the box already touches and moves
+//!   parallel to (within about 6°) are grazes and do not stop the motion, and a body held
+//!   down by a ceiling resets its height set point to where it is.
+//!
 //! Each step of `dt` seconds:
 //! 1. The command is clamped to the limits of [`RobotConfig`]; velocities, yaw rate, roll,
 //!    pitch and the body-height set point track it with a first-order lag (time constants
 //!    `velocity_lag`, `attitude_lag`, `height_lag`) and rate limits (`max_acceleration`,
 //!    `max_tilt_rate`, `max_height_rate`).
-//! 2. The yaw turns unless the turned robot would intersect the world.
-//! 3. The horizontal motion is resolved by shape casts of two boxes against every collider,
-//!    sliding along what they hit (up to three contacts per step): the **trunk** (with its roll
-//!    and pitch) and the **legs**, a box with the trunk's footprint (yaw only) from the step
-//!    clearance above the ground up to the trunk's bottom. The step clearance is
-//!    `step_gain · (body height − step_zero_height)`, so a crouched robot cannot lift its feet
-//!    high and is stopped by lower obstacles. What the legs already overlap at the start of a
-//!    step (the ground they stand on) does not stop them.
+//! 2. The yaw turns unless the turned trunk or leg box fails the validity test.
+//! 3. The horizontal motion is resolved by shape casts of both boxes against every collider,
+//!    sliding along what they hit (up to three contacts per step); grazes are skipped.
 //! 4. The ground height is the mean of five downward rapier ray casts (trunk centre and the
-//!    four corners of its footprint, inset by `skin`), as in the paper. Fewer than three hits within
-//!    `leg_reach` below the feet, or a drop of the mean by more than `max_drop` in one step,
-//!    is a fall.
-//! 5. The trunk moves vertically towards ground + body-height set point; rising, it is cast
-//!    upwards and stops under an overhang (a trunk contact). Roll and pitch change only if the
-//!    tilted trunk stays clear of the world.
+//!    four corners of its footprint, inset by `skin`), as in the paper. Fewer than three hits
+//!    within `leg_reach` below the feet, or a drop of the mean by more than `max_drop` in one
+//!    step, is a fall.
+//! 5. Placement: the robot at the new position must pass the validity test; the trunk then
+//!    moves vertically towards ground + body-height set point (rising, it is cast upwards and
+//!    stops under an overhang; lowering, the trunk and the leg box's bottom are cast down and
+//!    stop on what is under them) and must pass it again, and a ceiling must not hold the body
+//!    below `height_range.0`. If not, the motion is refused: the largest part of it that
+//!    places (by bisection), else none, else not even the turn. Roll and pitch then change
+//!    only if the tilted trunk passes the validity test.
 //!
-//! Trunk contacts and leg blocks are reported per step. What this does not model: leg
-//! kinematics and individual footholds, slipping, dynamics of the trunk (mass, inertia,
-//! momentum), and contacts of the legs with overhangs above the trunk.
+//! Trunk contacts, ceiling contacts and leg blocks are reported per step ([`StepEvents`]).
+//! What this does not model: leg kinematics and individual footholds, slipping, dynamics of
+//! the trunk (mass, inertia, momentum), and contacts of the legs with overhangs above the
+//! trunk.
+
+use std::cell::Cell;
 
 use glam::{Quat, Vec2, Vec3};
 use rapier3d::parry::query::ShapeCastOptions;
@@ -79,7 +103,8 @@ pub struct RobotConfig {
     pub max_drop: f32,
     /// How far below the feet the ground samples look, m.
     pub leg_reach: f32,
-    /// Gap kept to the world when a cast stops the robot, m.
+    /// Gap kept to the world when a cast stops the robot, m; also the deepest any box of the
+    /// robot may penetrate a solid, and the inset of the corner ground samples.
     pub skin: f32,
     /// Body height of the built-in `high` policy.
     pub high_height: f32,
@@ -453,8 +478,8 @@ impl<'c> Robot<'c> {
         let (roll, pitch) = track_set_points(cfg, s, cmd, dt);
         let probe = Probe::new(cfg, world);
         probe.turn(s, dt, &mut ev);
-        let applied = probe.slide(s, dt, &mut ev);
-        let (at, placed) = match probe.place(s, s.position + applied, s.yaw) {
+        let (applied, swept) = probe.slide(s, dt, &mut ev);
+        let (at, placed) = match probe.place(s, s.position + applied, s.yaw, swept) {
             Placement::NoGround => {
                 s.position += applied;
                 ev.fell = true;
@@ -616,6 +641,8 @@ struct Probe<'a, 't> {
     /// The trunk shrunk by the validity margin (half the skin) on every side.
     trunk_guard: Cuboid,
     margin: f32,
+    /// Grazes the casts have skipped so far (see [`Probe::cast`]).
+    grazes: Cell<u32>,
     queries: QueryPipeline<'a>,
     options: ShapeCastOptions,
 }
@@ -630,6 +657,7 @@ impl<'a, 't> Probe<'a, 't> {
             trunk: Cuboid::new(half),
             trunk_guard: Cuboid::new((half - Vec3::splat(margin)).max(Vec3::splat(1e-4))),
             margin,
+            grazes: Cell::new(0),
             queries: world.queries(QueryFilter::new()),
             options: ShapeCastOptions {
                 max_time_of_impact: 1.0,
@@ -676,6 +704,7 @@ impl<'a, 't> Probe<'a, 't> {
                 || (t * length < self.cfg.skin && approach < SHALLOW);
             if n < MAX_GRAZED && grazing {
                 grazed[n] = Some(handle);
+                self.grazes.set(self.grazes.get() + 1);
                 n += 1;
                 continue;
             }
@@ -735,13 +764,16 @@ impl<'a, 't> Probe<'a, 't> {
 
     /// Step phase 3: the horizontal motion, by shape casts of the trunk and the leg box
     /// against every collider, sliding along what they hit (up to three contacts). Returns
-    /// the motion (z = 0); [`Probe::place`] decides whether the robot can stand there.
-    fn slide(&self, s: &RobotState, dt: f32, ev: &mut StepEvents) -> Vec3 {
+    /// the motion (z = 0), and whether the casts found the whole of it clear (no hit, no
+    /// graze skipped); [`Probe::place`] decides whether the robot can stand there.
+    fn slide(&self, s: &RobotState, dt: f32, ev: &mut StepEvents) -> (Vec3, bool) {
         let motion = (Quat::from_rotation_z(s.yaw) * s.planar_velocity.extend(0.0)) * dt;
         let legs = legs(self.cfg, s.position, s.yaw, s.ground);
         let trunk_q = s.orientation();
         let mut applied = Vec3::ZERO;
         let mut remaining = motion;
+        let grazes = self.grazes.get();
+        let mut swept = true;
         for _ in 0..3 {
             if remaining.length_squared() < 1e-12 {
                 break;
@@ -760,6 +792,7 @@ impl<'a, 't> Probe<'a, 't> {
                 applied += remaining;
                 break;
             };
+            swept = false;
             self.note(ev, h.contact);
             applied += remaining * h.t;
             remaining *= 1.0 - h.t;
@@ -774,7 +807,8 @@ impl<'a, 't> Probe<'a, 't> {
                 remaining -= (n * (into / nn)).extend(0.0);
             }
         }
-        Vec3::new(applied.x, applied.y, 0.0)
+        swept &= self.grazes.get() == grazes;
+        (Vec3::new(applied.x, applied.y, 0.0), swept)
     }
 
     /// Step phases 4 and 5a: whether the robot, moved horizontally to `at` (z: the trunk's
@@ -783,14 +817,21 @@ impl<'a, 't> Probe<'a, 't> {
     /// the trunk moves vertically towards ground + set point (rising it is cast upwards and
     /// stops under a ceiling; lowering the trunk and the leg box's bottom are cast downwards
     /// and stop on what is under them), and must pass the validity test again; and a ceiling
-    /// must not hold the body below `height_range.0`.
-    fn place(&self, s: &RobotState, at: Vec3, yaw: f32) -> Placement {
+    /// must not hold the body below `height_range.0`. `swept`: the casts found the way from
+    /// the state's position to `at` clear (same heading and attitude); then the first validity
+    /// test is needed only if the new ground lowers the leg box's bottom.
+    fn place(&self, s: &RobotState, at: Vec3, yaw: f32, swept: bool) -> Placement {
         let cfg = self.cfg;
         let Some(ground) = find_ground(cfg, self.world, at, yaw, s.ground) else {
             return Placement::NoGround;
         };
-        if let Some(c) = self.blocker(at, yaw, s.roll, s.pitch, ground) {
-            return Placement::Refused(c);
+        let bottom = |z: f32, ground: f32| ground + cfg.step_clearance(z - ground);
+        let known_clear =
+            swept && yaw == s.yaw && bottom(at.z, ground) >= bottom(s.position.z, s.ground);
+        if !known_clear {
+            if let Some(c) = self.blocker(at, yaw, s.roll, s.pitch, ground) {
+                return Placement::Refused(c);
+            }
         }
         let target = ground + s.height_setpoint;
         let (z, stop) = self.move_vertically(at, yaw, s.roll, s.pitch, ground, target);
@@ -882,7 +923,7 @@ impl<'a, 't> Probe<'a, 't> {
             for _ in 0..BISECTIONS {
                 let mid = 0.5 * (lo + hi);
                 let at = s.position + applied * mid;
-                match self.place(s, at, s.yaw) {
+                match self.place(s, at, s.yaw, false) {
                     Placement::Placed(p) => {
                         best = Some((at, p));
                         lo = mid;
@@ -893,13 +934,13 @@ impl<'a, 't> Probe<'a, 't> {
             if let Some(found) = best {
                 return found;
             }
-            if let Placement::Placed(p) = self.place(s, s.position, s.yaw) {
+            if let Placement::Placed(p) = self.place(s, s.position, s.yaw, false) {
                 return (s.position, p);
             }
         }
         if s.yaw != old_yaw {
             s.yaw = old_yaw;
-            if let Placement::Placed(p) = self.place(s, s.position, s.yaw) {
+            if let Placement::Placed(p) = self.place(s, s.position, s.yaw, false) {
                 return (s.position, p);
             }
         }
