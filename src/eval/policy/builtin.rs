@@ -243,10 +243,15 @@ mod tests {
     use crate::TileLibrary;
 
     fn first_command(spec: CourseSpec) -> (Teacher, Command) {
+        first_command_at(spec, 0.0)
+    }
+
+    /// The teacher's first command with the robot spawned at the start, heading `yaw`.
+    fn first_command_at(spec: CourseSpec, yaw: f32) -> (Teacher, Command) {
         let r = RobotConfig::default();
         let c = courses::build(&TileLibrary::default(), &CourseParams::default(), &spec).unwrap();
         let world = World::new(&c.terrain).unwrap();
-        let robot = Robot::spawn(&r, &world, c.start.truncate(), 0.0).unwrap();
+        let robot = Robot::spawn(&r, &world, c.start.truncate(), yaw).unwrap();
         let ctx = Context {
             world: &world,
             state: &robot.state,
@@ -257,6 +262,17 @@ mod tests {
         let mut t = Teacher::default();
         let cmd = t.act(&Observation::default(), &ctx).unwrap();
         (t, cmd)
+    }
+
+    /// Turned off the way, the teacher turns back (yaw rate against the error) and walks in
+    /// the world's +x, which in its own frame needs vy of the right sign.
+    #[test]
+    fn the_teacher_turns_back_to_its_heading_and_moves_along_the_way() {
+        for yaw in [0.25f32, -0.25] {
+            let (_, cmd) = first_command_at(CourseSpec::flat(CourseKind::Obstacle, 0.1), yaw);
+            assert!(cmd.yaw_rate * yaw < 0.0, "{yaw}: {cmd:?}");
+            assert!(cmd.vy * yaw < 0.0, "{yaw}: {cmd:?}");
+        }
     }
 
     /// Under a rolled plate whose level crouch does not fit, the plan goes to the high side
