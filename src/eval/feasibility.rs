@@ -34,15 +34,20 @@
 //!   (unknown): the search is conservative, so not finding a path proves nothing.
 //!
 //! [`plan`] is a search over trunk poses heading along start → goal, on a lattice of
-//! [`ALONG`] × [`ACROSS`] metres aligned to the world axes. From exact floor and ceiling
-//! samples ([`crate::index::SolidIndex`]) it gives every trunk position the interval of body
-//! heights that fit: above the step the legs must clear (the highest floor under the
-//! footprint, one sample wider all round, over the five-sample ground mean, plus
-//! [`STEP_MARGIN`]) and the trunk's bottom over the floor, below the ceiling under the trunk
-//! top (one sample wider all round, minus [`HEAD_MARGIN`]). The trunk is level unless that
-//! leaves less than [`TILT_SLACK`] of room; then roll or pitch (in steps of 0.05 rad up to the
-//! model's limits) is chosen to make the most room. Neighbouring positions connect when both
-//! have room and their intervals overlap; Dijkstra finds the shortest path to within
+//! [`ALONG`] × [`ACROSS`] metres aligned with that way. From exact floor and ceiling samples
+//! ([`crate::index::SolidIndex`]; near overhangs a sample's ceiling is the lowest over its
+//! whole cell, so that an edge between samples is not missed) it gives every trunk position
+//! the interval of body heights that fit: above the step the legs must clear (the highest
+//! floor under the footprint, one sample wider all round, over the five-sample ground mean,
+//! plus [`STEP_MARGIN`]) and the trunk's bottom over the floor, below the ceiling under the
+//! trunk top (one sample wider all round, minus [`HEAD_MARGIN`]). The trunk is level unless
+//! a tilt makes more room: where a ceiling keeps it below the normal height, the tilt of the
+//! plane fitted to the ceiling over it (rounded to 0.05 rad, within the model's limits) is
+//! taken if it adds [`TILT_GAIN`]; where less than [`TILT_SLACK`] of room is left, every roll
+//! and pitch in steps of 0.05 rad is tried and the roomiest taken. Within
+//! [`START_LENIENCY`] of the start the footprint may reach past the terrain's edge (the robot
+//! was placed there). Neighbouring positions connect when both have room and their intervals
+//! overlap; Dijkstra (preferring roomy positions) finds the shortest path to within
 //! [`GOAL_REACH`] of the goal, or else to the reachable position farthest along the way.
 
 use std::cmp::Reverse;
@@ -399,7 +404,8 @@ impl Lattice<'_> {
 }
 
 /// Searches a path for the trunk from `start` to `goal` (module docs), heading along
-/// start → goal. Deterministic; costs a few tens of milliseconds on a 10 × 6 m course.
+/// start → goal. Deterministic; on a 10 × 6 m course it costs about 0.1 s (mean 84 ms, worst
+/// 182 ms over the 73 default courses, one core, release build).
 pub fn plan(world: &World, robot: &RobotConfig, start: Vec2, goal: Vec2) -> Plan {
     let index = world.index();
     let way = goal - start;

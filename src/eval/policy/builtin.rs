@@ -11,8 +11,9 @@
 //!   the roll or pitch that fit there, exactly from the solids), then follows it: it holds the
 //!   heading (yaw rate), moves along and across the path (vx, vy: sideways to line up with an
 //!   opening or to the high side of a rolled plate), takes the body height nearest
-//!   `high_height` that fits the path ahead from near to far, and the tilt of the tightest
-//!   position close ahead (roll under a rolled plate, pitch where it makes room). It slows
+//!   `high_height`, and at least [`TEACHER_HEIGHT_MARGIN`] over the lowest, that fits the path
+//!   ahead from near to far, and the tilt of the tightest position close ahead (roll under a
+//!   rolled plate, pitch along a pitched one, level before its low edge). It slows
 //!   down while its height or tilt is far from the one it needs. Where no path reaches the
 //!   goal it walks to the farthest reachable position with a level trunk and stops there, at
 //!   the height that fits (standing in front of an obstacle too tall to climb, or of an
