@@ -11,12 +11,13 @@
 //!   the roll or pitch that fit there, exactly from the solids), then follows it: it holds the
 //!   heading (yaw rate), moves along and across the path (vx, vy: sideways to line up with an
 //!   opening or to the high side of a rolled plate), takes the body height nearest
-//!   `high_height` that fits the path ahead from near to far, and the tilt of the tightest
-//!   position close ahead (roll under a rolled plate, pitch where it makes room). It slows
+//!   `high_height`, and at least [`TEACHER_HEIGHT_MARGIN`] over the lowest, that fits the path
+//!   ahead from near to far, and the tilt of the tightest position close ahead (roll under a
+//!   rolled plate, pitch along a pitched one, level before its low edge). It slows
 //!   down while its height or tilt is far from the one it needs. Where no path reaches the
-//!   goal it walks to the farthest reachable position and stops there, at the height that
-//!   fits (standing in front of an obstacle too tall to climb; it never presses into a face it
-//!   cannot pass).
+//!   goal it walks to the farthest reachable position with a level trunk and stops there, at
+//!   the height that fits (standing in front of an obstacle too tall to climb, or of an
+//!   overhang too low to pass; it never presses into a face it cannot pass).
 
 use super::{Context, Policy, PolicySource};
 use crate::eval::feasibility::{self, Plan};
@@ -131,9 +132,21 @@ impl Policy for Teacher {
         let r = ctx.robot;
         let s = ctx.state;
         let here = s.position.truncate();
-        let plan = self
-            .plan
-            .get_or_insert_with(|| feasibility::plan(ctx.world, r, here, ctx.goal.truncate()));
+        let plan = self.plan.get_or_insert_with(|| {
+            let mut p = feasibility::plan(ctx.world, r, here, ctx.goal.truncate());
+            // a way that does not reach the goal ends before what blocks it, level: not
+            // with the nose tilted under an overhang it cannot pass
+            if !p.reaches_goal {
+                while p.path.len() > 1
+                    && p.path
+                        .last()
+                        .is_some_and(|w| (w.roll, w.pitch) != (0.0, 0.0))
+                {
+                    p.path.pop();
+                }
+            }
+            p
+        });
         let path = &plan.path;
         if path.is_empty() {
             return Ok(Command {
@@ -231,10 +244,15 @@ mod tests {
     use crate::TileLibrary;
 
     fn first_command(spec: CourseSpec) -> (Teacher, Command) {
+        first_command_at(spec, 0.0)
+    }
+
+    /// The teacher's first command with the robot spawned at the start, heading `yaw`.
+    fn first_command_at(spec: CourseSpec, yaw: f32) -> (Teacher, Command) {
         let r = RobotConfig::default();
         let c = courses::build(&TileLibrary::default(), &CourseParams::default(), &spec).unwrap();
         let world = World::new(&c.terrain).unwrap();
-        let robot = Robot::spawn(&r, &world, c.start.truncate(), 0.0).unwrap();
+        let robot = Robot::spawn(&r, &world, c.start.truncate(), yaw).unwrap();
         let ctx = Context {
             world: &world,
             state: &robot.state,
@@ -245,6 +263,17 @@ mod tests {
         let mut t = Teacher::default();
         let cmd = t.act(&Observation::default(), &ctx).unwrap();
         (t, cmd)
+    }
+
+    /// Turned off the way, the teacher turns back (yaw rate against the error) and walks in
+    /// the world's +x, which in its own frame needs vy of the right sign.
+    #[test]
+    fn the_teacher_turns_back_to_its_heading_and_moves_along_the_way() {
+        for yaw in [0.25f32, -0.25] {
+            let (_, cmd) = first_command_at(CourseSpec::flat(CourseKind::Obstacle, 0.1), yaw);
+            assert!(cmd.yaw_rate * yaw < 0.0, "{yaw}: {cmd:?}");
+            assert!(cmd.vy * yaw < 0.0, "{yaw}: {cmd:?}");
+        }
     }
 
     /// Under a rolled plate whose level crouch does not fit, the plan goes to the high side
