@@ -938,6 +938,7 @@ impl Course {
         CourseInfo {
             kind: s.kind.name().to_string(),
             value: s.value,
+            second: s.second,
             background: s.background.name().to_string(),
             seed: s.seed,
             name: s.name(),

@@ -568,9 +568,6 @@ fn check_course_metadata(meta: &serde_json::Value, course: &Course, entry: &Mani
     let text = serde_json::to_string(entry).unwrap();
     let mut want: serde_json::Value = serde_json::from_str(&text).unwrap();
     want.as_object_mut().unwrap().remove("files");
-    // the metadata's course record has no second value yet (REQUEST-courses.md): the name
-    // carries it
-    want.as_object_mut().unwrap().remove("second");
     assert_eq!(meta["course"], want, "{name}: metadata vs manifest entry");
     assert_eq!(meta["spawns"], serde_json::json!([want["start"]]), "{name}");
     assert_eq!(meta["goals"], serde_json::json!([want["goal"]]), "{name}");

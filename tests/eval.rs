@@ -165,7 +165,10 @@ fn failures_are_blocks_in_front_of_the_feature_not_falls() {
                 let faces = feature_starts(course, cfg);
                 let front = e.final_position.x + cfg.robot.half_extents().x;
                 let touched = e.blocked_steps > 0 || e.trunk_contact_steps > 0;
-                let gap = if touched { 0.01 } else { STOP_AHEAD + 0.01 };
+                // a trunk turned by the start yaw touches with a corner first
+                let corner = cfg.robot.half_extents().y * cfg.episode.start_yaw.sin();
+                let touch = 0.01 + corner + cfg.robot.skin;
+                let gap = if touched { touch } else { STOP_AHEAD + touch };
                 assert!(
                     faces.iter().any(|f| front < f + 0.01 && front > f - gap),
                     "{} {}: stopped with its front at {front}, the features start at {faces:?}",
@@ -278,8 +281,8 @@ fn reports_hold_the_table() {
     assert_eq!(lines.len(), t.cells.len());
     for (line, cell) in lines.iter().zip(&t.cells) {
         let f: Vec<&str> = line.split(',').collect();
-        assert_eq!(f[4], t.policies[cell.policy]);
-        assert_eq!(f[7].parse::<f64>().unwrap(), cell.success_rate);
+        assert_eq!(f[5], t.policies[cell.policy]);
+        assert_eq!(f[8].parse::<f64>().unwrap(), cell.success_rate);
     }
     // json: every episode
     let json: serde_json::Value =
@@ -614,7 +617,16 @@ fn cells_carry_intervals_outcomes_and_the_commands_used() {
     assert!(height("overhanging", "builtin:teacher") < height("overhanging", "builtin:high"));
     let summary = json["policy_summary"].as_array().unwrap();
     assert_eq!(summary.len(), POLICIES.len());
-    assert!(summary[0]["feasible_but_failed"].is_null());
+    // the baselines fail feasible cells their one height cannot pass; the teacher none
+    for (p, s) in summary.iter().enumerate() {
+        let failed = (0..t.courses.len())
+            .map(|c| t.cell(c, p))
+            .filter(|c| c.feasible == Some(true) && c.successes < t.trials)
+            .count();
+        assert_eq!(s["feasible_but_failed"].as_u64(), Some(failed as u64));
+    }
+    assert!(summary[0]["feasible_but_failed"].as_u64() > Some(0));
+    assert_eq!(summary[2]["feasible_but_failed"].as_u64(), Some(0));
     let failures: u64 = ["fell", "blocked_by_step", "blocked_by_ceiling", "timeout"]
         .iter()
         .map(|k| summary[1]["outcomes"][k].as_u64().unwrap())

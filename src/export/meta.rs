@@ -149,10 +149,17 @@ const MAP_LAYOUT: &str = "a[iy][ix] is sampled at x = origin[0] + (ix + 0.5) * r
 /// `terraingen course --all` (without the file list).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CourseInfo {
-    /// Which course: `overhanging`, `obstacle` or `combined`.
+    /// Which course: `overhanging`, `obstacle`, `combined`, `tilted_pitch`, `tilted_roll`,
+    /// `narrow_opening` or `procedural`.
     pub kind: String,
-    /// Its value: the clearance (overhanging, combined) or the obstacle height, metres.
+    /// Its value: the clearance (overhanging, combined, and at a tilted plate's low edge), the
+    /// obstacle height, or the opening's width, metres; a procedural course's index.
     pub value: f64,
+    /// Its second value, for the kinds that have one: the plate's angle (tilted_pitch,
+    /// tilted_roll, radians) or the opening's height (narrow_opening, metres). Absent for the
+    /// others, so the paper's courses keep their bytes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second: Option<f64>,
     /// Its ground: `flat` or `rough`.
     pub background: String,
     /// Seed of a rough background.
