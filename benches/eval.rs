@@ -5,9 +5,12 @@
 //! (median over episodes) and steps per second on one core; each row's last column relates it
 //! to the robot model's step alone (no observation, no policy) measured in the same run; a
 //! second robot-step row times its worst case, every step refused against an obstacle. The
-//! table rows time the whole grid (30 courses) with 10 trials per cell and four policies
-//! (high, low, teacher and an ONNX student: the example's size, then a larger encoder of
-//! about 1.2 ms in tract) on the current rayon pool, with how many steps the student ran.
+//! table rows time the full default table (every grid, [`DEFAULT_TRIALS`] trials per cell) on
+//! the current rayon pool: high, low and teacher alone, then with the example-size ONNX
+//! student (untrained, so it never arrives and runs every episode to the time limit), and with
+//! `-- --large` also with the larger encoder (about 1.2 ms in tract) whose head sends High's
+//! command, a stand-in for the cost of a trained student; with how many steps the student
+//! ran.
 
 #[path = "../tests/support/onnx_models.rs"]
 mod onnx_models;
@@ -18,6 +21,7 @@ use std::time::Instant;
 use terraingen::courses::{self, CourseBuilder, CourseKind, CourseSpec};
 use terraingen::eval::episode::{run_episode, Trial};
 use terraingen::eval::policy::{self, PolicySource};
+use terraingen::eval::table::DEFAULT_TRIALS;
 use terraingen::eval::{evaluate, Command, EvalConfig, Robot, World};
 use terraingen::TileLibrary;
 
@@ -159,26 +163,50 @@ fn main() {
         );
     }
 
-    // the full table: 30 courses × 4 policies × 10 trials
-    let courses: Vec<_> = courses::grid(&cfg.courses)
-        .iter()
-        .map(|s| builder.build(s).unwrap())
-        .collect();
+    // the full default table: every grid × high, low, teacher + a student × default trials
+    let all = courses::all(&cfg.courses);
+    let courses: Vec<_> = all.iter().map(|s| builder.build(s).unwrap()).collect();
+    let paper = courses.iter().filter(|c| c.spec.kind.is_paper()).count();
+    let trials = DEFAULT_TRIALS;
     let threads = rayon::current_num_threads();
+    // the stand-in for a trained student's cost: the large encoder driving like High
+    let high = Command {
+        vx: cfg.robot.walk_speed,
+        height: cfg.robot.high_height,
+        ..Command::default()
+    };
+    let driving = dir.path().join("driving.onnx");
+    let model = onnx_models::student_sending(2, 64, 128, 256, high.to_array());
+    std::fs::write(&driving, onnx_models::encode(&model)).unwrap();
+    let driving = driving.display().to_string();
+    let mut cases = vec![
+        ("high, low, teacher", None),
+        (
+            "+ conv3d + GRU student (untrained: never arrives)",
+            Some(student.as_str()),
+        ),
+    ];
+    if std::env::args().any(|a| a == "--large") {
+        cases.push((
+            "+ large student driving like High (about 1.2 ms)",
+            Some(driving.as_str()),
+        ));
+    }
     println!();
-    println!("| full table: high, low, teacher + | episodes | ONNX steps | threads | wall s |");
+    println!(
+        "| full table, {} courses ({paper} the paper's), {trials} trials | episodes | ONNX steps | threads | wall s |",
+        courses.len()
+    );
     println!("| --- | --- | --- | --- | --- |");
-    for (name, onnx) in [
-        ("conv3d + GRU student", student.as_str()),
-        ("large conv3d + GRU student", large.as_str()),
-    ] {
+    for (name, onnx) in cases {
         let policies: Vec<Arc<dyn PolicySource>> =
-            ["builtin:high", "builtin:low", "builtin:teacher", onnx]
-                .iter()
+            ["builtin:high", "builtin:low", "builtin:teacher"]
+                .into_iter()
+                .chain(onnx)
                 .map(|p| policy::load(p, &cfg.observations).unwrap())
                 .collect();
         let t = Instant::now();
-        let table = evaluate(&courses, &policies, &cfg, 10, 0, &|| {}).unwrap();
+        let table = evaluate(&courses, &policies, &cfg, trials, 0, &|| {}).unwrap();
         let wall = t.elapsed().as_secs_f64();
         let episodes = table.cells.len() * table.trials;
         let onnx_steps: f64 = table

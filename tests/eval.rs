@@ -569,7 +569,7 @@ fn cells_carry_intervals_outcomes_and_the_commands_used() {
         assert_eq!((cell.ci_low, cell.ci_high), (lo, hi));
         assert!(lo <= cell.success_rate && cell.success_rate <= hi && hi - lo > 0.3);
         // the cell carries the feasibility rule's verdict on its course
-        let course = builder_course(&t.courses[cell.course], &cfg);
+        let course = builder_course(&t.courses[cell.course], cfg);
         assert_eq!(
             cell.feasible,
             terraingen::eval::feasibility::feasible(&course, &cfg.robot).feasible

@@ -497,7 +497,7 @@ fn heatmap_layout(table: &Table, cfg: &EvalConfig) -> Heatmap {
     let heads: Vec<Vec<String>> = kinds
         .iter()
         .map(|&k| {
-            let mut lines = vec![drawable(&kind_title(k))];
+            let mut lines = vec![drawable(kind_title(k))];
             lines.extend(
                 wrap(&row_meaning(k, cfg), SCALE, panel_w)
                     .iter()

@@ -128,6 +128,10 @@ pub fn trial_spec(spec: &CourseSpec, trial: usize) -> CourseSpec {
 /// Whether `robot` can pass `course` at all, from the model's numbers; `None` when unknown.
 /// Filled into [`Cell::feasible`]; reports count the feasible cells a policy failed.
 ///
+/// Trials per cell that `terraingen eval` runs unless told otherwise: enough that a cell's
+/// 95 % interval is useful (at most ±22 points at a 50 % rate, ±16 at 80 %).
+pub const DEFAULT_TRIALS: usize = 20;
+
 /// The verdict of [`super::feasibility::feasible`] (its rules per course kind, or its path
 /// search for procedural courses), from the course's own start to its goal.
 pub fn feasible(course: &Course, robot: &RobotConfig) -> Option<bool> {

@@ -323,3 +323,20 @@ pub fn student_sized(seed: u64, c1: i64, c2: i64, h: i64) -> ModelProto {
         ],
     )
 }
+
+/// [`student_sized`] whose head sends `command` (its weights scaled to nothing, its bias the
+/// command): the encoder and the GRU cost what they cost, and the robot drives as a constant
+/// command makes it. A stand-in for a trained student's cost in the full table, which an
+/// untrained one would overstate by never reaching a goal.
+pub fn student_sending(seed: u64, c1: i64, c2: i64, h: i64, command: [f32; 6]) -> ModelProto {
+    let mut m = student_sized(seed, c1, c2, h);
+    let graph = m.graph.as_mut().expect("a graph");
+    for t in &mut graph.initializer {
+        match t.name.as_str() {
+            "head_w" => t.float_data.iter_mut().for_each(|w| *w *= 1e-9),
+            "head_b" => t.float_data = command.to_vec(),
+            _ => {}
+        }
+    }
+    m
+}

@@ -41,7 +41,7 @@ pub struct EvalArgs {
     tiles: Option<PathBuf>,
     /// Episodes per course and policy, 1 to 10000 (each trial varies the start pose, sensor
     /// noise, robot lags and speed limit, and a rough ground).
-    #[arg(long, default_value_t = 20, value_parser = parse_trials)]
+    #[arg(long, default_value_t = terraingen::eval::table::DEFAULT_TRIALS, value_parser = parse_trials)]
     trials: usize,
     /// Seed of the trials (start offsets, sensor noise, rough backgrounds), an unsigned
     /// integer.
