@@ -7,7 +7,7 @@
 //! second robot-step row times its worst case, every step refused against an obstacle. The
 //! table rows time the full default table (every grid, [`DEFAULT_TRIALS`] trials per cell) on
 //! the current rayon pool: high, low and teacher alone, then with the example-size ONNX
-//! student (untrained, so it never arrives and runs every episode to the time limit), and with
+//! student (untrained: it never arrives, and its episodes end at the time limit or in a fall), and with
 //! `-- --large` also with the larger encoder (about 1.2 ms in tract) whose head sends High's
 //! command, a stand-in for the cost of a trained student; with how many steps the student
 //! ran.
@@ -209,13 +209,16 @@ fn main() {
         let table = evaluate(&courses, &policies, &cfg, trials, 0, &|| {}).unwrap();
         let wall = t.elapsed().as_secs_f64();
         let episodes = table.cells.len() * table.trials;
-        let onnx_steps: f64 = table
-            .cells
-            .iter()
-            .filter(|c| c.policy == 3)
-            .flat_map(|c| &c.episodes)
-            .map(|e| (e.time * cfg.episode.policy_rate) as f64)
-            .sum();
-        println!("| {name} | {episodes} | {onnx_steps:.0} | {threads} | {wall:.1} |");
+        let onnx_steps = onnx.map_or("–".to_string(), |_| {
+            let steps: f64 = table
+                .cells
+                .iter()
+                .filter(|c| c.policy == 3)
+                .flat_map(|c| &c.episodes)
+                .map(|e| (e.time * cfg.episode.policy_rate) as f64)
+                .sum();
+            format!("{steps:.0}")
+        });
+        println!("| {name} | {episodes} | {onnx_steps} | {threads} | {wall:.1} |");
     }
 }

@@ -1038,21 +1038,8 @@ impl<'a> CourseBuilder<'a> {
                 let size = Vec3::new(l as f32, ey as f32, t as f32);
                 let rotation = Quat::from_rotation_y(second as f32);
                 let rpy = Vec3::new(0.0, second as f32, 0.0);
-                let plate = Overhang::new(
-                    OverhangKind::TiltedPlate,
-                    center,
-                    size,
-                    rotation,
-                    rpy,
-                    value as f32,
-                );
-                let k = terrain.add_overhang(plate);
-                Feature {
-                    obstacle: None,
-                    overhang: Some(aabb_of(&terrain, k)),
-                    clearance: Some(value as f32),
-                    reference_height: 0.0,
-                }
+                let plate = (center, size, rotation, rpy);
+                tilted_plate(&mut terrain, plate, value, None)
             }
             CourseKind::TiltedRoll => {
                 let (lo, hi) = p.corridor();
@@ -1067,21 +1054,8 @@ impl<'a> CourseBuilder<'a> {
                 let size = Vec3::new(p.tilted_depth as f32, w as f32, t as f32);
                 let rotation = Quat::from_rotation_x(second as f32);
                 let rpy = Vec3::new(second as f32, 0.0, 0.0);
-                let plate = Overhang::new(
-                    OverhangKind::TiltedPlate,
-                    center,
-                    size,
-                    rotation,
-                    rpy,
-                    value as f32,
-                );
-                let k = terrain.add_overhang(plate);
-                Feature {
-                    obstacle: Some(walls),
-                    overhang: Some(aabb_of(&terrain, k)),
-                    clearance: Some(value as f32),
-                    reference_height: 0.0,
-                }
+                let plate = (center, size, rotation, rpy);
+                tilted_plate(&mut terrain, plate, value, Some(walls))
             }
             CourseKind::NarrowOpening | CourseKind::Procedural => {
                 let (lo, hi) = p.opening(value);
@@ -1161,6 +1135,31 @@ fn level_box(min: Vec3, max: Vec3, clearance: f64) -> Overhang {
         Vec3::ZERO,
         clearance as f32,
     )
+}
+
+/// Adds a tilted plate (centre, size, rotation, roll-pitch-yaw) whose low edge is
+/// `clearance` over the ground, and returns the feature it makes with `obstacle`.
+fn tilted_plate(
+    terrain: &mut Terrain,
+    (center, size, rotation, rpy): (Vec3, Vec3, Quat, Vec3),
+    clearance: f64,
+    obstacle: Option<[Vec3; 2]>,
+) -> Feature {
+    let plate = Overhang::new(
+        OverhangKind::TiltedPlate,
+        center,
+        size,
+        rotation,
+        rpy,
+        clearance as f32,
+    );
+    let k = terrain.add_overhang(plate);
+    Feature {
+        obstacle,
+        overhang: Some(aabb_of(terrain, k)),
+        clearance: Some(clearance as f32),
+        reference_height: 0.0,
+    }
 }
 
 /// The bounding box of overhang `k`'s solid.

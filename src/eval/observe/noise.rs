@@ -362,6 +362,40 @@ fn z_sides(scz: i32, w: usize) -> (u64, u64) {
     (below, above)
 }
 
+/// The start of a 3D DDA (Amanatides–Woo) from the sensor point (in cell `sc`) towards `aim`
+/// in cell `end`: per axis the step sign, the steps left, the parameter of the next cell
+/// boundary and the parameter per cell.
+struct Dda {
+    step: [i32; 3],
+    left: [i32; 3],
+    t_max: [f32; 3],
+    t_delta: [f32; 3],
+}
+
+impl Dda {
+    fn new(sensor: Vec3, sc: [i32; 3], end: [i32; 3], aim: Vec3) -> Dda {
+        let s = sensor.to_array();
+        let d = (aim - sensor).to_array();
+        let mut dda = Dda {
+            step: [0; 3],
+            left: [0; 3],
+            t_max: [f32::INFINITY; 3],
+            t_delta: [0.0; 3],
+        };
+        for a in 0..3 {
+            dda.step[a] = (end[a] - sc[a]).signum();
+            dda.left[a] = (end[a] - sc[a]).abs();
+            if dda.left[a] > 0 {
+                // |d[a]| ≥ 0.5 here: `aim` is at least half a cell beyond the sensor's cell
+                let next = (sc[a] + i32::from(dda.step[a] > 0)) as f32;
+                dda.t_max[a] = (next - s[a]) / d[a];
+                dda.t_delta[a] = 1.0 / d[a].abs();
+            }
+        }
+        dda
+    }
+}
+
 /// Segment walks through one grid from one sensor point.
 struct Walk<'g> {
     /// The occupancy with the sensor's cell cleared.
@@ -434,22 +468,12 @@ impl Walk<'_> {
         if !self.any(self.reach, ex, ey, zl, zh) {
             return true;
         }
-        let s = self.sensor.to_array();
-        let d = (aim - self.sensor).to_array();
-        let mut step = [0i32; 3];
-        let mut left = [0i32; 3];
-        let mut t_max = [f32::INFINITY; 3];
-        let mut t_delta = [0f32; 3];
-        for a in 0..3 {
-            step[a] = (end[a] - sc[a]).signum();
-            left[a] = (end[a] - sc[a]).abs();
-            if left[a] > 0 {
-                // |d[a]| ≥ 0.5 here: `aim` is at least half a cell beyond the sensor's cell
-                let next = (sc[a] + i32::from(step[a] > 0)) as f32;
-                t_max[a] = (next - s[a]) / d[a];
-                t_delta[a] = 1.0 / d[a].abs();
-            }
-        }
+        let Dda {
+            step,
+            mut left,
+            mut t_max,
+            t_delta,
+        } = Dda::new(self.sensor, sc, end, aim);
         let mut steps = left[0] + left[1] + left[2];
         let mut cur = sc;
         while steps > 1 {
@@ -607,22 +631,13 @@ pub(super) mod reference {
         /// `end`. The walk (a 3D DDA) takes exactly `|end − sc|₁` unit steps, never stepping past
         /// `end` along any axis, so it always ends in `end`; it stops at the first occupied cell.
         fn clear(&self, end: [i32; 3], aim: Vec3) -> bool {
-            let (sc, s) = (self.sc, self.sensor.to_array());
-            let d = (aim - self.sensor).to_array();
-            let mut step = [0i32; 3];
-            let mut left = [0i32; 3];
-            let mut t_max = [f32::INFINITY; 3];
-            let mut t_delta = [0f32; 3];
-            for a in 0..3 {
-                step[a] = (end[a] - sc[a]).signum();
-                left[a] = (end[a] - sc[a]).abs();
-                if left[a] > 0 {
-                    // |d[a]| ≥ 0.5 here: `aim` is at least half a cell beyond the sensor's cell
-                    let next = (sc[a] + i32::from(step[a] > 0)) as f32;
-                    t_max[a] = (next - s[a]) / d[a];
-                    t_delta[a] = 1.0 / d[a].abs();
-                }
-            }
+            let sc = self.sc;
+            let Dda {
+                step,
+                mut left,
+                mut t_max,
+                t_delta,
+            } = Dda::new(self.sensor, sc, end, aim);
             let mut steps = left[0] + left[1] + left[2];
             let mut cur = sc;
             let (dx, dy) = (
