@@ -459,7 +459,7 @@ pub fn run_episode(
 /// How far ahead of the trunk's front [`ahead`] looks for a step, m.
 const AHEAD: [f32; 3] = [0.02, 0.05, 0.1];
 
-/// How far ahead of the trunk's front [`ahead`] looks for what a robot that stalled without
+/// How far ahead of the trunk's front a timeout looks for what a robot that stalled without
 /// touching anything stopped in front of, m.
 pub const STOP_AHEAD: f32 = 0.25;
 
