@@ -90,7 +90,9 @@ fn can_escape(world: &World, cfg: &RobotConfig, r: &Robot) -> bool {
             ..Command::default()
         };
         let mut m = r.clone();
-        for _ in 0..25 {
+        // long enough to brake from full speed into the contact and reverse (the velocity
+        // lag and rate limit take about 20 steps to stop 0.8 m/s)
+        for _ in 0..60 {
             m.step(world, cmd, DT);
         }
         m.state.position.truncate().distance(p0) > 0.02
@@ -268,13 +270,8 @@ fn drive(
     Some(seen)
 }
 
-fn course(kind: CourseKind, value: f64) -> Course {
-    courses::build(
-        &TileLibrary::default(),
-        &CourseParams::default(),
-        &CourseSpec::flat(kind, value),
-    )
-    .unwrap()
+fn course(spec: &CourseSpec) -> Course {
+    courses::build(&TileLibrary::default(), &CourseParams::default(), spec).unwrap()
 }
 
 /// Every drive on every course of `kind`, from three lateral offsets; returns the ceiling
@@ -283,14 +280,19 @@ fn drive_courses(kind: CourseKind) -> usize {
     let cfg = RobotConfig::default();
     let top_clearance = cfg.step_clearance(cfg.height_range.1);
     let mut contacts = 0;
-    for value in courses::sweep(&CourseParams::default(), kind) {
-        let c = course(kind, value);
+    for spec in courses::kind_grid(&CourseParams::default(), kind) {
+        let c = course(&spec);
+        let value = spec.value;
         let world = World::new(&c.terrain).unwrap();
         for (j, d) in DRIVES.iter().enumerate() {
             let dy = [-0.3, 0.0, 0.3][j % 3];
             let start = c.start.truncate() + Vec2::new(0.0, dy);
-            let label = format!("{} {value}", kind.name());
-            let seen = drive(&world, &cfg, start, 0.0, *d, 750, &label).unwrap();
+            let label = spec.name();
+            let Some(seen) = drive(&world, &cfg, start, 0.0, *d, 750, &label) else {
+                // a procedural terrain's site may have no room 0.3 m beside it
+                assert_eq!(kind, CourseKind::Procedural, "{label}: no spawn");
+                continue;
+            };
             contacts += seen.ceiling_contacts;
             if let (CourseKind::Obstacle, Some([near, _])) = (kind, c.feature.obstacle) {
                 if value as f32 > top_clearance {
@@ -320,6 +322,21 @@ fn no_drive_penetrates_or_climbs_too_high_on_the_obstacle_courses() {
 fn no_drive_penetrates_anything_on_the_combined_courses() {
     let contacts = drive_courses(CourseKind::Combined);
     assert!(contacts > 100, "{contacts}");
+}
+
+#[test]
+fn no_drive_penetrates_anything_under_tilted_plates() {
+    for kind in [CourseKind::TiltedPitch, CourseKind::TiltedRoll] {
+        let contacts = drive_courses(kind);
+        assert!(contacts > 100, "{kind}: {contacts}");
+    }
+}
+
+#[test]
+fn no_drive_penetrates_anything_in_narrow_openings_or_procedural_terrains() {
+    let contacts = drive_courses(CourseKind::NarrowOpening);
+    assert!(contacts > 100, "{contacts}");
+    drive_courses(CourseKind::Procedural);
 }
 
 fn generated(seed: u64) -> Terrain {
@@ -377,7 +394,7 @@ fn a_yaw_wiggle_at_full_height_does_not_cross_obstacles_above_the_step_clearance
     let cfg = RobotConfig::default();
     assert!(cfg.step_clearance(0.60) < 0.40);
     for value in [0.40, 0.45] {
-        let c = course(CourseKind::Obstacle, value);
+        let c = course(&CourseSpec::flat(CourseKind::Obstacle, value));
         let world = World::new(&c.terrain).unwrap();
         let [near, _] = c.feature.obstacle.unwrap();
         for (phase, period) in [(0, 40), (10, 40), (0, 30), (5, 50)] {
@@ -417,7 +434,7 @@ fn a_yaw_wiggle_at_full_height_does_not_cross_obstacles_above_the_step_clearance
 fn standing_up_under_an_overhang_does_not_pin_the_robot() {
     let cfg = RobotConfig::default();
     for value in [0.45, 0.50, 0.55, 0.60] {
-        let c = course(CourseKind::Overhanging, value);
+        let c = course(&CourseSpec::flat(CourseKind::Overhanging, value));
         let world = World::new(&c.terrain).unwrap();
         let [near, far] = c.feature.overhang.unwrap();
         let goal = c.goal.truncate();
@@ -513,7 +530,7 @@ fn spawning_under_an_overhang_finds_a_body_height_that_fits() {
     let cfg = RobotConfig::default();
     let half = cfg.half_extents();
     for value in courses::sweep(&CourseParams::default(), CourseKind::Overhanging) {
-        let c = course(CourseKind::Overhanging, value);
+        let c = course(&CourseSpec::flat(CourseKind::Overhanging, value));
         let world = World::new(&c.terrain).unwrap();
         let [near, far] = c.feature.overhang.unwrap();
         let under = Vec2::new(0.5 * (near.x + far.x), c.start.y);
