@@ -288,6 +288,7 @@ pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut O
         n,
         stride,
         words,
+        one_word: words == 1 && inside,
     };
     for ix in 0..nx {
         for iy in 0..ny {
@@ -410,6 +411,15 @@ struct Walk<'g> {
     stride: [isize; 2],
     /// Words per column.
     words: usize,
+    /// Columns of one word and the sensor's cell in the grid: every cell a walk visits is
+    /// then in the grid (it lies in the box of cells from the sensor's to one in the grid),
+    /// so [`Walk::clear_in_words`] tests columns by one word without clamping.
+    one_word: bool,
+}
+
+/// The cells `lo..=hi` (0 ≤ lo ≤ hi ≤ 63) of a one-word column, as a mask.
+fn z_mask(lo: i32, hi: i32) -> u64 {
+    (u64::MAX >> (63 - hi as u32)) & (u64::MAX << lo as u32)
 }
 
 impl Walk<'_> {
@@ -459,6 +469,9 @@ impl Walk<'_> {
     /// `end` itself), the segment is clear without a walk. Otherwise the walk runs, testing
     /// the cells it enters in one column by one mask as it leaves the column.
     fn clear(&self, end: [i32; 3], aim: Vec3) -> bool {
+        if self.one_word {
+            return self.clear_in_words(end, aim);
+        }
         let sc = self.sc;
         // the box test: the running OR at `end`'s column (clamped into the grid) over the z
         // range between the sensor's and `end`'s
@@ -512,6 +525,67 @@ impl Walk<'_> {
                 f32::INFINITY
             };
             if self.any(self.bits, cur[0], cur[1], cur[2], cur[2]) {
+                return false;
+            }
+            steps -= 1;
+        }
+        true
+    }
+
+    /// [`Walk::clear`] when [`Walk::one_word`] holds: the same box test and the same walk,
+    /// step for step, with each column read as one word at an index kept as the walk moves.
+    fn clear_in_words(&self, end: [i32; 3], aim: Vec3) -> bool {
+        let sc = self.sc;
+        let ny = self.n[1] as isize;
+        let (zl, zh) = (sc[2].min(end[2]), sc[2].max(end[2]));
+        if self.reach[(end[0] as isize * ny + end[1] as isize) as usize] & z_mask(zl, zh) == 0 {
+            return true;
+        }
+        let Dda {
+            step,
+            mut left,
+            mut t_max,
+            t_delta,
+        } = Dda::new(self.sensor, sc, end, aim);
+        let mut steps = left[0] + left[1] + left[2];
+        let mut cur = sc;
+        let mut col = sc[0] as isize * ny + sc[1] as isize;
+        let dcol = [step[0] as isize * ny, step[1] as isize];
+        while steps > 1 {
+            let z0 = cur[2];
+            while steps > 1 && t_max[2] < t_max[0] && t_max[2] < t_max[1] {
+                cur[2] += step[2];
+                left[2] -= 1;
+                t_max[2] = if left[2] > 0 {
+                    t_max[2] + t_delta[2]
+                } else {
+                    f32::INFINITY
+                };
+                steps -= 1;
+            }
+            if cur[2] != z0 {
+                let (lo, hi) = if step[2] > 0 {
+                    (z0 + 1, cur[2])
+                } else {
+                    (cur[2], z0 - 1)
+                };
+                if self.bits[col as usize] & z_mask(lo, hi) != 0 {
+                    return false;
+                }
+            }
+            if steps <= 1 {
+                break;
+            }
+            let a = if t_max[0] <= t_max[1] { 0 } else { 1 };
+            cur[a] += step[a];
+            col += dcol[a];
+            left[a] -= 1;
+            t_max[a] = if left[a] > 0 {
+                t_max[a] + t_delta[a]
+            } else {
+                f32::INFINITY
+            };
+            if self.bits[col as usize] >> cur[2] & 1 != 0 {
                 return false;
             }
             steps -= 1;
