@@ -413,7 +413,7 @@ struct Walk<'g> {
     words: usize,
     /// Columns of one word and the sensor's cell in the grid: every cell a walk visits is
     /// then in the grid (it lies in the box of cells from the sensor's to one in the grid),
-    /// so [`Walk::clear_in_words`] tests columns by one word without clamping.
+    /// so [`Walk::clear`] tests a column as one word without clamping.
     one_word: bool,
 }
 
@@ -469,18 +469,43 @@ impl Walk<'_> {
     /// `end` itself), the segment is clear without a walk. Otherwise the walk runs, testing
     /// the cells it enters in one column by one mask as it leaves the column.
     fn clear(&self, end: [i32; 3], aim: Vec3) -> bool {
-        if self.one_word {
-            return self.clear_in_words(end, aim);
-        }
         let sc = self.sc;
+        let (zl, zh) = (sc[2].min(end[2]), sc[2].max(end[2]));
+        if self.one_word {
+            // every cell is in the grid: a column is one word at the index the walk keeps
+            let ny = self.n[1] as isize;
+            if self.reach[(end[0] as isize * ny + end[1] as isize) as usize] & z_mask(zl, zh) == 0 {
+                return true;
+            }
+            return self.walk(end, aim, [ny, 1], |col, _, lo, hi| {
+                self.bits[col as usize] & z_mask(lo, hi) != 0
+            });
+        }
         // the box test: the running OR at `end`'s column (clamped into the grid) over the z
         // range between the sensor's and `end`'s
         let ex = end[0].clamp(0, self.n[0] - 1);
         let ey = end[1].clamp(0, self.n[1] - 1);
-        let (zl, zh) = (sc[2].min(end[2]), sc[2].max(end[2]));
         if !self.any(self.reach, ex, ey, zl, zh) {
             return true;
         }
+        self.walk(end, aim, [0, 0], |_, cur, lo, hi| {
+            self.any(self.bits, cur[0], cur[1], lo, hi)
+        })
+    }
+
+    /// The walk of [`Walk::clear`]: the DDA's steps from the sensor's cell to `end`, asking
+    /// `occupied(col, cur, lo, hi)` about the cells `lo..=hi` of column `cur` it entered;
+    /// `col` starts at the sensor's column as `x · stride[0] + y · stride[1]` and follows
+    /// each x or y step.
+    #[inline]
+    fn walk(
+        &self,
+        end: [i32; 3],
+        aim: Vec3,
+        stride: [isize; 2],
+        occupied: impl Fn(isize, [i32; 3], i32, i32) -> bool,
+    ) -> bool {
+        let sc = self.sc;
         let Dda {
             step,
             mut left,
@@ -489,6 +514,8 @@ impl Walk<'_> {
         } = Dda::new(self.sensor, sc, end, aim);
         let mut steps = left[0] + left[1] + left[2];
         let mut cur = sc;
+        let mut col = sc[0] as isize * stride[0] + sc[1] as isize * stride[1];
+        let dcol = [step[0] as isize * stride[0], step[1] as isize * stride[1]];
         while steps > 1 {
             // the z steps in this column (the DDA steps along z while t_max z is strictly the
             // least), then one test of the cells they entered
@@ -509,67 +536,7 @@ impl Walk<'_> {
                 } else {
                     (cur[2], z0 - 1)
                 };
-                if self.any(self.bits, cur[0], cur[1], lo, hi) {
-                    return false;
-                }
-            }
-            if steps <= 1 {
-                break;
-            }
-            let a = if t_max[0] <= t_max[1] { 0 } else { 1 };
-            cur[a] += step[a];
-            left[a] -= 1;
-            t_max[a] = if left[a] > 0 {
-                t_max[a] + t_delta[a]
-            } else {
-                f32::INFINITY
-            };
-            if self.any(self.bits, cur[0], cur[1], cur[2], cur[2]) {
-                return false;
-            }
-            steps -= 1;
-        }
-        true
-    }
-
-    /// [`Walk::clear`] when [`Walk::one_word`] holds: the same box test and the same walk,
-    /// step for step, with each column read as one word at an index kept as the walk moves.
-    fn clear_in_words(&self, end: [i32; 3], aim: Vec3) -> bool {
-        let sc = self.sc;
-        let ny = self.n[1] as isize;
-        let (zl, zh) = (sc[2].min(end[2]), sc[2].max(end[2]));
-        if self.reach[(end[0] as isize * ny + end[1] as isize) as usize] & z_mask(zl, zh) == 0 {
-            return true;
-        }
-        let Dda {
-            step,
-            mut left,
-            mut t_max,
-            t_delta,
-        } = Dda::new(self.sensor, sc, end, aim);
-        let mut steps = left[0] + left[1] + left[2];
-        let mut cur = sc;
-        let mut col = sc[0] as isize * ny + sc[1] as isize;
-        let dcol = [step[0] as isize * ny, step[1] as isize];
-        while steps > 1 {
-            let z0 = cur[2];
-            while steps > 1 && t_max[2] < t_max[0] && t_max[2] < t_max[1] {
-                cur[2] += step[2];
-                left[2] -= 1;
-                t_max[2] = if left[2] > 0 {
-                    t_max[2] + t_delta[2]
-                } else {
-                    f32::INFINITY
-                };
-                steps -= 1;
-            }
-            if cur[2] != z0 {
-                let (lo, hi) = if step[2] > 0 {
-                    (z0 + 1, cur[2])
-                } else {
-                    (cur[2], z0 - 1)
-                };
-                if self.bits[col as usize] & z_mask(lo, hi) != 0 {
+                if occupied(col, cur, lo, hi) {
                     return false;
                 }
             }
@@ -585,7 +552,7 @@ impl Walk<'_> {
             } else {
                 f32::INFINITY
             };
-            if self.bits[col as usize] >> cur[2] & 1 != 0 {
+            if occupied(col, cur, cur[2], cur[2]) {
                 return false;
             }
             steps -= 1;
