@@ -18,7 +18,7 @@ use super::table::{Cell, EvalConfig, OutcomeCounts, Table};
 use crate::atomic::Staging;
 use crate::courses::{value_text, Background, CourseKind, CourseSpec};
 use crate::preview::draw::{
-    count, draw_text, fill_rect, frame, glyph, line_height, ramp, text_width, wrap, write_png,
+    count, draw_text, fill_rect, frame, has_glyph, line_height, ramp, text_width, wrap, write_png,
     Colour, INK,
 };
 use crate::Result;
@@ -346,48 +346,10 @@ fn rate_colour(rate: f64) -> Colour {
     )
 }
 
-/// Glyphs the heatmap draws beyond the preview font's (same 5 × 9 cell, a row per byte,
-/// bit 4 the leftmost column): `±` for the cells, `·` `–` `×` for row labels and notes.
-fn extra_glyph(c: char) -> Option<[u8; 9]> {
-    match c {
-        '±' => Some([0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00, 0x1F, 0x00]),
-        '·' => Some([0x00, 0x00, 0x00, 0x0C, 0x0C, 0x00, 0x00, 0x00, 0x00]),
-        '–' => Some([0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00, 0x00, 0x00]),
-        '×' => Some([0x00, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x00, 0x00, 0x00]),
-        _ => None,
-    }
-}
-
-/// Whether the heatmap draws `c`: the preview font has it (characters it lacks share the
-/// glyph of `\0`) or [`extra_glyph`] does.
-fn drawn(c: char) -> bool {
-    c == '?' || extra_glyph(c).is_some() || glyph(c) != glyph('\0')
-}
-
-/// Draws `text` like [`draw_text`], with the [`extra_glyph`]s too.
-fn draw_label(img: &mut RgbImage, x: i64, y: i64, text: &str, scale: u32, c: Colour) {
-    let sc = i64::from(scale);
-    for (k, ch) in text.chars().enumerate() {
-        let gx = x + k as i64 * 6 * sc;
-        match extra_glyph(ch) {
-            Some(rows) => {
-                for (row, bits) in rows.iter().enumerate() {
-                    for col in 0..5 {
-                        if bits & (0x10 >> col) != 0 {
-                            fill_rect(img, gx + col * sc, y + row as i64 * sc, sc, sc, c);
-                        }
-                    }
-                }
-            }
-            None => draw_text(img, gx, y, ch.encode_utf8(&mut [0; 4]), scale, c),
-        }
-    }
-}
-
 /// `text` with every character the heatmap's font lacks replaced by `?`.
 fn drawable(text: &str) -> String {
     text.chars()
-        .map(|c| if drawn(c) { c } else { '?' })
+        .map(|c| if has_glyph(c) { c } else { '?' })
         .collect()
 }
 
@@ -625,7 +587,7 @@ pub fn heatmap(table: &Table, cfg: &EvalConfig) -> RgbImage {
         fill_rect(&mut img, bx + k, by, 1, 7 * SCALE as i64, c);
     }
     for l in &lay.labels {
-        draw_label(&mut img, l.x, l.y, &l.text, SCALE, INK);
+        draw_text(&mut img, l.x, l.y, &l.text, SCALE, INK);
     }
     img
 }
@@ -661,7 +623,6 @@ pub fn write(table: &Table, cfg: &EvalConfig, dir: &Path) -> Result<Vec<(String,
 mod tests {
     use super::*;
     use crate::courses::grid;
-    use crate::preview::draw::has_glyph;
 
     /// A table of every default course and `policies`, `trials` per cell, success rates
     /// cycling through 0, 1/3, 2/3 and 1, on `background`.
@@ -756,7 +717,7 @@ mod tests {
                 let bottom = l.y as u32 + 9 * SCALE;
                 assert!(right <= lay.width && bottom <= lay.height, "{l:?} clipped");
                 for c in l.text.chars() {
-                    assert!(has_glyph(c) || extra_glyph(c).is_some(), "{c:?} in {l:?}");
+                    assert!(has_glyph(c), "{c:?} in {l:?}");
                 }
             }
             let texts: Vec<&str> = lay.labels.iter().map(|l| l.text.as_str()).collect();
@@ -849,10 +810,10 @@ mod tests {
         );
         assert_eq!(drawable("pölicy"), "p?licy");
         assert_eq!(drawable("85 ±9 · w 0.50 – 3×"), "85 ±9 · w 0.50 – 3×");
-        // the extra glyphs are drawn as their own shapes, not as the font's `?`
+        // the heatmap's glyphs beyond ASCII are drawn as their own shapes, not as `?`
         let ink = |text: &str| {
             let mut img = RgbImage::from_pixel(40, 30, image::Rgb([255, 255, 255]));
-            draw_label(&mut img, 2, 2, text, 2, INK);
+            draw_text(&mut img, 2, 2, text, 2, INK);
             img.pixels()
                 .enumerate()
                 .filter(|(_, p)| p.0 != [255, 255, 255])
@@ -863,15 +824,6 @@ mod tests {
         for c in ['±', '·', '–', '×'] {
             let px = ink(&c.to_string());
             assert!(!px.is_empty() && px != unknown, "{c:?}");
-        }
-        // ordinary characters as draw_text draws them
-        let mut a = RgbImage::from_pixel(80, 30, image::Rgb([255, 255, 255]));
-        let mut b = a.clone();
-        draw_label(&mut a, 1, 1, "85 [x]", 2, INK);
-        draw_text(&mut b, 1, 1, "85 [x]", 2, INK);
-        assert_eq!(a, b);
-        for c in (' '..='~').chain(['ö', '±', '–']) {
-            assert_eq!(drawn(c), has_glyph(c) || extra_glyph(c).is_some(), "{c:?}");
         }
         assert_eq!(policy_label("builtin:high"), "builtin:high");
         assert_eq!(policy_label("models/student.onnx"), "student");

@@ -172,8 +172,9 @@ pub(crate) fn triangle(img: &mut RgbImage, p: [(f32, f32); 3], c: Colour) {
 // Text: a 5 × 7 bitmap font
 
 /// The glyph of `c`: 5 columns, 7 rows above the baseline and 2 for descenders, one byte per
-/// row (bit 4 = leftmost column). Every printable ASCII character has one; any other
-/// character is drawn as `?`.
+/// row (bit 4 = leftmost column). Every printable ASCII character has one, and so have `±`,
+/// `·`, `–` and `×` (the heatmap's cells, row labels and notes); any other character is drawn
+/// as `?`.
 pub(crate) fn glyph(c: char) -> [u8; 9] {
     match c {
         ' ' => [0; 9],
@@ -270,6 +271,10 @@ pub(crate) fn glyph(c: char) -> [u8; 9] {
         'x' => [0x00, 0x00, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x00, 0x00],
         'y' => [0x00, 0x00, 0x11, 0x11, 0x11, 0x11, 0x0F, 0x01, 0x0E],
         'z' => [0x00, 0x00, 0x1F, 0x02, 0x04, 0x08, 0x1F, 0x00, 0x00],
+        '±' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00, 0x1F, 0x00],
+        '·' => [0x00, 0x00, 0x00, 0x0C, 0x0C, 0x00, 0x00, 0x00, 0x00],
+        '–' => [0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00, 0x00, 0x00],
+        '×' => [0x00, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x00, 0x00, 0x00],
         _ => UNKNOWN,
     }
 }
@@ -300,7 +305,6 @@ pub(crate) fn draw_text(img: &mut RgbImage, x: i64, y: i64, s: &str, scale: u32,
 pub(crate) const UNKNOWN: [u8; 9] = [0x0E, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04, 0x00, 0x00];
 
 /// Whether `c` has a glyph of its own (is not drawn as the `?` of [`UNKNOWN`]).
-#[cfg(test)]
 pub(crate) fn has_glyph(c: char) -> bool {
     c == '?' || glyph(c) != UNKNOWN
 }

@@ -836,7 +836,7 @@ mod tests {
                 assert_ne!(glyph(a), glyph(b), "{a:?} and {b:?} look alike");
             }
         }
-        assert!(!has_glyph('é') && !has_glyph('×'));
+        assert!(!has_glyph('é') && !has_glyph('ß'));
         assert_eq!(text_width("ab", 2), 22);
         assert_eq!(fmt_num(10.0), "10");
         assert_eq!(fmt_num(-0.45), "-0.45");
