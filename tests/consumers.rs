@@ -14,6 +14,7 @@ use std::sync::OnceLock;
 
 use glam::Vec2;
 use serde_json::json;
+use terraingen::export::merge::BoxMerge;
 use terraingen::maps::{vertical_extent, ElevationMap};
 use terraingen::{generate, Config, Terrain, TileLibrary};
 
@@ -236,7 +237,8 @@ fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
     assert!(on_overhangs >= 1, "no level overhang to drop on");
     check(
         "check_mujoco",
-        json!({"mjcf": path("terrain.xml"), "radius": 0.05, "drops": drops, "geoms": t.solids().len()}),
+        json!({"mjcf": path("terrain.xml"), "radius": 0.05, "drops": drops,
+               "geoms": BoxMerge::new(t.solids()).geom_count()}),
     );
 }
 

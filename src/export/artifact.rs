@@ -125,6 +125,10 @@ pub struct ExportOptions {
     pub voxel_size: f32,
     /// Write the OBJ Y up (x, z, −y) instead of Z up.
     pub y_up: bool,
+    /// Write the MJCF with one named geom per solid (`ground_K`, `overhang_K`) instead of the
+    /// default: unnamed geoms, with the ground's axis-aligned boxes merged into larger ones
+    /// ([`super::merge`]), which MuJoCo loads several times faster.
+    pub mjcf_names: bool,
 }
 
 impl Default for ExportOptions {
@@ -133,6 +137,7 @@ impl Default for ExportOptions {
             resolution: 0.05,
             voxel_size: 0.1,
             y_up: false,
+            mjcf_names: false,
         }
     }
 }

@@ -364,7 +364,7 @@ impl<'a> Exporter<'a> {
             Artifact::Ply => ply::write_ply(w, self.mesh()),
             Artifact::Glb => glb::write_glb(w, self.mesh()),
             Artifact::Usda => usda::write_usda(w, self.mesh()),
-            Artifact::Mjcf => mjcf::write_mjcf(w, self.terrain, stem),
+            Artifact::Mjcf => mjcf::write_mjcf(w, self.terrain, stem, self.options.mjcf_names),
             Artifact::Urdf => urdf::write_urdf(w, stem, &Artifact::Obj.file_name(stem)),
             Artifact::HeightmapNpy => raster::write_map_npy(w, &self.maps().map_err(err)?.floor),
             Artifact::HeightmapPng => raster::write_map_png(w, &self.maps().map_err(err)?.floor),

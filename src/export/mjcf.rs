@@ -1,11 +1,18 @@
-//! MuJoCo MJCF: one self-contained model with a static geom per solid, all data inline.
+//! MuJoCo MJCF: one self-contained model of static geoms, all data inline.
 //!
 //! MuJoCo collides every mesh as its convex hull, so a terrain is never written as one mesh:
 //! each solid becomes its own geom in `<worldbody>` (static world geoms, which collide with
-//! everything but each other). Solid `k` becomes geom `ground_k` or `overhang_k`, of default
-//! class `ground` or `overhang`, which set `group` 0 or 1 and a colour; friction, `solref` and
-//! the like for every ground or overhang geom are set in one place by editing (or, after
-//! `MjSpec` attachment, overriding) those classes.
+//! everything but each other), of default class `ground` or `overhang`, which set `group` 0 or
+//! 1 and a colour; friction, `solref` and the like for every ground or overhang geom are set in
+//! one place by editing (or, after `MjSpec` attachment, overriding) those classes.
+//!
+//! MuJoCo's XML reading grows faster than linearly with the number of elements, and named
+//! elements cost more, so by default geoms are unnamed and the ground's axis-aligned boxes are
+//! merged across tiles into larger boxes of the same volume ([`super::merge`]; on a 80 × 40-tile
+//! terrain 11 711 boxes become about a fifth as many, see the README's "Formats"). With
+//! `names` ([`super::artifact::ExportOptions::mjcf_names`], `--mjcf-names`) every solid `k`
+//! is its own geom named `ground_k` or `overhang_k`. Assets (`prism_k`, `hfield_k`) are always
+//! named, since their geoms refer to them.
 //!
 //! - [`Shape::AxisBox`] → `type="box"`, `pos` its centre, `size` its half extents.
 //! - [`Shape::Cuboid`] → `type="box"` with `quat` in MuJoCo's order, **w x y z**.
@@ -47,6 +54,7 @@ use std::io::Write;
 
 use glam::{DVec3, Vec3};
 
+use super::merge::BoxMerge;
 use crate::mesh::solid_mesh;
 use crate::solid::{Shape, Solid, Tag};
 use crate::terrain::Terrain;
@@ -65,22 +73,64 @@ pub const MIN_PRISM_VOLUME: f64 = 1e-12;
 /// zeros; any positive value gives the same surface.
 pub const FLAT_HFIELD_ELEVATION: f32 = 1e-3;
 
-/// Writes `terrain` as an MJCF model named `model` to `w`.
+/// Writes `terrain` as an MJCF model named `model` to `w`: by default (`names` false) with
+/// unnamed geoms and the ground's axis-aligned boxes merged ([`BoxMerge`]), each merged box
+/// written where its first source solid would be; with `names`, one geom per solid, named by
+/// its index (`ground_K`, `overhang_K`).
 ///
 /// Fails with [`std::io::ErrorKind::InvalidData`] if a solid cannot be represented (a prism
-/// without volume, a heightfield whose bottom is not below its lowest vertex).
-pub fn write_mjcf(w: &mut dyn Write, terrain: &Terrain, model: &str) -> std::io::Result<()> {
-    let mut out = String::with_capacity(256 + 160 * terrain.solids().len());
-    header(&mut out, model).map_err(fmt_error)?;
-    let mut bodies = String::with_capacity(96 * terrain.solids().len());
+/// without volume, a heightfield whose bottom is not below its lowest vertex), and with
+/// `InvalidInput` naming the solid if one of its numbers is not finite.
+pub fn write_mjcf(
+    w: &mut dyn Write,
+    terrain: &Terrain,
+    model: &str,
+    names: bool,
+) -> std::io::Result<()> {
+    let solids = terrain.solids();
+    for (k, solid) in solids.iter().enumerate() {
+        check_solid_finite(k, class_of(solid), solid)?;
+    }
+    let merge = (!names).then(|| BoxMerge::new(solids));
+    let mut out = String::with_capacity(256 + 160 * solids.len());
+    header(&mut out, model, names).map_err(fmt_error)?;
+    let mut bodies = String::with_capacity(96 * solids.len());
     out.push_str("  <asset>\n");
-    for (k, solid) in terrain.solids().iter().enumerate() {
-        solid_xml(&mut out, &mut bodies, k, solid)?;
+    for (k, solid) in solids.iter().enumerate() {
+        let name = names.then_some(k);
+        match merge.as_ref().and_then(|m| m.at(k)) {
+            None => solid_xml(&mut out, &mut bodies, k, name, solid)?,
+            Some(Some(b)) => box_xml(&mut bodies, b.tag, b.min, b.max).map_err(fmt_error)?,
+            Some(None) => {}
+        }
     }
     out.push_str("  </asset>\n  <worldbody>\n");
     out.push_str(&bodies);
     out.push_str("  </worldbody>\n</mujoco>\n");
     w.write_all(out.as_bytes())
+}
+
+fn class_of(solid: &Solid) -> &'static str {
+    class_name(solid.tag)
+}
+
+/// The default class of a tag's geoms.
+fn class_name(tag: Tag) -> &'static str {
+    match tag {
+        Tag::Ground => "ground",
+        Tag::Overhang => "overhang",
+    }
+}
+
+/// An unnamed axis-aligned box geom.
+fn box_xml(bodies: &mut String, tag: Tag, min: Vec3, max: Vec3) -> std::fmt::Result {
+    let (c, h) = centre_half(min, max);
+    let class = class_name(tag);
+    writeln!(
+        bodies,
+        "    <geom class=\"{class}\" type=\"box\" pos=\"{} {} {}\" size=\"{} {} {}\"/>",
+        c.x, c.y, c.z, h.x, h.y, h.z
+    )
 }
 
 fn fmt_error(_: std::fmt::Error) -> std::io::Error {
@@ -94,12 +144,18 @@ fn invalid(k: usize, what: &str) -> std::io::Error {
     )
 }
 
-fn header(out: &mut String, model: &str) -> std::fmt::Result {
+fn header(out: &mut String, model: &str, names: bool) -> std::fmt::Result {
+    let geoms = if names {
+        "Every solid is one static world geom,\n  \
+         named ground_K or overhang_K by solid index K"
+    } else {
+        "The solids are static world geoms\n  \
+         (ground boxes of equal height merged), unnamed"
+    };
     writeln!(
         out,
         "<!--\n  Terrain generated by terraingen {version}. Units: metres. Z up; the origin is the\n  \
-         minimum x, y corner of the tile grid at height 0. Every solid is one static world geom,\n  \
-         named ground_K or overhang_K by solid index K, of default class \"ground\" or\n  \
+         minimum x, y corner of the tile grid at height 0. {geoms}, of default class \"ground\" or\n  \
          \"overhang\" (set friction etc. there). Everything is inline: no other files.\n\n  \
          Use it from a robot model in one of two ways:\n  \
          - include: inside the robot's <mujoco> element, <include file=\"this_file.xml\"/>;\n  \
@@ -119,19 +175,20 @@ fn header(out: &mut String, model: &str) -> std::fmt::Result {
     Ok(())
 }
 
-/// Appends solid `k`'s asset (if it needs one) to `assets` and its geom to `bodies`.
+/// Appends solid `k`'s asset (if it needs one) to `assets` and its geom to `bodies`, named
+/// `{class}_{k}` if `name` is `Some(k)`.
 fn solid_xml(
     assets: &mut String,
     bodies: &mut String,
     k: usize,
+    name: Option<usize>,
     solid: &Solid,
 ) -> std::io::Result<()> {
-    let class = match solid.tag {
-        Tag::Ground => "ground",
-        Tag::Overhang => "overhang",
+    let class = class_of(solid);
+    let geom = |b: &mut String| match name {
+        Some(k) => write!(b, "    <geom name=\"{class}_{k}\" class=\"{class}\""),
+        None => write!(b, "    <geom class=\"{class}\""),
     };
-    let geom = |b: &mut String| write!(b, "    <geom name=\"{class}_{k}\" class=\"{class}\"");
-    check_solid_finite(k, class, solid)?;
     match &solid.shape {
         Shape::AxisBox { min, max } => {
             let (c, h) = centre_half(*min, *max);
@@ -387,7 +444,7 @@ mod tests {
 
     fn mjcf(t: &Terrain) -> String {
         let mut out = Vec::new();
-        write_mjcf(&mut out, t, "test").unwrap();
+        write_mjcf(&mut out, t, "test", true).unwrap();
         String::from_utf8(out).unwrap()
     }
 
@@ -748,9 +805,67 @@ mod tests {
         let t = terrain(5, 9);
         assert_eq!(mjcf(&t), mjcf(&t));
         let mut out = Vec::new();
-        write_mjcf(&mut out, &t, "a\"b<c>&'d\u{1}").unwrap();
+        write_mjcf(&mut out, &t, "a\"b<c>&'d\u{1}", false).unwrap();
         let doc = parse(std::str::from_utf8(&out).unwrap()).unwrap();
         assert_eq!(doc.attr("model"), Some("a\"b<c>&'d\u{FFFD}"));
+    }
+
+    #[test]
+    fn by_default_geoms_are_unnamed_and_ground_boxes_merged() {
+        for seed in 0..3 {
+            let t = terrain(8, seed);
+            let mut out = Vec::new();
+            write_mjcf(&mut out, &t, "test", false).unwrap();
+            let merged = String::from_utf8(out).unwrap();
+            let named = mjcf(&t);
+            let doc = parse(&merged).unwrap();
+            let all = geoms(&doc);
+            assert!(all.iter().all(|g| g.attr("name").is_none()));
+            let merge = BoxMerge::new(t.solids());
+            let axis = t
+                .solids()
+                .iter()
+                .filter(|s| matches!(s.shape, Shape::AxisBox { .. }))
+                .count();
+            assert!(
+                merge.boxes().len() < axis,
+                "{} of {axis}",
+                merge.boxes().len()
+            );
+            assert_eq!(all.len(), t.solids().len() - axis + merge.boxes().len());
+            assert_eq!(all.len(), merge.geom_count());
+            // the merged boxes, as written
+            let boxes: Vec<_> = all
+                .iter()
+                .filter(|g| g.attr("type") == Some("box") && g.attr("quat").is_none())
+                .collect();
+            assert_eq!(boxes.len(), merge.boxes().len());
+            for (g, b) in boxes.iter().zip(merge.boxes()) {
+                let (c, h) = centre_half(b.min, b.max);
+                assert_eq!(v3(g.attr("pos").unwrap()), c.as_dvec3());
+                assert_eq!(v3(g.attr("size").unwrap()), h.as_dvec3());
+                assert_eq!(g.attr("class"), Some(class_name(b.tag)));
+            }
+            // every other geom and every asset is the named file's, without the name
+            let unnamed = |line: &str| {
+                let mut l = line.to_string();
+                if let Some(at) = l.find(" name=\"ground_").or(l.find(" name=\"overhang_")) {
+                    let end = l[at + 7..].find('"').unwrap() + at + 8;
+                    l.replace_range(at..end, "");
+                }
+                l
+            };
+            let geoms_of = |x: &str| -> Vec<String> {
+                x.lines()
+                    .filter(|l| {
+                        l.contains("<geom") || l.contains("<mesh ") || l.contains("<hfield ")
+                    })
+                    .filter(|l| !(l.contains("type=\"box\"") && !l.contains("quat=")))
+                    .map(unnamed)
+                    .collect()
+            };
+            assert_eq!(geoms_of(&named), geoms_of(&merged));
+        }
     }
 
     #[test]
@@ -773,7 +888,7 @@ mod tests {
             top: vec![0.0; 3],
             bottom: 0.0,
         }));
-        let e = write_mjcf(&mut Vec::new(), &t, "x").unwrap_err();
+        let e = write_mjcf(&mut Vec::new(), &t, "x", false).unwrap_err();
         assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
         assert!(e.to_string().contains("solid 6"), "{e}");
     }
@@ -817,7 +932,7 @@ mod tests {
             let mut t = base.clone();
             spoil(&mut t.solids_mut()[k].shape);
             let mut out = Vec::new();
-            let e = write_mjcf(&mut out, &t, "x").unwrap_err();
+            let e = write_mjcf(&mut out, &t, "x", false).unwrap_err();
             assert_eq!(e.kind(), std::io::ErrorKind::InvalidInput);
             let e = e.to_string();
             assert!(

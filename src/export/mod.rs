@@ -10,6 +10,7 @@
 pub mod artifact;
 pub mod bundle;
 pub mod glb;
+pub mod merge;
 pub mod meta;
 pub mod mjcf;
 pub mod npy;

@@ -278,13 +278,18 @@ pub(crate) struct ExportArgs {
     /// Write the OBJ with Y up (x, z, -y) instead of Z up.
     #[arg(long)]
     y_up: bool,
+    /// Write the MJCF with one named geom per solid (ground_K, overhang_K), as before 0.2;
+    /// default: unnamed geoms with the ground's boxes merged (MuJoCo loads it faster).
+    #[arg(long)]
+    mjcf_names: bool,
 }
 
 /// The config fields of [`ExportOptions`] and the flags that set them.
-const EXPORT_FLAGS: [(&str, &str); 3] = [
+const EXPORT_FLAGS: [(&str, &str); 4] = [
     ("resolution", "--resolution"),
     ("voxel_size", "--voxel-size"),
     ("y_up", "--y-up"),
+    ("mjcf_names", "--mjcf-names"),
 ];
 
 impl ExportArgs {
@@ -294,6 +299,7 @@ impl ExportArgs {
             resolution: self.resolution,
             voxel_size: self.voxel_size,
             y_up: self.y_up,
+            mjcf_names: self.mjcf_names,
         }
     }
 
