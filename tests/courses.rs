@@ -741,15 +741,17 @@ fn files_hash(dir: &Path, names: &[String]) -> u64 {
 /// wrote them before the kinds beyond the paper existed (main at fb1b732).
 const MAIN_PAPER_GRID_HASH: u64 = 0x34c0_29a9_c190_5a65;
 
-/// [`files_hash`] of main's `course --kind combined --value 0.4 --background rough --seed 3
-/// --formats obj,meta,mjcf`.
-const MAIN_ROUGH_COMBINED_HASH: u64 = 0x4ccc_2017_911a_a6e9;
+/// [`files_hash`] of `course --kind combined --value 0.4 --background rough --seed 3
+/// --formats obj,meta,mjcf`: main's since the ramp corners of the rough background became
+/// heightfield cells (MuJoCo's rays fell through the face their two prisms shared) and the
+/// MJCF merged its ground boxes (main at c65078a+1).
+const MAIN_ROUGH_COMBINED_HASH: u64 = 0x9830_6e39_3d54_d731;
 
 #[test]
 fn a_rough_paper_course_is_byte_for_byte_mains() {
     let dir = tempfile::tempdir().unwrap();
-    let o = run(
-        &[
+    let args = |out: &'static str| {
+        [
             "--kind",
             "combined",
             "--value",
@@ -761,16 +763,23 @@ fn a_rough_paper_course_is_byte_for_byte_mains() {
             "--formats",
             "obj,meta,mjcf",
             "--out",
-            "r/",
-        ],
-        dir.path(),
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+            out,
+        ]
+    };
+    let named: Vec<&str> = args("n/").into_iter().chain(["--mjcf-names"]).collect();
+    for a in [&named[..], &args("r/")[..]] {
+        let o = run(a, dir.path());
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
     let names = ["json", "obj", "xml"].map(|e| format!("combined_0.40_rough3.{e}"));
     assert_eq!(
         files_hash(&dir.path().join("r"), &names),
         MAIN_ROUGH_COMBINED_HASH
     );
+    // --mjcf-names: one named geom per solid, everything else the same
+    let read = |d: &str, n: &String| std::fs::read(dir.path().join(d).join(n)).unwrap();
+    assert_eq!(read("n", &names[1]), read("r", &names[1]));
+    assert!(read("r", &names[2]).len() < read("n", &names[2]).len());
 }
 
 #[test]

@@ -127,8 +127,14 @@ pub struct ExportOptions {
     pub y_up: bool,
     /// Write the MJCF with one named geom per solid (`ground_K`, `overhang_K`) instead of the
     /// default: unnamed geoms, with the ground's axis-aligned boxes merged into larger ones
-    /// ([`super::merge`]), which MuJoCo loads several times faster.
+    /// ([`super::merge`]), which MuJoCo loads faster. Left out of the metadata JSON when
+    /// false, so files written with the defaults keep their bytes.
+    #[serde(skip_serializing_if = "is_false")]
     pub mjcf_names: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 impl Default for ExportOptions {

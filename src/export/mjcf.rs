@@ -661,7 +661,7 @@ mod tests {
 
     #[test]
     fn prism_meshes_are_the_solids_vertices_without_small_faces() {
-        let mut t = terrain(8, 11);
+        let mut t = terrain(14, 11);
         t.solids_mut().extend_from_slice(handmade().solids());
         let doc = parse(&mjcf(&t)).unwrap();
         let mut checked = 0;
