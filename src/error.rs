@@ -89,6 +89,9 @@ pub enum Error {
         #[source]
         cause: std::io::Error,
     },
+    /// The union of the solids could not be built (`--formats union` or `sdf`).
+    #[error("cannot build the union of the solids: {0}")]
+    Union(String),
     /// An output format name or file extension is not one terraingen writes.
     #[error("unknown output format {given} (accepted: {accepted})")]
     UnknownFormat {

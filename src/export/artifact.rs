@@ -41,11 +41,16 @@ pub enum Artifact {
     Preview,
     /// `.json`
     Meta,
+    /// `_union.obj` (cargo feature `union`)
+    UnionObj,
+    /// `_sdf.npy` (cargo feature `union`)
+    SdfNpy,
 }
 
 /// File extensions accepted by [`Artifact::from_path`], for error messages.
-const EXTENSIONS: &str = ".obj, .stl, .ply, .glb, .usda, .xml or .mjcf (MJCF), .urdf, .npy \
-    (heightmap; names ending in `clearance.npy` or `voxels.npy` give those maps), .png (16-bit \
+const EXTENSIONS: &str = ".obj (a name ending in `union.obj` gives the union), .stl, .ply, .glb, \
+    .usda, .xml or .mjcf (MJCF), .urdf, .npy (heightmap; names ending in `clearance.npy`, \
+    `voxels.npy` or `sdf.npy` give those), .png (16-bit \
     heightmap; a name ending in `preview.png` gives the picture), .json (metadata)";
 
 impl Artifact {
@@ -58,6 +63,7 @@ impl Artifact {
         let ext = path.extension().map(|e| e.to_string_lossy().to_lowercase());
         let stem = name.strip_suffix(".npy").unwrap_or(&name);
         Ok(match ext.as_deref() {
+            Some("obj") if name.ends_with("union.obj") => Artifact::UnionObj,
             Some("obj") => Artifact::Obj,
             Some("stl") => Artifact::Stl,
             Some("ply") => Artifact::Ply,
@@ -70,6 +76,7 @@ impl Artifact {
             Some("png") => Artifact::HeightmapPng,
             Some("npy") if stem.ends_with("clearance") => Artifact::ClearanceNpy,
             Some("npy") if stem.ends_with("voxels") => Artifact::VoxelsNpy,
+            Some("npy") if stem.ends_with("sdf") => Artifact::SdfNpy,
             Some("npy") => Artifact::HeightmapNpy,
             other => {
                 return Err(Error::UnknownFormat {
@@ -111,6 +118,8 @@ impl Artifact {
             Artifact::VoxelsNpy => format!("{stem}_voxels.npy"),
             Artifact::Preview => format!("{stem}_preview.png"),
             Artifact::Meta => format!("{stem}.json"),
+            Artifact::UnionObj => format!("{stem}_union.obj"),
+            Artifact::SdfNpy => format!("{stem}_sdf.npy"),
         }
     }
 }
@@ -190,7 +199,9 @@ impl ExportOptions {
             ));
         }
         // at least 10 voxels of height for any terrain
-        if artifacts.contains(&Artifact::VoxelsNpy) && cells(self.voxel_size) * 10.0 > limit {
+        if (artifacts.contains(&Artifact::VoxelsNpy) || artifacts.contains(&Artifact::SdfNpy))
+            && cells(self.voxel_size) * 10.0 > limit
+        {
             return Err(Error::config(
                 "voxel_size",
                 self.voxel_size,

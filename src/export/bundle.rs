@@ -55,9 +55,19 @@ pub enum Format {
     Preview,
     /// Metadata JSON.
     Meta,
+    /// The union of the solids as one closed manifold mesh, OBJ (cargo feature `union`; not in
+    /// `all`).
+    Union,
+    /// Signed distance to the union on the voxel grid, `float32` `.npy` (cargo feature
+    /// `union`; not in `all`).
+    Sdf,
 }
 
 impl Format {
+    /// The formats `all` leaves out: slow to compute, and only in builds with the cargo
+    /// feature `union`.
+    pub const EXTRA: [Format; 2] = [Format::Union, Format::Sdf];
+
     /// Every format, in writing order.
     pub const ALL: [Format; 12] = [
         Format::Obj,
@@ -89,11 +99,17 @@ impl Format {
             Format::Voxels => "voxels",
             Format::Preview => "preview",
             Format::Meta => "meta",
+            Format::Union => "union",
+            Format::Sdf => "sdf",
         }
     }
 
     fn accepted() -> String {
-        let mut names: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
+        let mut names: Vec<&str> = Format::ALL
+            .iter()
+            .chain(&Format::EXTRA)
+            .map(|f| f.name())
+            .collect();
         names.push("all");
         names.join(", ")
     }
@@ -109,11 +125,21 @@ impl Format {
             }
             let f = Format::ALL
                 .into_iter()
+                .chain(Format::EXTRA)
                 .find(|f| f.name().eq_ignore_ascii_case(name))
                 .ok_or_else(|| Error::UnknownFormat {
                     given: format!("`{name}`"),
                     accepted: Format::accepted(),
                 })?;
+            if Format::EXTRA.contains(&f) && !cfg!(feature = "union") {
+                return Err(Error::UnknownFormat {
+                    given: format!(
+                        "`{name}` (this terraingen was built without the cargo feature `union`; \
+                         build it with `cargo install --locked --path . --features union`)"
+                    ),
+                    accepted: Format::accepted(),
+                });
+            }
             out.push(f);
         }
         if out.is_empty() {
@@ -142,6 +168,8 @@ impl Format {
             Format::Voxels => &[Artifact::VoxelsNpy],
             Format::Preview => &[Artifact::Preview],
             Format::Meta => &[Artifact::Meta],
+            Format::Union => &[Artifact::UnionObj],
+            Format::Sdf => &[Artifact::SdfNpy],
         }
     }
 }
@@ -156,6 +184,8 @@ pub struct Exporter<'a> {
     maps: OnceLock<ElevationMap>,
     clearance: OnceLock<GridMap>,
     voxels: OnceLock<VoxelGrid>,
+    #[cfg(feature = "union")]
+    union: OnceLock<crate::mesh::TriMesh>,
     sites: OnceLock<Sites>,
     course: Option<CourseInfo>,
 }
@@ -172,6 +202,8 @@ impl<'a> Exporter<'a> {
             maps: OnceLock::new(),
             clearance: OnceLock::new(),
             voxels: OnceLock::new(),
+            #[cfg(feature = "union")]
+            union: OnceLock::new(),
             sites: OnceLock::new(),
             course: None,
         })
@@ -249,6 +281,16 @@ impl<'a> Exporter<'a> {
         }
         let c = self.maps()?.clearance();
         Ok(self.clearance.get_or_init(|| c))
+    }
+
+    /// The union of the solids as one closed manifold mesh (cargo feature `union`).
+    #[cfg(feature = "union")]
+    pub fn union(&self) -> Result<&crate::mesh::TriMesh> {
+        if let Some(u) = self.union.get() {
+            return Ok(u);
+        }
+        let u = super::union::union_mesh(self.terrain)?;
+        Ok(self.union.get_or_init(|| u))
     }
 
     /// The occupancy voxel grid at the configured voxel size.
@@ -379,6 +421,29 @@ impl<'a> Exporter<'a> {
                 );
                 preview::write_png(w, &image)
             }
+            #[cfg(feature = "union")]
+            Artifact::UnionObj => {
+                let u = self.union().map_err(err)?;
+                let options = obj::ObjOptions {
+                    y_up: self.options.y_up,
+                };
+                let header = [format!(
+                    "terraingen {}: the union of the solids, one closed manifold mesh",
+                    env!("CARGO_PKG_VERSION")
+                )];
+                obj::write_objects(w, &[("union", u)], options, &header)
+            }
+            #[cfg(feature = "union")]
+            Artifact::SdfNpy => {
+                let grid = self.voxels().map_err(err)?;
+                let sdf =
+                    super::union::signed_distance(self.union().map_err(err)?, grid).map_err(err)?;
+                super::npy::write_npy(w, &grid.dims, &sdf)
+            }
+            #[cfg(not(feature = "union"))]
+            Artifact::UnionObj | Artifact::SdfNpy => Err(std::io::Error::other(
+                "built without the cargo feature `union`",
+            )),
             Artifact::Meta => {
                 let doc = self.metadata(&[]).map_err(err)?;
                 serde_json::to_writer_pretty(&mut *w, &doc)?;
@@ -429,4 +494,24 @@ pub fn save(exporter: &Exporter, path: &Path) -> Result<Vec<WrittenFile>> {
     }
     staging.commit()?;
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn union_and_sdf_are_named_but_not_in_all() {
+        let all = Format::parse_list("all").unwrap();
+        assert_eq!(all, Format::ALL.to_vec());
+        for name in ["union", "sdf"] {
+            let r = Format::parse_list(name);
+            if cfg!(feature = "union") {
+                assert_eq!(r.unwrap().len(), 1);
+            } else {
+                let e = r.unwrap_err().to_string();
+                assert!(e.contains("cargo feature `union`") && e.contains("sdf"), "{e}");
+            }
+        }
+    }
 }

@@ -62,6 +62,9 @@ pub struct Metadata<'a> {
     pub clearance: Option<MapInfo>,
     /// How to read the voxel grid, if written.
     pub voxels: Option<VoxelInfo>,
+    /// How to read the signed distance field, if written (left out otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sdf: Option<SdfInfo>,
     /// Files written with this document (file names relative to its folder).
     pub files: Vec<WrittenFile>,
 }
@@ -138,6 +141,23 @@ pub struct VoxelInfo {
     pub voxel_size: f32,
     /// Occupied voxels.
     pub occupied: usize,
+}
+
+/// Layout of the signed distance file.
+#[derive(Debug, Clone, Serialize)]
+pub struct SdfInfo {
+    /// The `.npy` file.
+    pub npy: String,
+    /// `float32`.
+    pub dtype: &'static str,
+    /// `[nx, ny, nz]`.
+    pub shape: [usize; 3],
+    /// Index order and what the values are.
+    pub layout: &'static str,
+    /// World position of the grid's minimum corner.
+    pub origin: Vec3,
+    /// Cell edge, metres.
+    pub voxel_size: f32,
 }
 
 const MAP_LAYOUT: &str = "a[iy][ix] is sampled at x = origin[0] + (ix + 0.5) * resolution, \
@@ -231,7 +251,7 @@ impl Contents<'_> {
                 || has(Artifact::HeightmapPng)
                 || has(Artifact::ClearanceNpy),
             clearance: has(Artifact::ClearanceNpy),
-            voxels: has(Artifact::VoxelsNpy),
+            voxels: has(Artifact::VoxelsNpy) || has(Artifact::SdfNpy),
         }
     }
 }
@@ -294,6 +314,15 @@ impl<'a> Metadata<'a> {
                 occupied: v.occupied(),
             }
         });
+        // the sdf lies on the voxel grid
+        let sdf = contents.voxels.filter(|_| has(Artifact::SdfNpy)).map(|v| SdfInfo {
+            npy: file_of(files, Artifact::SdfNpy).unwrap_or_default(),
+            dtype: "float32",
+            shape: v.dims,
+            layout: "a[ix][iy][iz] is the signed distance, metres, from the cell centre origin + (i + 0.5) * voxel_size to the surface of the union of the solids: negative inside a solid, positive outside",
+            origin: v.origin,
+            voxel_size: v.size,
+        });
         let b = t.bounds();
         Metadata {
             schema: SCHEMA,
@@ -330,6 +359,7 @@ impl<'a> Metadata<'a> {
             heightmap,
             clearance,
             voxels,
+            sdf,
             files: files.to_vec(),
         }
     }

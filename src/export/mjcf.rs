@@ -860,7 +860,7 @@ mod tests {
                     .filter(|l| {
                         l.contains("<geom") || l.contains("<mesh ") || l.contains("<hfield ")
                     })
-                    .filter(|l| !(l.contains("type=\"box\"") && !l.contains("quat=")))
+                    .filter(|l| !l.contains("type=\"box\"") || l.contains("quat="))
                     .map(unnamed)
                     .collect()
             };

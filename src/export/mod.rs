@@ -20,6 +20,8 @@ pub mod raster;
 pub mod stl;
 #[cfg(test)]
 pub(crate) mod test_xml;
+#[cfg(feature = "union")]
+pub mod union;
 pub mod urdf;
 pub mod usda;
 

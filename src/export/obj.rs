@@ -10,7 +10,7 @@ use std::path::Path;
 use glam::Vec3;
 
 use crate::error::Result;
-use crate::mesh::TerrainMesh;
+use crate::mesh::{TerrainMesh, TriMesh};
 
 /// OBJ output options.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -30,6 +30,16 @@ pub fn write_obj(
     header: &[String],
 ) -> std::io::Result<()> {
     super::check_finite(mesh)?;
+    write_objects(w, &mesh.objects(), options, header)
+}
+
+/// Writes named meshes as OBJ objects (their vertices already checked finite).
+pub(crate) fn write_objects(
+    w: &mut dyn Write,
+    objects: &[(&str, &TriMesh)],
+    options: ObjOptions,
+    header: &[String],
+) -> std::io::Result<()> {
     for line in header {
         writeln!(w, "# {line}")?;
     }
@@ -39,7 +49,7 @@ pub fn write_obj(
         if options.y_up { "+Y" } else { "+Z" }
     )?;
     let mut base = 1u64;
-    for (name, m) in mesh.objects() {
+    for &(name, m) in objects {
         // `o` names the object; `g` repeats it for readers that split by group
         writeln!(w, "o {name}")?;
         writeln!(w, "g {name}")?;
