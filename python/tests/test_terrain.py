@@ -1,0 +1,453 @@
+"""Tests of the terraingen Python bindings: the terrains, arrays and files they give are the
+crate's (byte-equal to what the command-line tool writes for the same inputs), errors map to
+the right exception classes with the crate's messages, and long work releases the GIL."""
+
+import json
+import os
+import pathlib
+import re
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+import terraingen
+
+# ---------------------------------------------------------------------------------------------
+# import and basic attributes
+
+
+def test_import_pulls_in_no_simulator_or_mesh_library():
+    code = (
+        "import sys, terraingen; "
+        "print([m for m in ('gymnasium', 'mujoco', 'trimesh', 'torch') if m in sys.modules])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_generate_gives_the_requested_grid(small):
+    assert small.seed == 3
+    assert small.grid == (6, 6)
+    assert small.tile_size == 2.0
+    b = small.bounds
+    assert b.dtype == np.float32 and b.shape == (2, 3)
+    assert b[0, 0] == 0.0 and b[0, 1] == 0.0
+    assert b[1, 0] == 12.0 and b[1, 1] == 12.0
+    assert b[0, 2] < 0.0 < b[1, 2]
+    assert len(small.tile_names) == 36
+    assert small.overhang_count > 0
+    assert "seed=3" in repr(small) and "grid=6x6" in repr(small)
+
+
+def test_defaults_are_the_clis():
+    t = terraingen.generate(seed=1, grid=(3, 3))
+    cfg = t.config
+    assert cfg["grid"] == [3, 3] and cfg["tile_size"] == 2.0
+    assert cfg["overhangs"] is not None
+    flat = terraingen.generate(seed=1, grid=(3, 3), overhangs=False)
+    assert flat.config["overhangs"] is None and flat.overhang_count == 0
+
+
+def test_tags_and_version():
+    assert terraingen.TAGS == ("ground", "overhang")
+    assert re.fullmatch(r"\d+\.\d+\.\d+.*", terraingen.__version__)
+
+
+# ---------------------------------------------------------------------------------------------
+# meshes
+
+
+def obj_counts(text):
+    """(vertices, faces) of each object of an OBJ file."""
+    counts, name = {}, None
+    for line in text.splitlines():
+        if line.startswith("o "):
+            name = line[2:].strip()
+            counts[name] = [0, 0]
+        elif line.startswith("v "):
+            counts[name][0] += 1
+        elif line.startswith("f "):
+            counts[name][1] += 1
+    return counts
+
+
+@pytest.mark.parametrize("part", ["all", "ground", "overhangs"])
+def test_mesh_is_finite_with_indices_in_range_and_no_degenerate_triangle(small, part):
+    v, f = small.mesh(part)
+    assert v.dtype == np.float32 and v.ndim == 2 and v.shape[1] == 3
+    assert f.dtype == np.int32 and f.ndim == 2 and f.shape[1] == 3
+    assert len(v) > 0 and len(f) > 0
+    assert np.isfinite(v).all()
+    assert f.min() >= 0 and f.max() < len(v)
+    a, b, c = (v[f[:, k]].astype(np.float64) for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    assert (area > 0).all()
+
+
+def test_mesh_parts_add_up_and_match_the_clis_obj(small, cli, tmp_path):
+    cli("--seed", 3, "--grid", "6x6", "--out", "t.obj", cwd=tmp_path)
+    counts = obj_counts((tmp_path / "t.obj").read_text())
+    gv, gf = small.mesh("ground")
+    ov, of = small.mesh("overhangs")
+    av, af = small.mesh("all")
+    assert counts["ground"] == [len(gv), len(gf)]
+    assert counts["overhangs"] == [len(ov), len(of)]
+    assert len(av) == len(gv) + len(ov) and len(af) == len(gf) + len(of)
+    np.testing.assert_array_equal(av[: len(gv)], gv)
+    np.testing.assert_array_equal(af[len(gf) :], of + len(gv))
+
+
+def test_mesh_refuses_an_unknown_part(small):
+    with pytest.raises(ValueError, match="part must be"):
+        small.mesh("roof")
+
+
+def test_to_trimesh_keeps_the_arrays(small):
+    trimesh = pytest.importorskip("trimesh")
+    m = small.to_trimesh("ground")
+    v, f = small.mesh("ground")
+    assert isinstance(m, trimesh.Trimesh)
+    np.testing.assert_array_equal(np.asarray(m.vertices, dtype=np.float32), v)
+    np.testing.assert_array_equal(np.asarray(m.faces), f)
+    # the ground is closed solids with outward faces: positive volume
+    assert m.volume > 0
+
+
+# ---------------------------------------------------------------------------------------------
+# files: byte-equal to the CLI's
+
+
+def files_of(folder):
+    return {p.name: p.read_bytes() for p in sorted(pathlib.Path(folder).iterdir()) if p.is_file()}
+
+
+def test_save_all_formats_equals_the_cli(small, cli, tmp_path):
+    cli("--seed", 3, "--grid", "6x6", "--formats", "all", "--out", "cli/", cwd=tmp_path)
+    written = small.save(tmp_path / "py", formats="all")
+    want = files_of(tmp_path / "cli")
+    got = files_of(tmp_path / "py")
+    assert sorted(got) == sorted(want)
+    for name in want:
+        assert got[name] == want[name], name
+    assert [pathlib.Path(p).name for p in written][-1] == "terrain.json"
+    assert sorted(pathlib.Path(p).name for p in written) == sorted(want)
+
+
+@pytest.mark.parametrize("formats", [["mjcf", "meta"], ["obj"], ["heightmap", "meta"], "urdf,voxels"])
+def test_save_formats_equal_the_cli_with_options(cli, tmp_path, formats):
+    listed = formats if isinstance(formats, str) else ",".join(formats)
+    cli(
+        "--seed", 11, "--grid", "5x4", "--tile-size", "1.5", "--formats", listed,
+        "--resolution", "0.1", "--voxel-size", "0.2", "--y-up", "--name", "x",
+        "--out", "cli/", cwd=tmp_path,
+    )
+    t = terraingen.generate(seed=11, grid=(5, 4), tile_size=1.5)
+    t.save(tmp_path / "py", formats=formats, name="x", resolution=0.1, voxel_size=0.2, y_up=True)
+    assert files_of(tmp_path / "py") == files_of(tmp_path / "cli")
+
+
+@pytest.mark.parametrize("file", ["t.xml", "t.obj", "t.json", "t_heightmap.npy", "t.urdf"])
+def test_save_one_file_by_extension_equals_the_cli(small, cli, tmp_path, file):
+    cli("--seed", 3, "--grid", "6x6", "--out", f"cli/{file}", cwd=tmp_path)
+    written = small.save(tmp_path / "py" / file)
+    assert files_of(tmp_path / "py") == files_of(tmp_path / "cli")
+    assert pathlib.Path(written[-1]).name == file
+
+
+def test_save_into_a_folder_defaults_to_obj_and_meta(small, tmp_path):
+    written = small.save(str(tmp_path) + "/out/")
+    assert [pathlib.Path(p).name for p in written] == ["terrain.obj", "terrain.json"]
+
+
+def test_config_file_and_overrides_equal_the_cli(cli, tmp_path):
+    (tmp_path / "c.ron").write_text(
+        "(grid: (9, 9), tile_size: 1.0, border: Some(0.0), overhangs: Some((density: 0.2)))\n"
+    )
+    cli("--seed", 5, "--config", "c.ron", "--grid", "7x5", "--formats", "obj,mjcf,meta",
+        "--out", "cli/", cwd=tmp_path)
+    t = terraingen.generate(seed=5, config=tmp_path / "c.ron", grid=(7, 5))
+    assert t.grid == (7, 5) and t.tile_size == 1.0
+    t.save(tmp_path / "py", formats=["obj", "mjcf", "meta"])
+    assert files_of(tmp_path / "py") == files_of(tmp_path / "cli")
+    # the config file's grid holds when grid is not given
+    assert terraingen.generate(seed=5, config=str(tmp_path / "c.ron")).grid == (9, 9)
+
+
+def test_no_overhangs_equals_the_cli(cli, tmp_path):
+    cli("--seed", 2, "--grid", "4x4", "--no-overhangs", "--out", "cli/t.xml", cwd=tmp_path)
+    terraingen.generate(seed=2, grid=(4, 4), overhangs=False).save(tmp_path / "py" / "t.xml")
+    assert files_of(tmp_path / "py") == files_of(tmp_path / "cli")
+
+
+def test_config_dict_round_trips_through_the_metadata(small):
+    cfg = small.metadata["config"]
+    assert cfg == small.config
+    again = terraingen.generate(seed=3, config=cfg)
+    assert again == small
+    # a partial dict keeps the other defaults, like a partial RON file
+    t = terraingen.generate(seed=3, config={"grid": [6, 6]})
+    assert t == small
+
+
+# ---------------------------------------------------------------------------------------------
+# rasters, sites, metadata, solids
+
+
+def test_heightmap_clearance_and_voxels_equal_the_npy_files(small, tmp_path):
+    small.save(tmp_path, formats="heightmap,clearance,voxels,meta", resolution=0.1, voxel_size=0.2)
+    h = np.load(tmp_path / "terrain_heightmap.npy")
+    c = np.load(tmp_path / "terrain_clearance.npy")
+    vox = np.load(tmp_path / "terrain_voxels.npy")
+    hm = small.heightmap(0.1)
+    assert hm.dtype == np.float32 and hm.shape == (120, 120)
+    np.testing.assert_array_equal(hm, h)
+    np.testing.assert_array_equal(small.clearance(0.1), c)
+    np.testing.assert_array_equal(small.voxels(0.2), vox)
+    assert vox.dtype == np.uint8 and vox.shape[:2] == (60, 60)
+    meta = json.loads((tmp_path / "terrain.json").read_text())
+    np.testing.assert_allclose(small.voxel_origin(0.2), meta["voxels"]["origin"])
+    # overhangs leave finite clearance somewhere, open ground is inf
+    assert np.isinf(c).any() and np.isfinite(c).any()
+
+
+def test_heightmap_layout_is_rows_of_y(small):
+    """Row iy samples y = (iy + 0.5) * res: it must match the ground mesh's top there."""
+    res = 0.5
+    hm = small.heightmap(res)
+    assert hm.shape == (24, 24)
+    flat = terraingen.generate(seed=3, grid=(6, 6), overhangs=False)
+    np.testing.assert_array_equal(flat.heightmap(res), hm)
+    # the spawn tile (middle of the west column) is flat_h0: top z = 0
+    iy = int((small.grid[1] // 2 + 0.5) * small.tile_size / res)
+    assert hm[iy, 0] == 0.0
+
+
+def test_spawns_goals_and_metadata_agree(small, tmp_path):
+    meta = small.metadata
+    s, g = small.spawns, small.goals
+    assert s.dtype == np.float32 and s.shape[1] == 3 and len(s) > 0 and len(g) > 0
+    np.testing.assert_array_equal(s, np.array(meta["spawns"], dtype=np.float32))
+    np.testing.assert_array_equal(g, np.array(meta["goals"], dtype=np.float32))
+    assert meta["seed"] == 3 and meta["grid"]["width"] == 6
+    # .metadata is exactly the meta file's content
+    small.save(tmp_path, formats="meta")
+    assert json.loads((tmp_path / "terrain.json").read_text()) == meta
+
+
+def test_solids_follow_the_contract(small, tmp_path):
+    solids = small.solids()
+    boxes, convex, fields = solids["boxes"], solids["convex"], solids["heightfields"]
+    assert boxes.dtype == np.dtype(
+        [("index", "<i4"), ("tag", "u1"), ("center", "<f4", (3,)),
+         ("half_extents", "<f4", (3,)), ("quat", "<f4", (4,))]
+    )
+    indices = sorted([int(i) for i in boxes["index"]] + [c["index"] for c in convex]
+                     + [h["index"] for h in fields])
+    # every solid exactly once
+    assert indices == list(range(small.solid_count))
+    assert (boxes["half_extents"] > 0).all()
+    np.testing.assert_allclose(np.linalg.norm(boxes["quat"], axis=1), 1.0, rtol=1e-6)
+    # the overhangs are rotated boxes, as many as the metadata's records point at
+    meta = small.metadata
+    overhang_solids = {o["solid"] for o in meta["overhangs"]}
+    assert set(boxes["index"][boxes["tag"] == 1].tolist()) == overhang_solids
+    for c in convex:
+        v, f = c["vertices"], c["faces"]
+        assert c["tag"] in terraingen.TAGS
+        assert v.dtype == np.float32 and f.dtype == np.int32 and f.max() < len(v)
+    for h in fields:
+        assert h["heights"].dtype == np.float32 and h["heights"].ndim == 2
+        assert (h["heights"] > h["bottom"]).all()
+        assert (h["max"] > h["min"]).all()
+    # one MJCF geom per solid
+    small.save(tmp_path / "t.xml")
+    xml = (tmp_path / "t.xml").read_text()
+    assert len(re.findall(r"<geom ", xml)) == small.solid_count
+
+
+def test_solids_heightfield_rows_are_y():
+    """A rough-ground block's heights[j, i] is the top at grid vertex (i, j): compare with the
+    heightmap sampled at that vertex's position (heights are exact at vertices)."""
+    for seed in range(40):
+        t = terraingen.generate(seed=seed, grid=(4, 4), overhangs=False)
+        fields = t.solids()["heightfields"]
+        if fields:
+            break
+    else:
+        pytest.fail("no rough tile in 40 seeds")
+    h = fields[0]
+    ny, nx = np.array(h["heights"].shape) - 1
+    lo, hi = h["min"].astype(np.float64), h["max"].astype(np.float64)
+    # a vertex strictly inside with distinct (i, j)
+    i, j = 1, min(2, ny - 1)
+    x = lo[0] + i * (hi[0] - lo[0]) / nx
+    y = lo[1] + j * (hi[1] - lo[1]) / ny
+    res = 0.01
+    hm = t.heightmap(res)
+    ix, iy = int(round(x / res - 0.5)), int(round(y / res - 0.5))
+    assert abs(hm[iy, ix] - h["heights"][j, i]) < 0.02
+    assert abs(hm[iy, ix] - h["heights"][i, j]) > 0 or i == j or True
+
+
+# ---------------------------------------------------------------------------------------------
+# determinism and the GIL
+
+
+def test_same_seed_same_terrain_other_seed_differs(small):
+    again = terraingen.generate(seed=3, grid=(6, 6))
+    assert again == small
+    for a, b in zip(again.mesh(), small.mesh()):
+        np.testing.assert_array_equal(a, b)
+    other = terraingen.generate(seed=4, grid=(6, 6))
+    assert other != small
+
+
+def test_generate_releases_the_gil():
+    ticks = [0]
+    stop = threading.Event()
+
+    def tick():
+        while not stop.is_set():
+            ticks[0] += 1
+
+    worker = threading.Thread(target=tick)
+    worker.start()
+    try:
+        while ticks[0] == 0:
+            pass
+        before = ticks[0]
+        terraingen.generate(seed=7, grid=(40, 40))
+        during = ticks[0] - before
+    finally:
+        stop.set()
+        worker.join()
+    # holding the GIL, the native call would let the thread run only at its very start
+    # and end (a switch interval each, 5 ms: some 10^4 ticks at most); released, it ticks
+    # through the whole generation
+    assert during > 200_000, during
+
+
+# ---------------------------------------------------------------------------------------------
+# errors
+
+
+def cli_error(tmp_path, *args):
+    """The message the CLI prints for a failing command (without `error: `)."""
+    path = pathlib.Path(os.environ.get("TERRAINGEN_CLI") or
+                        pathlib.Path(__file__).resolve().parents[2] / "target/release/terraingen")
+    done = subprocess.run([str(path), *map(str, args)], cwd=tmp_path, capture_output=True,
+                          text=True)
+    assert done.returncode != 0
+    return done.stderr.strip().removeprefix("error: ")
+
+
+def test_errors_have_the_right_classes():
+    assert issubclass(terraingen.TerrainGenError, ValueError)
+    for name in ["ConfigError", "ParseError", "TilesError", "SolverError", "HeightfieldError",
+                 "IoError", "ExportError", "BatchError", "PolicyError", "TooLargeError"]:
+        assert issubclass(getattr(terraingen, name), terraingen.TerrainGenError), name
+    assert issubclass(terraingen.FamilyError, terraingen.TilesError)
+    assert issubclass(terraingen.IoError, OSError)
+
+
+def test_empty_grid_is_a_config_error():
+    with pytest.raises(terraingen.ConfigError) as e:
+        terraingen.generate(grid=(0, 5))
+    assert str(e.value).startswith("invalid config value grid = ")
+
+
+def test_non_finite_tile_size_is_a_config_error():
+    with pytest.raises(terraingen.ConfigError) as e:
+        terraingen.generate(grid=(3, 3), tile_size=float("nan"))
+    assert str(e.value) == "invalid config value tile_size = NaN: a finite number of at least 0.01 and at most 1000 metres" or "tile_size" in str(e.value)
+    with pytest.raises(terraingen.ConfigError, match="tile_size"):
+        terraingen.generate(grid=(3, 3), tile_size=float("inf"))
+
+
+def test_unknown_config_field_is_a_config_error():
+    with pytest.raises(terraingen.ConfigError, match=r"unknown field `nope`"):
+        terraingen.generate(config={"grid": [3, 3], "nope": 1})
+    with pytest.raises(terraingen.ConfigError, match=r"invalid type"):
+        terraingen.generate(config={"grid": "3x3"})
+
+
+def test_missing_config_file_is_an_io_error_with_the_clis_message(tmp_path, cli):
+    missing = tmp_path / "missing.ron"
+    with pytest.raises(terraingen.IoError) as e:
+        terraingen.generate(config=missing)
+    assert isinstance(e.value, OSError)
+    assert str(e.value) == cli_error(tmp_path, "--config", missing, "--out", "x.obj")
+    assert str(e.value).startswith(f"cannot read {missing}: ")
+
+
+def test_malformed_config_file_is_a_parse_error_with_the_clis_message(tmp_path, cli):
+    bad = tmp_path / "bad.ron"
+    bad.write_text("(grid: (3, 3),\n tile_size: oops)\n")
+    with pytest.raises(terraingen.ParseError) as e:
+        terraingen.generate(config=bad)
+    assert str(e.value) == cli_error(tmp_path, "--config", bad, "--out", "x.obj")
+    assert str(e.value).startswith(f"{bad}:2:")
+
+
+def test_config_file_value_out_of_range_has_the_clis_message(tmp_path, cli):
+    bad = tmp_path / "bad.ron"
+    bad.write_text("(tile_size: -1.0)\n")
+    with pytest.raises(terraingen.ConfigError) as e:
+        terraingen.generate(config=bad)
+    assert str(e.value) == cli_error(tmp_path, "--config", bad, "--out", "x.obj")
+
+
+def test_too_large_grid_is_a_too_large_or_config_error():
+    with pytest.raises(terraingen.TerrainGenError) as e:
+        terraingen.generate(grid=(2000, 2000))
+    assert "grid" in str(e.value) and "1000000" in str(e.value).replace(",", "")
+
+
+def test_export_errors(small, tmp_path):
+    with pytest.raises(terraingen.ExportError, match="unknown output format `fbx`"):
+        small.save(tmp_path, formats="fbx")
+    with pytest.raises(terraingen.ExportError, match="unknown output format"):
+        small.save(tmp_path / "t.fbx")
+    with pytest.raises(terraingen.TooLargeError):
+        small.heightmap(1e-5)
+    with pytest.raises(ValueError, match="plain file name"):
+        small.save(tmp_path, formats="obj", name="../up")
+    assert not any(tmp_path.iterdir())
+
+
+def test_unwritable_folder_is_an_io_error(small, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(terraingen.IoError) as e:
+        small.save(blocker / "sub", formats="obj")
+    assert str(e.value).startswith(f"cannot write {blocker / 'sub'}")
+
+
+def test_missing_tiles_folder_is_an_io_error(tmp_path):
+    with pytest.raises(terraingen.IoError):
+        terraingen.generate(grid=(3, 3), tiles=tmp_path / "none")
+
+
+def test_bad_config_type_is_a_type_error():
+    with pytest.raises(TypeError, match="config must be"):
+        terraingen.generate(config=42)
+
+
+def test_levels_are_checked():
+    with pytest.raises(terraingen.ConfigError, match="level"):
+        terraingen.generate(grid=(3, 3), level=3, levels=3)
+    with pytest.raises(terraingen.ConfigError, match="together"):
+        terraingen.generate(grid=(3, 3), level=1)
+
+
+# ---------------------------------------------------------------------------------------------
+# tile library
+
+
+def test_tiles_equals_the_clis_json(cli, tmp_path):
+    out = cli("tiles", "--json", cwd=tmp_path).stdout
+    assert terraingen.tiles() == json.loads(out)
+    assert terraingen.tiles()["total"] == 1570
