@@ -76,8 +76,13 @@ impl ConfigSource {
         match self {
             ConfigSource::Default => Ok(Config::default()),
             ConfigSource::File(p) => Config::load(p).py(),
-            ConfigSource::Json(text) => serde_json::from_str::<Config>(text)
-                .map_err(|e| config_error(format!("config dict: {e}"))),
+            ConfigSource::Json(text) => serde_json::from_str::<Config>(text).map_err(|e| {
+                // the position is in the JSON text made from the dict: not the caller's
+                let message = e.to_string();
+                let at = format!(" at line {} column {}", e.line(), e.column());
+                let message = message.strip_suffix(&at).unwrap_or(&message);
+                config_error(format!("config dict: {message}"))
+            }),
         }
     }
 }

@@ -17,7 +17,7 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    m.add("TAGS", solids::TAGS)?;
+    m.add("TAGS", (solids::TAGS[0], solids::TAGS[1]))?;
     errors::register(m)?;
     terrain::register(m)?;
     catalog::register(m)?;

@@ -259,6 +259,20 @@ impl PyTerrain {
         py.import("json")?.call_method1("loads", (text,))
     }
 
+    /// A benchmark course's record (the metadata's `course`: kind, value, background, seed,
+    /// name, start, goal, feature), or None for other terrains.
+    #[getter]
+    fn course<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        match &self.course {
+            None => Ok(py.None().into_bound(py)),
+            Some(c) => {
+                let text =
+                    serde_json::to_string(c).map_err(|e| PyValueError::new_err(e.to_string()))?;
+                py.import("json")?.call_method1("loads", (text,))
+            }
+        }
+    }
+
     /// Names of the tiles per cell, row-major: `names[y * width + x]`.
     #[getter]
     fn tile_names(&self) -> Vec<String> {

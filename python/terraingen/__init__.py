@@ -32,7 +32,12 @@ from ._native import (
     TilesError,
     TooLargeError,
     __version__,
+    batch,
+    batch_seed,
+    course,
+    courses,
     generate,
+    merge,
     tiles,
 )
 
@@ -52,6 +57,11 @@ __all__ = [
     "TilesError",
     "TooLargeError",
     "__version__",
+    "batch",
+    "batch_seed",
+    "course",
+    "courses",
     "generate",
+    "merge",
     "tiles",
 ]

@@ -117,6 +117,10 @@ class Terrain:
         fields as a dict (the metadata's ``config``); ``generate(seed=t.seed,
         config=t.config)`` makes the same terrain."""
     @property
+    def course(self) -> Optional[Dict[str, Any]]:
+        """A benchmark course's record (the metadata's ``course``: kind, value, background,
+        seed, name, start, goal, feature), or None for other terrains."""
+    @property
     def tile_names(self) -> List[str]:
         """Tile name per cell, row-major: ``names[y * width + x]``."""
     @property
@@ -192,3 +196,65 @@ def generate(
 
 def tiles(tiles: Optional[PathLike] = None) -> Dict[str, Any]:
     """``{"total": 1570, "families": {"flat": 25, ...}}``, as ``terraingen tiles --json``."""
+
+class CourseSpec(TypedDict):
+    """One benchmark course as ``courses()`` lists it; ``course(**spec)`` without ``name``
+    builds it."""
+
+    kind: str
+    value: float
+    second: Optional[float]
+    background: Literal["flat", "rough"]
+    seed: int
+    name: str
+
+def course(
+    kind: str,
+    value: float,
+    second: Optional[float] = None,
+    background: Literal["flat", "rough"] = "flat",
+    seed: int = 0,
+    params: Optional[PathLike] = None,
+    tiles: Optional[PathLike] = None,
+) -> Terrain:
+    """One benchmark course, the terrain ``terraingen course --kind KIND --value VALUE
+    [--second S] [--background B] [--seed N] [--params FILE] [--tiles DIR]`` writes; its
+    ``save`` writes the same files (default stem: the course's name). Kinds: overhanging,
+    obstacle, combined, tilted_pitch, tilted_roll, narrow_opening, procedural."""
+
+def courses(
+    which: Union[None, str, Sequence[str]] = None,
+    background: Literal["flat", "rough"] = "flat",
+    seed: int = 0,
+    params: Optional[PathLike] = None,
+) -> List[CourseSpec]:
+    """The courses of ``which`` (``"all"``, the default: 73; ``"paper"``: 30; a kind or a
+    list of kinds) in the order ``course --all`` writes and ``eval --courses`` runs them."""
+
+def batch_seed(seed: int, index: int) -> int:
+    """The seed of terrain ``index`` of a batch with seed ``seed``."""
+
+def batch(
+    count: int,
+    seed: int,
+    out: PathLike,
+    formats: Optional[Formats] = None,
+    levels: int = 1,
+    shard: Union[None, str, Tuple[int, int]] = None,
+    jobs: Optional[int] = None,
+    grid: Optional[Tuple[int, int]] = None,
+    tile_size: Optional[float] = None,
+    overhangs: Optional[bool] = None,
+    config: Union[None, Dict[str, Any], PathLike] = None,
+    tiles: Optional[PathLike] = None,
+    resolution: float = 0.05,
+    voxel_size: float = 0.1,
+    y_up: bool = False,
+) -> List[Dict[str, Any]]:
+    """Writes terrains ``0..count`` (or a shard's) into ``out`` exactly as ``terraingen batch``
+    does (files, ``batch.json``, manifest; resumes an interrupted run); returns the manifest
+    entries sorted by index. Releases the GIL."""
+
+def merge(dir: PathLike) -> str:
+    """Joins a finished sharded batch's manifests into ``manifest.jsonl`` (``terraingen
+    merge``); returns its path."""

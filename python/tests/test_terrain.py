@@ -9,6 +9,7 @@ import re
 import subprocess
 import sys
 import threading
+from xml.etree import ElementTree
 
 import numpy as np
 import pytest
@@ -136,16 +137,19 @@ def test_save_all_formats_equals_the_cli(small, cli, tmp_path):
     assert sorted(pathlib.Path(p).name for p in written) == sorted(want)
 
 
-@pytest.mark.parametrize("formats", [["mjcf", "meta"], ["obj"], ["heightmap", "meta"], "urdf,voxels"])
-def test_save_formats_equal_the_cli_with_options(cli, tmp_path, formats):
+@pytest.mark.parametrize(
+    "formats,y_up", [(["mjcf", "meta"], True), (["obj"], True), (["heightmap", "meta"], False),
+                     ("urdf,voxels,clearance", False), ("stl,ply,glb,usda,preview", True)]
+)
+def test_save_formats_equal_the_cli_with_options(cli, tmp_path, formats, y_up):
     listed = formats if isinstance(formats, str) else ",".join(formats)
     cli(
         "--seed", 11, "--grid", "5x4", "--tile-size", "1.5", "--formats", listed,
-        "--resolution", "0.1", "--voxel-size", "0.2", "--y-up", "--name", "x",
-        "--out", "cli/", cwd=tmp_path,
+        "--resolution", "0.1", "--voxel-size", "0.2", *(["--y-up"] if y_up else []),
+        "--name", "x", "--out", "cli/", cwd=tmp_path,
     )
     t = terraingen.generate(seed=11, grid=(5, 4), tile_size=1.5)
-    t.save(tmp_path / "py", formats=formats, name="x", resolution=0.1, voxel_size=0.2, y_up=True)
+    t.save(tmp_path / "py", formats=formats, name="x", resolution=0.1, voxel_size=0.2, y_up=y_up)
     assert files_of(tmp_path / "py") == files_of(tmp_path / "cli")
 
 
@@ -262,15 +266,29 @@ def test_solids_follow_the_contract(small, tmp_path):
         assert h["heights"].dtype == np.float32 and h["heights"].ndim == 2
         assert (h["heights"] > h["bottom"]).all()
         assert (h["max"] > h["min"]).all()
-    # one MJCF geom per solid
+    # one MJCF geom per solid, in index order; boxes are MuJoCo boxes with our numbers
     small.save(tmp_path / "t.xml")
-    xml = (tmp_path / "t.xml").read_text()
-    assert len(re.findall(r"<geom ", xml)) == small.solid_count
+    world = ElementTree.parse(tmp_path / "t.xml").getroot().find("worldbody")
+    geoms = world.findall(".//geom")
+    assert len(geoms) == small.solid_count
+    by_index = {int(b["index"]): b for b in boxes}
+    for k, geom in enumerate(geoms):
+        assert geom.get("class") == ("ground" if k not in overhang_solids else "overhang")
+        if k in by_index:
+            assert geom.get("type") == "box"
+            b = by_index[k]
+            np.testing.assert_allclose([float(x) for x in geom.get("pos").split()], b["center"])
+            np.testing.assert_allclose([float(x) for x in geom.get("size").split()],
+                                       b["half_extents"])
+            if geom.get("quat") is not None:
+                np.testing.assert_allclose([float(x) for x in geom.get("quat").split()],
+                                           b["quat"], atol=1e-7)
 
 
 def test_solids_heightfield_rows_are_y():
-    """A rough-ground block's heights[j, i] is the top at grid vertex (i, j): compare with the
-    heightmap sampled at that vertex's position (heights are exact at vertices)."""
+    """A rough-ground block's heights[j, i] is the top at grid vertex (i, j) (x from column i,
+    y from row j): every such point is a vertex of the crate's ground mesh, and the transposed
+    reading is not."""
     for seed in range(40):
         t = terraingen.generate(seed=seed, grid=(4, 4), overhangs=False)
         fields = t.solids()["heightfields"]
@@ -278,18 +296,24 @@ def test_solids_heightfield_rows_are_y():
             break
     else:
         pytest.fail("no rough tile in 40 seeds")
-    h = fields[0]
-    ny, nx = np.array(h["heights"].shape) - 1
-    lo, hi = h["min"].astype(np.float64), h["max"].astype(np.float64)
-    # a vertex strictly inside with distinct (i, j)
-    i, j = 1, min(2, ny - 1)
-    x = lo[0] + i * (hi[0] - lo[0]) / nx
-    y = lo[1] + j * (hi[1] - lo[1]) / ny
-    res = 0.01
-    hm = t.heightmap(res)
-    ix, iy = int(round(x / res - 0.5)), int(round(y / res - 0.5))
-    assert abs(hm[iy, ix] - h["heights"][j, i]) < 0.02
-    assert abs(hm[iy, ix] - h["heights"][i, j]) > 0 or i == j or True
+    v, _ = t.mesh("ground")
+
+    def on_mesh(points):
+        d = np.linalg.norm(v[None, :, :] - points[:, None, :], axis=2).min(axis=1)
+        return d < 1e-5
+
+    for h in fields:
+        heights = h["heights"]
+        ny, nx = heights.shape[0] - 1, heights.shape[1] - 1
+        lo, hi = h["min"], h["max"]
+        xs = lo[0] + (hi[0] - lo[0]) * (np.arange(nx + 1, dtype=np.float32) / np.float32(nx))
+        ys = lo[1] + (hi[1] - lo[1]) * (np.arange(ny + 1, dtype=np.float32) / np.float32(ny))
+        gx, gy = np.meshgrid(xs, ys)  # gx[j, i] = xs[i], gy[j, i] = ys[j]
+        pts = np.stack([gx, gy, heights], axis=-1).reshape(-1, 3).astype(np.float32)
+        assert on_mesh(pts).all()
+        if heights.shape[0] == heights.shape[1] and not np.array_equal(heights, heights.T):
+            transposed = np.stack([gx, gy, heights.T], axis=-1).reshape(-1, 3)
+            assert not on_mesh(transposed.astype(np.float32)).all()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -360,18 +384,22 @@ def test_empty_grid_is_a_config_error():
 
 
 def test_non_finite_tile_size_is_a_config_error():
-    with pytest.raises(terraingen.ConfigError) as e:
-        terraingen.generate(grid=(3, 3), tile_size=float("nan"))
-    assert str(e.value) == "invalid config value tile_size = NaN: a finite number of at least 0.01 and at most 1000 metres" or "tile_size" in str(e.value)
-    with pytest.raises(terraingen.ConfigError, match="tile_size"):
-        terraingen.generate(grid=(3, 3), tile_size=float("inf"))
+    for bad in [float("nan"), float("inf"), -1.0]:
+        with pytest.raises(terraingen.ConfigError) as e:
+            terraingen.generate(grid=(3, 3), tile_size=bad)
+        assert str(e.value).startswith("invalid config value tile_size = ")
+        assert str(e.value).endswith(": a finite number greater than 0")
 
 
 def test_unknown_config_field_is_a_config_error():
-    with pytest.raises(terraingen.ConfigError, match=r"unknown field `nope`"):
+    with pytest.raises(terraingen.ConfigError) as e:
         terraingen.generate(config={"grid": [3, 3], "nope": 1})
-    with pytest.raises(terraingen.ConfigError, match=r"invalid type"):
+    assert str(e.value).startswith("config dict: unknown field `nope`, expected one of `grid`")
+    assert str(e.value).endswith("`sites`")  # no position in a JSON text the caller never saw
+    with pytest.raises(terraingen.ConfigError, match=r"^config dict: invalid type: string"):
         terraingen.generate(config={"grid": "3x3"})
+    with pytest.raises(terraingen.ConfigError, match=r"^config dict: unknown field `dens`"):
+        terraingen.generate(config={"overhangs": {"dens": 0.1}})
 
 
 def test_missing_config_file_is_an_io_error_with_the_clis_message(tmp_path, cli):
@@ -400,10 +428,11 @@ def test_config_file_value_out_of_range_has_the_clis_message(tmp_path, cli):
     assert str(e.value) == cli_error(tmp_path, "--config", bad, "--out", "x.obj")
 
 
-def test_too_large_grid_is_a_too_large_or_config_error():
-    with pytest.raises(terraingen.TerrainGenError) as e:
+def test_grid_over_the_tile_budget_is_a_config_error():
+    with pytest.raises(terraingen.ConfigError) as e:
         terraingen.generate(grid=(2000, 2000))
-    assert "grid" in str(e.value) and "1000000" in str(e.value).replace(",", "")
+    assert str(e.value).startswith("invalid config value grid = 2000x2000: ")
+    assert "1,000,000 tiles" in str(e.value)
 
 
 def test_export_errors(small, tmp_path):
@@ -451,3 +480,105 @@ def test_tiles_equals_the_clis_json(cli, tmp_path):
     out = cli("tiles", "--json", cwd=tmp_path).stdout
     assert terraingen.tiles() == json.loads(out)
     assert terraingen.tiles()["total"] == 1570
+
+
+# ---------------------------------------------------------------------------------------------
+# courses and batches
+
+
+def test_courses_list_the_grids_in_the_clis_order(cli, tmp_path):
+    everything = terraingen.courses()
+    paper = terraingen.courses("paper")
+    assert len(everything) == 73 and len(paper) == 30
+    assert everything[:30] == paper
+    assert [c["kind"] for c in terraingen.courses("obstacle")] == ["obstacle"] * 8
+    assert len(terraingen.courses(["tilted_roll", "obstacle"])) == 17
+    # the names are the stems `course --all` writes
+    cli("course", "--all", "--kind", "tilted_pitch", "--formats", "meta", "--out", "all/",
+        cwd=tmp_path)
+    manifest = json.loads((tmp_path / "all" / "manifest.json").read_text())
+    assert [c["name"] for c in manifest["courses"]] == [
+        c["name"] for c in terraingen.courses("tilted_pitch")
+    ]
+    with pytest.raises(terraingen.ConfigError, match="course kind"):
+        terraingen.courses("stairs")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        dict(kind="obstacle", value=0.2),
+        dict(kind="combined", value=0.4, background="rough", seed=7),
+        dict(kind="narrow_opening", value=0.5, second=0.3),
+        dict(kind="procedural", value=3),
+    ],
+)
+def test_course_equals_the_cli(cli, tmp_path, args):
+    flags = ["--kind", args["kind"], "--value", args["value"]]
+    if "second" in args:
+        flags += ["--second", args["second"]]
+    if "background" in args:
+        flags += ["--background", args["background"], "--seed", args["seed"]]
+    cli("course", *flags, "--formats", "mjcf,obj,meta", "--out", "cli/", cwd=tmp_path)
+    t = terraingen.course(**args)
+    written = t.save(tmp_path / "py", formats=["mjcf", "obj", "meta"])
+    assert files_of(tmp_path / "py") == files_of(tmp_path / "cli")
+    name = pathlib.Path(written[-1]).stem
+    assert t.course["name"] == name and t.course["kind"] == args["kind"]
+    np.testing.assert_array_equal(t.spawns[0], np.float32(t.course["start"]))
+    np.testing.assert_array_equal(t.goals[0], np.float32(t.course["goal"]))
+    assert t.metadata["course"] == t.course
+
+
+def test_course_errors_are_the_crates():
+    with pytest.raises(terraingen.ConfigError, match="second"):
+        terraingen.course("tilted_pitch", 0.4)
+    with pytest.raises(terraingen.ConfigError):
+        terraingen.course("obstacle", -1.0)
+    with pytest.raises(terraingen.ConfigError, match="course kind"):
+        terraingen.course("stairs", 0.2)
+
+
+def test_batch_equals_the_cli(cli, tmp_path):
+    cli("batch", "--count", 3, "--seed", 4, "--grid", "4x3", "--levels", 2, "--formats",
+        "obj,meta", "-j", 1, "--out", "cli/", cwd=tmp_path)
+    entries = terraingen.batch(3, 4, tmp_path / "py", grid=(4, 3), levels=2,
+                               formats="obj,meta", jobs=2)
+    assert files_of(tmp_path / "py") == files_of(tmp_path / "cli")
+    assert [e["index"] for e in entries] == [0, 1, 2]
+    assert [e["level"] for e in entries] == [0, 1, 0]
+    # terrain k is generate(seed=batch_seed(s, k), level=k % n, levels=n)
+    for k in range(3):
+        assert entries[k]["seed"] == terraingen.batch_seed(4, k)
+        t = terraingen.generate(seed=terraingen.batch_seed(4, k), grid=(4, 3), level=k % 2,
+                                levels=2)
+        t.save(tmp_path / "one", formats="obj", name=f"terrain_{k:06}")
+        assert (tmp_path / "one" / f"terrain_{k:06}.obj").read_bytes() == (
+            tmp_path / "cli" / f"terrain_{k:06}.obj").read_bytes()
+    # the same call again resumes: nothing to do, same entries
+    assert terraingen.batch(3, 4, tmp_path / "py", grid=(4, 3), levels=2,
+                            formats="obj,meta") == entries
+    # other parameters into the same folder are refused
+    with pytest.raises(terraingen.BatchError, match="other parameters"):
+        terraingen.batch(3, 5, tmp_path / "py", grid=(4, 3), levels=2, formats="obj,meta")
+
+
+def test_sharded_batch_merges_to_the_unsharded_manifest(tmp_path):
+    whole = terraingen.batch(4, 1, tmp_path / "whole", grid=(3, 3), formats="meta")
+    for i in range(2):
+        part = terraingen.batch(4, 1, tmp_path / "parts", grid=(3, 3), formats="meta",
+                                shard=(i, 2))
+        assert [e["index"] for e in part] == [k for k in range(4) if k % 2 == i]
+    merged = terraingen.merge(tmp_path / "parts")
+    assert pathlib.Path(merged).read_bytes() == (tmp_path / "whole" / "manifest.jsonl").read_bytes()
+    assert len(whole) == 4
+    with pytest.raises(terraingen.ConfigError, match="shard"):
+        terraingen.batch(4, 1, tmp_path / "bad", grid=(3, 3), shard="2/2")
+
+
+def test_level_grades_the_config():
+    easy = terraingen.generate(seed=1, grid=(4, 4), level=0, levels=5)
+    assert easy.config["max_riser"] == 0.05
+    assert easy.config["overhangs"]["clearance"][0] == easy.config["overhangs"]["clearance"][1]
+    top = terraingen.generate(seed=1, grid=(4, 4), level=4, levels=5)
+    assert top == terraingen.generate(seed=1, grid=(4, 4))
