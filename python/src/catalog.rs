@@ -168,6 +168,93 @@ fn courses<'py>(
     Ok(out)
 }
 
+/// Builds and writes every course of `which` (as `courses()`) into the folder `out`, with
+/// its `manifest.json`, all or nothing: exactly what `terraingen course --all [--kind K]
+/// [--formats F] [--background B] [--seed N] [--params FILE] [--tiles DIR] --out OUT`
+/// writes (default formats `obj,meta`; `which` may also name several kinds). Courses are
+/// built in parallel with the GIL released. Returns the manifest as a dict.
+#[pyfunction]
+#[pyo3(signature = (out, which = None, formats = None, background = "flat", seed = 0, params = None, tiles = None, resolution = 0.05, voxel_size = 0.1, y_up = false))]
+#[allow(clippy::too_many_arguments)]
+fn write_courses<'py>(
+    py: Python<'py>,
+    out: PathBuf,
+    which: Option<&Bound<'py, PyAny>>,
+    formats: Option<&Bound<'py, PyAny>>,
+    background: &str,
+    seed: u64,
+    params: Option<PathBuf>,
+    tiles: Option<PathBuf>,
+    resolution: f32,
+    voxel_size: f32,
+    y_up: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    use rayon::prelude::*;
+    use terraingen::courses::{Manifest, ManifestEntry};
+    use terraingen::export::Staging;
+
+    let kinds = match which {
+        Some(w) if !w.is_none() => kinds(w)?,
+        _ => CourseKind::ALL.to_vec(),
+    };
+    let background: Background = parse_named(background)?;
+    let params = course_params(params.as_ref())?;
+    let artifacts = match formats {
+        Some(f) if !f.is_none() => inputs::artifacts(f)?,
+        _ => inputs::artifacts(&PyString::new(py, inputs::DEFAULT_FORMATS).into_any())?,
+    };
+    let options = ExportOptions {
+        resolution,
+        voxel_size,
+        y_up,
+    };
+    // the export budgets depend only on the courses' extent, as the CLI checks them
+    let extent = terraingen::Config {
+        grid: params.grid,
+        tile_size: params.tile_size,
+        ..terraingen::Config::default()
+    };
+    options.validate(&artifacts, &extent).py()?;
+    let specs = terraingen::courses::specs(&params, &kinds, background, seed);
+    let text = py
+        .detach(|| -> terraingen::Result<String> {
+            let library = inputs::library(tiles.as_ref())?;
+            let builder = CourseBuilder::new(&library, &params)?;
+            let manifest = crate::terrain::in_new_dir(&out, || {
+                let built: Vec<terraingen::Result<(ManifestEntry, Staging)>> = specs
+                    .par_iter()
+                    .map(|spec| {
+                        let course = builder.build(spec)?;
+                        let exporter = course.exporter(options)?;
+                        let mut staging = Staging::default();
+                        let files = exporter.stage(&artifacts, &out, &spec.name(), &mut staging)?;
+                        Ok((ManifestEntry::new(&course, files), staging))
+                    })
+                    .collect();
+                let mut staging = Staging::default();
+                let mut entries = Vec::new();
+                for b in built {
+                    let (entry, one) = b?;
+                    staging.append(one);
+                    entries.push(entry);
+                }
+                let manifest = Manifest::new(&params, entries);
+                staging.stage(out.join("manifest.json"), |w| {
+                    serde_json::to_writer_pretty(&mut *w, &manifest)?;
+                    w.write_all(b"\n")
+                })?;
+                staging.commit()?;
+                Ok(manifest)
+            })?;
+            serde_json::to_string(&manifest).map_err(|e| terraingen::Error::Batch {
+                path: out.clone(),
+                message: e.to_string(),
+            })
+        })
+        .map_err(to_py)?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
 /// The seed of terrain `index` of a batch with seed `seed` (`terraingen batch` names it
 /// `terrain_{index:06}`): `generate(seed=batch_seed(s, k), level=k % n, levels=n)` is that
 /// terrain.
@@ -289,6 +376,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tiles, m)?)?;
     m.add_function(wrap_pyfunction!(course, m)?)?;
     m.add_function(wrap_pyfunction!(courses, m)?)?;
+    m.add_function(wrap_pyfunction!(write_courses, m)?)?;
     m.add_function(wrap_pyfunction!(batch_seed, m)?)?;
     m.add_function(wrap_pyfunction!(batch, m)?)?;
     m.add_function(wrap_pyfunction!(merge, m)?)?;

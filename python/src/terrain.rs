@@ -56,6 +56,9 @@ impl Part {
     }
 }
 
+/// `(vertices float32 [n, 3], faces int32 [m, 3])`.
+type MeshArrays<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i32>>);
+
 /// A flat list of `f32`s as an `(n, k)` numpy array.
 pub(crate) fn rows<'py, T: numpy::Element>(
     py: Python<'py>,
@@ -170,7 +173,7 @@ fn trailing_slash(path: &Path) -> bool {
 
 /// Creates `dir` (and missing parents) and runs `write`; if it fails, removes the folders it
 /// created again (writes are all-or-nothing, so they are empty), as the CLI does.
-fn in_new_dir<T>(
+pub(crate) fn in_new_dir<T>(
     dir: &Path,
     write: impl FnOnce() -> terraingen::Result<T>,
 ) -> terraingen::Result<T> {
@@ -296,11 +299,7 @@ impl PyTerrain {
     /// counter-clockwise (outward) triangles, the mesh the OBJ, STL, PLY, GLB and USD files
     /// hold. `"all"` is the ground followed by the overhangs.
     #[pyo3(signature = (part = "all"))]
-    fn mesh<'py>(
-        &self,
-        py: Python<'py>,
-        part: &str,
-    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i32>>)> {
+    fn mesh<'py>(&self, py: Python<'py>, part: &str) -> PyResult<MeshArrays<'py>> {
         let part = Part::parse(part)?;
         let m = py.detach(|| self.part_mesh(part));
         Ok((points(py, &m.vertices)?, faces(py, &m.triangles)?))
@@ -450,6 +449,7 @@ impl PyTerrain {
     /// `name` defaults to `terrain` (a course's name for a course). Missing folders are
     /// created. Returns the paths written (`str`), the metadata last.
     #[pyo3(signature = (path, formats = None, name = None, resolution = 0.05, voxel_size = 0.1, y_up = false))]
+    #[allow(clippy::too_many_arguments)]
     fn save(
         &self,
         py: Python<'_>,

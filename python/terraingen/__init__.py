@@ -39,6 +39,7 @@ from ._native import (
     generate,
     merge,
     tiles,
+    write_courses,
 )
 
 __all__ = [
@@ -64,4 +65,5 @@ __all__ = [
     "generate",
     "merge",
     "tiles",
+    "write_courses",
 ]

@@ -231,6 +231,22 @@ def courses(
     """The courses of ``which`` (``"all"``, the default: 73; ``"paper"``: 30; a kind or a
     list of kinds) in the order ``course --all`` writes and ``eval --courses`` runs them."""
 
+def write_courses(
+    out: PathLike,
+    which: Union[None, str, Sequence[str]] = None,
+    formats: Optional[Formats] = None,
+    background: Literal["flat", "rough"] = "flat",
+    seed: int = 0,
+    params: Optional[PathLike] = None,
+    tiles: Optional[PathLike] = None,
+    resolution: float = 0.05,
+    voxel_size: float = 0.1,
+    y_up: bool = False,
+) -> Dict[str, Any]:
+    """Writes every course of ``which`` and ``manifest.json`` into ``out``, all or nothing,
+    as ``terraingen course --all`` does (default formats ``obj,meta``); returns the
+    manifest."""
+
 def batch_seed(seed: int, index: int) -> int:
     """The seed of terrain ``index`` of a batch with seed ``seed``."""
 

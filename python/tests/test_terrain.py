@@ -530,6 +530,17 @@ def test_course_equals_the_cli(cli, tmp_path, args):
     assert t.metadata["course"] == t.course
 
 
+def test_write_courses_equals_course_all(cli, tmp_path):
+    cli("course", "--all", "--kind", "obstacle", "--formats", "mjcf,meta", "--background",
+        "rough", "--seed", 2, "--out", "cli/", cwd=tmp_path)
+    manifest = terraingen.write_courses(tmp_path / "py", which="obstacle",
+                                        formats=["mjcf", "meta"], background="rough", seed=2)
+    assert files_of(tmp_path / "py") == files_of(tmp_path / "cli")
+    assert [c["name"] for c in manifest["courses"]] == [
+        c["name"] for c in terraingen.courses("obstacle", background="rough", seed=2)
+    ]
+
+
 def test_course_errors_are_the_crates():
     with pytest.raises(terraingen.ConfigError, match="second"):
         terraingen.course("tilted_pitch", 0.4)
