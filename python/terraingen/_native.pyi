@@ -3,7 +3,7 @@
 terrain's minimum corner is the origin."""
 
 import os
-from typing import Any, Dict, List, Literal, Optional, Sequence, Tuple, TypedDict, Union
+from typing import Any, final, Dict, List, Literal, Optional, Sequence, Tuple, TypedDict, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -13,9 +13,9 @@ __version__: str
 TAGS: Tuple[str, str]
 """Tag names by number, ``("ground", "overhang")`` (``boxes["tag"]`` of ``Terrain.solids()``)."""
 
-PathLike = Union[str, "os.PathLike[str]"]
-Part = Literal["all", "ground", "overhangs"]
-Formats = Union[str, Sequence[str]]
+_PathLike = Union[str, "os.PathLike[str]"]
+_Part = Literal["all", "ground", "overhangs"]
+_Formats = Union[str, Sequence[str]]
 
 class TerrainGenError(ValueError):
     """Base class of every error terraingen raises (a ``ValueError``); the message is the
@@ -57,7 +57,7 @@ class PolicyError(TerrainGenError):
 class TooLargeError(TerrainGenError):
     """A size the caller controls exceeds a documented budget (checked before allocating)."""
 
-class ConvexSolid(TypedDict):
+class _ConvexSolid(TypedDict):
     """A prism (ramp, wedge) as a closed convex mesh with outward counter-clockwise
     triangles."""
 
@@ -66,7 +66,7 @@ class ConvexSolid(TypedDict):
     vertices: npt.NDArray[np.float32]  # [k, 3]
     faces: npt.NDArray[np.int32]  # [m, 3]
 
-class HeightfieldSolid(TypedDict):
+class _HeightfieldSolid(TypedDict):
     """A rough-ground block: ``heights[j, i]`` (shape ``[ny + 1, nx + 1]``; rows are y from
     ``min[1]``, columns x from ``min[0]``) is the top at vertex ``(min.x + i·(max.x −
     min.x)/nx, min.y + j·(max.y − min.y)/ny)``; cell ``(i, j)`` is the triangles ``(i,j)
@@ -81,7 +81,7 @@ class HeightfieldSolid(TypedDict):
     heights: npt.NDArray[np.float32]  # [ny + 1, nx + 1]
     flipped: bool
 
-class Solids(TypedDict):
+class _Solids(TypedDict):
     """``Terrain.solids()``: ``index`` is a solid's position in the crate's solid list (the
     MJCF file's order).
 
@@ -90,9 +90,10 @@ class Solids(TypedDict):
     ground, 1 overhang; quat ``(w, x, y, z)``, identity for axis-aligned boxes."""
 
     boxes: npt.NDArray[np.void]
-    convex: List[ConvexSolid]
-    heightfields: List[HeightfieldSolid]
+    convex: List[_ConvexSolid]
+    heightfields: List[_HeightfieldSolid]
 
+@final
 class Terrain:
     """A generated terrain: closed, non-overlapping solids tagged ground or overhang, in
     metres, Z up, with the terrain's minimum corner at the origin. Made by
@@ -140,16 +141,16 @@ class Terrain:
     def metadata(self) -> Dict[str, Any]:
         """The metadata JSON's content (what ``save(dir, formats="meta")`` writes)."""
     def mesh(
-        self, part: Part = "all"
+        self, part: _Part = "all"
     ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.int32]]:
         """``(vertices [n, 3] float32, faces [m, 3] int32)`` of ``part``: closed meshes with
         outward counter-clockwise triangles, as the OBJ/STL/PLY/GLB/USD files hold;
         ``"all"`` is the ground followed by the overhangs."""
-    def to_trimesh(self, part: Part = "all") -> Any:
+    def to_trimesh(self, part: _Part = "all") -> Any:
         """``mesh(part)`` as a ``trimesh.Trimesh`` (``process=False``); needs ``pip install
         trimesh``."""
-    def solids(self) -> Solids:
-        """The solids as collider primitives (see ``Solids``)."""
+    def solids(self) -> _Solids:
+        """The solids as collider primitives (see ``_Solids``)."""
     def heightmap(self, resolution: float = 0.05) -> npt.NDArray[np.float32]:
         """Top of the ground ignoring overhangs, ``a[iy, ix]`` at ``x = (ix + 0.5)·res``,
         ``y = (iy + 0.5)·res`` (row 0 = minimum y); the ``S_heightmap.npy`` values."""
@@ -164,8 +165,8 @@ class Terrain:
         """World position ``(x, y, z)`` of the voxel grid's minimum corner."""
     def save(
         self,
-        path: PathLike,
-        formats: Optional[Formats] = None,
+        path: _PathLike,
+        formats: Optional[_Formats] = None,
         name: Optional[str] = None,
         resolution: float = 0.05,
         voxel_size: float = 0.1,
@@ -175,15 +176,16 @@ class Terrain:
         LIST] [--name NAME]``: into a folder (with ``formats``, an existing folder, or a path
         ending in ``/``; default formats ``obj,meta``) or the one file ``path`` (format by
         extension). Returns the paths written, the metadata last."""
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool:
+        """Equal when the solids, tile grid, seed, config and course are."""
 
 def generate(
     seed: int = 0,
     grid: Optional[Tuple[int, int]] = None,
     tile_size: Optional[float] = None,
     overhangs: Optional[bool] = None,
-    config: Union[None, Dict[str, Any], PathLike] = None,
-    tiles: Optional[PathLike] = None,
+    config: Union[None, Dict[str, Any], _PathLike] = None,
+    tiles: Optional[_PathLike] = None,
     level: Optional[int] = None,
     levels: Optional[int] = None,
 ) -> Terrain:
@@ -194,10 +196,10 @@ def generate(
     ``level=k, levels=n`` grade the config as ``terraingen batch --levels n`` does for
     terrain ``k``. Releases the GIL."""
 
-def tiles(tiles: Optional[PathLike] = None) -> Dict[str, Any]:
+def tiles(tiles: Optional[_PathLike] = None) -> Dict[str, Any]:
     """``{"total": 1570, "families": {"flat": 25, ...}}``, as ``terraingen tiles --json``."""
 
-class CourseSpec(TypedDict):
+class _CourseSpec(TypedDict):
     """One benchmark course as ``courses()`` lists it; ``course(**spec)`` without ``name``
     builds it."""
 
@@ -214,8 +216,8 @@ def course(
     second: Optional[float] = None,
     background: Literal["flat", "rough"] = "flat",
     seed: int = 0,
-    params: Optional[PathLike] = None,
-    tiles: Optional[PathLike] = None,
+    params: Optional[_PathLike] = None,
+    tiles: Optional[_PathLike] = None,
 ) -> Terrain:
     """One benchmark course, the terrain ``terraingen course --kind KIND --value VALUE
     [--second S] [--background B] [--seed N] [--params FILE] [--tiles DIR]`` writes; its
@@ -226,19 +228,19 @@ def courses(
     which: Union[None, str, Sequence[str]] = None,
     background: Literal["flat", "rough"] = "flat",
     seed: int = 0,
-    params: Optional[PathLike] = None,
-) -> List[CourseSpec]:
+    params: Optional[_PathLike] = None,
+) -> List[_CourseSpec]:
     """The courses of ``which`` (``"all"``, the default: 73; ``"paper"``: 30; a kind or a
     list of kinds) in the order ``course --all`` writes and ``eval --courses`` runs them."""
 
 def write_courses(
-    out: PathLike,
+    out: _PathLike,
     which: Union[None, str, Sequence[str]] = None,
-    formats: Optional[Formats] = None,
+    formats: Optional[_Formats] = None,
     background: Literal["flat", "rough"] = "flat",
     seed: int = 0,
-    params: Optional[PathLike] = None,
-    tiles: Optional[PathLike] = None,
+    params: Optional[_PathLike] = None,
+    tiles: Optional[_PathLike] = None,
     resolution: float = 0.05,
     voxel_size: float = 0.1,
     y_up: bool = False,
@@ -253,16 +255,16 @@ def batch_seed(seed: int, index: int) -> int:
 def batch(
     count: int,
     seed: int,
-    out: PathLike,
-    formats: Optional[Formats] = None,
+    out: _PathLike,
+    formats: Optional[_Formats] = None,
     levels: int = 1,
     shard: Union[None, str, Tuple[int, int]] = None,
     jobs: Optional[int] = None,
     grid: Optional[Tuple[int, int]] = None,
     tile_size: Optional[float] = None,
     overhangs: Optional[bool] = None,
-    config: Union[None, Dict[str, Any], PathLike] = None,
-    tiles: Optional[PathLike] = None,
+    config: Union[None, Dict[str, Any], _PathLike] = None,
+    tiles: Optional[_PathLike] = None,
     resolution: float = 0.05,
     voxel_size: float = 0.1,
     y_up: bool = False,
@@ -271,6 +273,6 @@ def batch(
     does (files, ``batch.json``, manifest; resumes an interrupted run); returns the manifest
     entries sorted by index. Releases the GIL."""
 
-def merge(dir: PathLike) -> str:
+def merge(dir: _PathLike) -> str:
     """Joins a finished sharded batch's manifests into ``manifest.jsonl`` (``terraingen
     merge``); returns its path."""

@@ -9,6 +9,7 @@ import re
 import subprocess
 import sys
 import threading
+import time
 from xml.etree import ElementTree
 
 import numpy as np
@@ -330,28 +331,38 @@ def test_same_seed_same_terrain_other_seed_differs(small):
 
 
 def test_generate_releases_the_gil():
+    """With forced GIL switches off (a 100 s switch interval), a Python thread that sleeps
+    between ticks can only run while the main thread releases the GIL: during a native call,
+    only if that call released it."""
     ticks = [0]
     stop = threading.Event()
 
     def tick():
         while not stop.is_set():
             ticks[0] += 1
+            time.sleep(0.0005)  # releases the GIL; taking it back needs a free GIL
 
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(100.0)
     worker = threading.Thread(target=tick)
-    worker.start()
     try:
+        worker.start()
         while ticks[0] == 0:
-            pass
+            time.sleep(0.001)
         before = ticks[0]
-        terraingen.generate(seed=7, grid=(40, 40))
+        terraingen.generate(seed=7, grid=(30, 30))
         during = ticks[0] - before
+        # a call that keeps the GIL lets the thread tick at most once (when it returns)
+        terraingen.tiles()  # warm; cheap
+        before = ticks[0]
+        held = sum(range(2_000_000))  # pure Python work, GIL held throughout
+        while_held = ticks[0] - before
     finally:
         stop.set()
+        sys.setswitchinterval(interval)
         worker.join()
-    # holding the GIL, the native call would let the thread run only at its very start
-    # and end (a switch interval each, 5 ms: some 10^4 ticks at most); released, it ticks
-    # through the whole generation
-    assert during > 200_000, during
+    assert held > 0 and while_held <= 1, while_held
+    assert during >= 3, during
 
 
 # ---------------------------------------------------------------------------------------------
@@ -593,3 +604,19 @@ def test_level_grades_the_config():
     assert easy.config["overhangs"]["clearance"][0] == easy.config["overhangs"]["clearance"][1]
     top = terraingen.generate(seed=1, grid=(4, 4), level=4, levels=5)
     assert top == terraingen.generate(seed=1, grid=(4, 4))
+
+
+# ---------------------------------------------------------------------------------------------
+# the type stubs
+
+
+def test_stubs_match_the_module():
+    """terraingen/_native.pyi declares every runtime name with its real signature (mypy's
+    stubtest; needs `pip install mypy`)."""
+    pytest.importorskip("mypy.stubtest")
+    allow = pathlib.Path(__file__).with_name("stubtest-allowlist.txt")
+    done = subprocess.run(
+        [sys.executable, "-m", "mypy.stubtest", "terraingen._native", "--allowlist", str(allow)],
+        capture_output=True, text=True, cwd=pathlib.Path(__file__).parent,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
