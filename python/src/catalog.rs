@@ -287,9 +287,11 @@ fn shard(shard: Option<&Bound<'_, PyAny>>) -> PyResult<Shard> {
 /// `terraingen.merge(out)` joins those), resuming an interrupted run. `config`, `grid`,
 /// `tile_size`, `overhangs` and `tiles` are those of `generate`. Runs on `jobs` threads
 /// (default: one per core) with the GIL released. Returns the manifest's entries (dicts:
-/// index, seed, level, difficulty, files, stats), sorted by index.
+/// index, seed, level, difficulty, files, stats), sorted by index. `levels=None` is one
+/// level (every terrain at the config's full ranges). A Ctrl-C is seen when the call returns;
+/// the same call again resumes where an interrupted or failed run stopped.
 #[pyfunction]
-#[pyo3(signature = (count, seed, out, formats = None, levels = 1, shard = None, jobs = None, grid = None, tile_size = None, overhangs = None, config = None, tiles = None, resolution = 0.05, voxel_size = 0.1, y_up = false))]
+#[pyo3(signature = (count, seed, out, formats = None, levels = None, shard = None, jobs = None, grid = None, tile_size = None, overhangs = None, config = None, tiles = None, resolution = 0.05, voxel_size = 0.1, y_up = false))]
 #[allow(clippy::too_many_arguments)]
 fn batch<'py>(
     py: Python<'py>,
@@ -297,7 +299,7 @@ fn batch<'py>(
     seed: u64,
     out: PathBuf,
     formats: Option<&Bound<'py, PyAny>>,
-    levels: usize,
+    levels: Option<usize>,
     shard: Option<&Bound<'py, PyAny>>,
     jobs: Option<usize>,
     grid: Option<(usize, usize)>,
@@ -339,7 +341,7 @@ fn batch<'py>(
             let spec = BatchSpec {
                 count,
                 seed,
-                levels,
+                levels: levels.unwrap_or(1),
                 artifacts,
                 options,
                 config,

@@ -257,7 +257,7 @@ def batch(
     seed: int,
     out: _PathLike,
     formats: Optional[_Formats] = None,
-    levels: int = 1,
+    levels: Optional[int] = None,
     shard: Union[None, str, Tuple[int, int]] = None,
     jobs: Optional[int] = None,
     grid: Optional[Tuple[int, int]] = None,
