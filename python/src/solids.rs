@@ -1,13 +1,15 @@
 //! `Terrain.solids()`: the crate's solids as collider primitives for simulators (the contract
 //! of /work/coord/SOLIDS.md, documented on `Terrain.solids`): boxes as one numpy structured
-//! array, prisms as closed convex meshes, rough-ground blocks as heightfields.
+//! array, prisms as closed convex meshes, rough-ground blocks as heightfields. The numbers are
+//! those the MJCF exporter writes (box centres and half extents computed as it does, prism
+//! meshes welded and cleaned as it does), so a simulator built from them is the MJCF file's.
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use terraingen::mesh::solid_mesh;
+use terraingen::export::mjcf::prism_mesh;
 use terraingen::{Shape, Tag, Terrain};
 
 use crate::terrain::{faces, points, rows};
@@ -69,8 +71,10 @@ pub fn solids<'py>(py: Python<'py>, terrain: &Terrain) -> PyResult<Bound<'py, Py
             Shape::AxisBox { min, max } => {
                 boxes.index.push(index);
                 boxes.tag.push(tag_number(solid.tag));
-                boxes.center.extend((0.5 * (*min + *max)).to_array());
-                boxes.half.extend((0.5 * (*max - *min)).to_array());
+                // as the MJCF exporter computes them: in f64, rounded once to f32
+                let (a, b) = (min.as_dvec3(), max.as_dvec3());
+                boxes.center.extend(((a + b) * 0.5).as_vec3().to_array());
+                boxes.half.extend(((b - a) * 0.5).as_vec3().to_array());
                 boxes.quat.extend([1.0, 0.0, 0.0, 0.0]);
             }
             Shape::Cuboid {
@@ -87,12 +91,13 @@ pub fn solids<'py>(py: Python<'py>, terrain: &Terrain) -> PyResult<Bound<'py, Py
                     .extend([rotation.w, rotation.x, rotation.y, rotation.z]);
             }
             Shape::Prism { .. } => {
-                let mesh = solid_mesh(solid);
+                // the mesh the MJCF file holds: welded, without faces too thin for MuJoCo
+                let (vertices, triangles) = prism_mesh(solid);
                 let d = PyDict::new(py);
                 d.set_item("index", k)?;
                 d.set_item("tag", tag)?;
-                d.set_item("vertices", points(py, &mesh.vertices)?)?;
-                d.set_item("faces", faces(py, &mesh.triangles)?)?;
+                d.set_item("vertices", points(py, &vertices)?)?;
+                d.set_item("faces", faces(py, &triangles)?)?;
                 convex.append(d)?;
             }
             Shape::Heightfield(h) => {

@@ -334,7 +334,11 @@ impl PyTerrain {
     ///   `(w, x, y, z)`, identity for axis-aligned boxes.
     /// - `"convex"`: list of dicts `{"index", "tag" ("ground"/"overhang"), "vertices" float32
     ///   [k, 3], "faces" int32 [m, 3]}`, one per prism (ramps, wedges): a closed convex mesh
-    ///   with outward counter-clockwise triangles, the mesh the exporters write for it.
+    ///   with outward counter-clockwise triangles, the mesh asset the MJCF file holds for it
+    ///   (coincident vertices welded, faces too thin for MuJoCo dropped).
+    ///
+    /// Box centres and half extents are computed as the MJCF exporter does (in f64 from the
+    /// corners, rounded once), so they equal the file's `pos` and `size` exactly.
     /// - `"heightfields"`: list of dicts `{"index", "tag", "min" float32 [2] (x, y), "max"
     ///   float32 [2], "bottom" float, "heights" float32 [ny + 1, nx + 1], "flipped" bool}`,
     ///   one per rough-ground block. `heights[j, i]` is the top's height at vertex
@@ -342,7 +346,8 @@ impl PyTerrain {
     ///   (row 0 at `min.y`), columns are x (column 0 at `min.x`). Each cell `(i, j)` is two
     ///   triangles: `(i,j) (i+1,j) (i+1,j+1)` and `(i,j) (i+1,j+1) (i,j+1)`, or with
     ///   `flipped`, `(i,j) (i+1,j) (i,j+1)` and `(i+1,j) (i+1,j+1) (i,j+1)`. The solid spans
-    ///   from `bottom` up to that surface.
+    ///   from `bottom` up to that surface. MuJoCo's hfield rows run the other way (its first
+    ///   row is the +y edge): the MJCF file's `elevation` is `numpy.flipud(heights)`.
     fn solids<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         crate::solids::solids(py, &self.terrain)
     }

@@ -71,7 +71,9 @@ class _HeightfieldSolid(TypedDict):
     ``min[1]``, columns x from ``min[0]``) is the top at vertex ``(min.x + i·(max.x −
     min.x)/nx, min.y + j·(max.y − min.y)/ny)``; cell ``(i, j)`` is the triangles ``(i,j)
     (i+1,j) (i+1,j+1)`` and ``(i,j) (i+1,j+1) (i,j+1)``, or with ``flipped`` ``(i,j) (i+1,j)
-    (i,j+1)`` and ``(i+1,j) (i+1,j+1) (i,j+1)``; the solid spans from ``bottom`` up."""
+    (i,j+1)`` and ``(i+1,j) (i+1,j+1) (i,j+1)``; the solid spans from ``bottom`` up.
+    MuJoCo's hfield rows run the other way (first row = +y edge): the MJCF file's
+    ``elevation`` is ``numpy.flipud(heights)``."""
 
     index: int
     tag: Literal["ground", "overhang"]

@@ -267,36 +267,84 @@ def test_solids_follow_the_contract(small, tmp_path):
         assert h["heights"].dtype == np.float32 and h["heights"].ndim == 2
         assert (h["heights"] > h["bottom"]).all()
         assert (h["max"] > h["min"]).all()
-    # one MJCF geom per solid, in index order; boxes are MuJoCo boxes with our numbers
+    # one MJCF geom per solid, in index order, with exactly our numbers
     small.save(tmp_path / "t.xml")
-    world = ElementTree.parse(tmp_path / "t.xml").getroot().find("worldbody")
-    geoms = world.findall(".//geom")
-    assert len(geoms) == small.solid_count
-    by_index = {int(b["index"]): b for b in boxes}
-    for k, geom in enumerate(geoms):
-        assert geom.get("class") == ("ground" if k not in overhang_solids else "overhang")
-        if k in by_index:
-            assert geom.get("type") == "box"
-            b = by_index[k]
-            np.testing.assert_allclose([float(x) for x in geom.get("pos").split()], b["center"])
-            np.testing.assert_allclose([float(x) for x in geom.get("size").split()],
-                                       b["half_extents"])
-            if geom.get("quat") is not None:
-                np.testing.assert_allclose([float(x) for x in geom.get("quat").split()],
-                                           b["quat"], atol=1e-7)
+    check_solids_against_mjcf(small, tmp_path / "t.xml")
+
+
+def floats(text):
+    return np.array([float(x) for x in text.split()], dtype=np.float32)
+
+
+def check_solids_against_mjcf(terrain, path):
+    """Every solid of `terrain.solids()` is the MJCF file's geom of the same index, bit for
+    bit: boxes' pos/size/quat, prisms' mesh assets, heightfields' elevation."""
+    solids = terrain.solids()
+    root = ElementTree.parse(path).getroot()
+    geoms = root.find("worldbody").findall(".//geom")
+    assert len(geoms) == terrain.solid_count
+    meshes = {m.get("name"): m for m in root.find("asset").findall("mesh")}
+    hfields = {h.get("name"): h for h in root.find("asset").findall("hfield")}
+    tag_of = {}
+    for b in solids["boxes"]:
+        k = int(b["index"])
+        tag_of[k] = terraingen.TAGS[b["tag"]]
+        g = geoms[k]
+        assert g.get("type") == "box"
+        np.testing.assert_array_equal(floats(g.get("pos")), b["center"])
+        np.testing.assert_array_equal(floats(g.get("size")), b["half_extents"])
+        quat = floats(g.get("quat")) if g.get("quat") else np.float32([1, 0, 0, 0])
+        np.testing.assert_array_equal(quat, b["quat"])
+    for c in solids["convex"]:
+        k = c["index"]
+        tag_of[k] = c["tag"]
+        assert geoms[k].get("type") == "mesh" and geoms[k].get("mesh") == f"prism_{k}"
+        m = meshes[f"prism_{k}"]
+        np.testing.assert_array_equal(floats(m.get("vertex")).reshape(-1, 3), c["vertices"])
+        np.testing.assert_array_equal(
+            np.array(m.get("face").split(), dtype=np.int32).reshape(-1, 3), c["faces"])
+    for h in solids["heightfields"]:
+        k = h["index"]
+        tag_of[k] = h["tag"]
+        assert geoms[k].get("type") == "hfield"
+        f = hfields[geoms[k].get("hfield")]
+        ny1, nx1 = h["heights"].shape
+        assert (int(f.get("nrow")), int(f.get("ncol"))) == (ny1, nx1)
+        # the MJCF's first elevation row is the +y edge (MuJoCo's order): ours is min y
+        elevation = floats(f.get("elevation")).reshape(ny1, nx1)
+        np.testing.assert_array_equal(elevation, np.flipud(h["heights"]))
+    assert sorted(tag_of) == list(range(terrain.solid_count))
+    for k, g in enumerate(geoms):
+        assert g.get("class") == tag_of[k]
+
+
+def rough_terrain():
+    """A small ground-only terrain with both prisms (ramps) and heightfields (rough tiles)."""
+    for seed in range(60):
+        t = terraingen.generate(seed=seed, grid=(5, 5), overhangs=False)
+        s = t.solids()
+        if s["convex"] and s["heightfields"]:
+            return t
+    pytest.fail("no terrain with ramps and rough tiles in 60 seeds")
+
+
+def test_prisms_and_heightfields_are_the_mjcf_files(tmp_path):
+    t = rough_terrain()
+    t.save(tmp_path / "t.xml")
+    check_solids_against_mjcf(t, tmp_path / "t.xml")
+    for c in t.solids()["convex"]:
+        v, f = c["vertices"].astype(np.float64), c["faces"]
+        # closed and outward: positive volume by the divergence theorem
+        volume = np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6
+        assert volume > 0
 
 
 def test_solids_heightfield_rows_are_y():
     """A rough-ground block's heights[j, i] is the top at grid vertex (i, j) (x from column i,
     y from row j): every such point is a vertex of the crate's ground mesh, and the transposed
     reading is not."""
-    for seed in range(40):
-        t = terraingen.generate(seed=seed, grid=(4, 4), overhangs=False)
-        fields = t.solids()["heightfields"]
-        if fields:
-            break
-    else:
-        pytest.fail("no rough tile in 40 seeds")
+    t = rough_terrain()
+    fields = t.solids()["heightfields"]
     v, _ = t.mesh("ground")
 
     def on_mesh(points):
