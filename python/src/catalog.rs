@@ -16,7 +16,7 @@ use terraingen::export::bundle::ExportOptions;
 
 use crate::errors::{config_error, to_py, IntoPyResult};
 use crate::inputs::{self, ConfigSource, Overrides};
-use crate::terrain::PyTerrain;
+use crate::terrain::{PyTerrain, Recipe};
 
 /// The tile library's families and their tile counts: `{"total": 1570, "families": {"flat":
 /// 25, ...}}`, what `terraingen tiles --json` prints. `tiles` is a folder of family files
@@ -113,7 +113,12 @@ fn course(
         })
         .map_err(to_py)?;
     let info = course.info();
-    Ok(PyTerrain::new(course.terrain, course.config, Some(info)))
+    let recipe = Recipe::Course {
+        spec,
+        params,
+        tiles,
+    };
+    Ok(PyTerrain::new(course.terrain, course.config, Some(info)).with_recipe(recipe))
 }
 
 /// The course kinds `which` names: `"all"`, `"paper"` (the paper's three), one kind, or a

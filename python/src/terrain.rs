@@ -33,6 +33,68 @@ pub struct PyTerrain {
     course: Option<CourseInfo>,
     mesh: OnceLock<TerrainMesh>,
     sites: OnceLock<Sites>,
+    recipe: Option<Recipe>,
+}
+
+/// How to make a terrain again (generation is deterministic), for pickling: `generate`'s seed,
+/// final (graded) config and tile folder, or a course's spec, params and tile folder.
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
+pub enum Recipe {
+    /// `Generator::new(library(tiles), config).generate(seed)`.
+    Generate {
+        /// The seed.
+        seed: u64,
+        /// The config as generated with (graded, for a level).
+        config: Config,
+        /// The tile folder, or None for the built-in library.
+        tiles: Option<PathBuf>,
+    },
+    /// `CourseBuilder::new(library(tiles), params).build(spec)`.
+    Course {
+        /// What was asked for.
+        spec: terraingen::courses::CourseSpec,
+        /// The course geometry.
+        params: terraingen::courses::CourseParams,
+        /// The tile folder, or None for the built-in library.
+        tiles: Option<PathBuf>,
+    },
+}
+
+impl Recipe {
+    /// Makes the terrain (without the GIL).
+    pub fn make(&self) -> terraingen::Result<PyTerrain> {
+        match self {
+            Recipe::Generate {
+                seed,
+                config,
+                tiles,
+            } => {
+                let library = inputs::library(tiles.as_ref())?;
+                let terrain = Generator::new(&library, config)?.generate(*seed)?;
+                Ok(PyTerrain::new(terrain, config.clone(), None).with_recipe(self.clone()))
+            }
+            Recipe::Course {
+                spec,
+                params,
+                tiles,
+            } => {
+                let library = inputs::library(tiles.as_ref())?;
+                let course =
+                    terraingen::courses::CourseBuilder::new(&library, params)?.build(spec)?;
+                let info = course.info();
+                Ok(PyTerrain::new(course.terrain, course.config, Some(info))
+                    .with_recipe(self.clone()))
+            }
+        }
+    }
+}
+
+/// Rebuilds a pickled terrain from its recipe (JSON); `Terrain.__reduce__` names it.
+#[pyfunction]
+fn _from_recipe(py: Python<'_>, recipe: &str) -> PyResult<PyTerrain> {
+    let recipe: Recipe = serde_json::from_str(recipe)
+        .map_err(|e| PyValueError::new_err(format!("not a terraingen terrain recipe: {e}")))?;
+    py.detach(|| recipe.make()).py()
 }
 
 /// Which mesh `part` names.
@@ -100,7 +162,14 @@ impl PyTerrain {
             course,
             mesh: OnceLock::new(),
             sites: OnceLock::new(),
+            recipe: None,
         }
+    }
+
+    /// The same terrain, remembering how it was made (so that it can be pickled).
+    pub fn with_recipe(mut self, recipe: Recipe) -> Self {
+        self.recipe = Some(recipe);
+        self
     }
 
     /// The crate's terrain.
@@ -496,6 +565,19 @@ impl PyTerrain {
         }
     }
 
+    /// Pickling: a terrain is stored as how to make it (seed, config and tile folder, or a
+    /// course's spec), and made again when unpickled; generation is deterministic, so the
+    /// copy equals the original (a `tiles` folder must still hold the same families).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let recipe = self.recipe.as_ref().ok_or_else(|| {
+            pyo3::exceptions::PyTypeError::new_err("this terrain does not know how it was made")
+        })?;
+        let text =
+            serde_json::to_string(recipe).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let rebuild = py.import("terraingen._native")?.getattr("_from_recipe")?;
+        Ok((rebuild, (text,)))
+    }
+
     fn __repr__(&self) -> String {
         let b = self.terrain.bounds();
         let what = match &self.course {
@@ -583,12 +665,18 @@ pub fn generate(
             }
         })
         .map_err(to_py)?;
-    Ok(PyTerrain::new(terrain, config, None))
+    let recipe = Recipe::Generate {
+        seed,
+        config: config.clone(),
+        tiles,
+    };
+    Ok(PyTerrain::new(terrain, config, None).with_recipe(recipe))
 }
 
 /// Adds `Terrain` and `generate` to the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTerrain>()?;
     m.add_function(wrap_pyfunction!(generate, m)?)?;
+    m.add_function(wrap_pyfunction!(_from_recipe, m)?)?;
     Ok(())
 }

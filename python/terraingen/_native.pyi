@@ -178,6 +178,8 @@ class Terrain:
         LIST] [--name NAME]``: into a folder (with ``formats``, an existing folder, or a path
         ending in ``/``; default formats ``obj,meta``) or the one file ``path`` (format by
         extension). Returns the paths written, the metadata last."""
+    def __reduce__(self) -> Tuple[Any, Tuple[str]]:
+        """Pickles as how the terrain was made; unpickling makes it again (equal)."""
     def __eq__(self, other: object, /) -> bool:
         """Equal when the solids, tile grid, seed, config and course are."""
 
@@ -278,3 +280,6 @@ def batch(
 def merge(dir: _PathLike) -> str:
     """Joins a finished sharded batch's manifests into ``manifest.jsonl`` (``terraingen
     merge``); returns its path."""
+
+def _from_recipe(recipe: str) -> Terrain:
+    """Makes a pickled terrain again from its recipe (JSON); used by ``Terrain.__reduce__``."""

@@ -3,6 +3,7 @@ crate's (byte-equal to what the command-line tool writes for the same inputs), e
 the right exception classes with the crate's messages, and long work releases the GIL."""
 
 import json
+import pickle
 import os
 import pathlib
 import re
@@ -376,6 +377,22 @@ def test_same_seed_same_terrain_other_seed_differs(small):
         np.testing.assert_array_equal(a, b)
     other = terraingen.generate(seed=4, grid=(6, 6))
     assert other != small
+
+
+def test_pickle_makes_the_same_terrain(tmp_path):
+    """A terrain pickles as how it was made (graded levels and courses too) and unpickles
+    equal, with the same files."""
+    for t in [
+        terraingen.generate(seed=3, grid=(6, 6)),
+        terraingen.generate(seed=8, grid=(5, 4), tile_size=1.0, level=1, levels=4),
+        terraingen.course("tilted_roll", 0.2, second=0.25),
+        terraingen.course("obstacle", 0.3, background="rough", seed=5),
+    ]:
+        copy = pickle.loads(pickle.dumps(t))
+        assert copy == t and copy.course == t.course
+        assert copy.metadata == t.metadata
+    with pytest.raises(ValueError, match="recipe"):
+        terraingen._native._from_recipe("{}")
 
 
 def test_generate_releases_the_gil():
