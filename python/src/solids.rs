@@ -9,6 +9,7 @@ use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use terraingen::export::merge::BoxMerge;
 use terraingen::export::mjcf::prism_mesh;
 use terraingen::{Shape, Tag, Terrain};
 
@@ -59,8 +60,13 @@ struct Boxes {
 }
 
 /// See `Terrain.solids` (python/src/terrain.rs) for the layout.
-pub fn solids<'py>(py: Python<'py>, terrain: &Terrain) -> PyResult<Bound<'py, PyDict>> {
+pub fn solids<'py>(
+    py: Python<'py>,
+    terrain: &Terrain,
+    merged: bool,
+) -> PyResult<Bound<'py, PyDict>> {
     let np = py.import("numpy")?;
+    let merge = merged.then(|| BoxMerge::new(terrain.solids()));
     let mut boxes = Boxes::default();
     let convex = PyList::empty(py);
     let heightfields = PyList::empty(py);
@@ -69,6 +75,11 @@ pub fn solids<'py>(py: Python<'py>, terrain: &Terrain) -> PyResult<Bound<'py, Py
         let tag = TAGS[tag_number(solid.tag) as usize];
         match &solid.shape {
             Shape::AxisBox { min, max } => {
+                let (min, max) = match merge.as_ref().and_then(|m| m.at(k)) {
+                    Some(None) => continue, // covered by a box at an earlier solid
+                    Some(Some(b)) => (&b.min, &b.max),
+                    None => (min, max),
+                };
                 boxes.index.push(index);
                 boxes.tag.push(tag_number(solid.tag));
                 // as the MJCF exporter computes them: in f64, rounded once to f32

@@ -417,8 +417,13 @@ impl PyTerrain {
     ///   `flipped`, `(i,j) (i+1,j) (i,j+1)` and `(i+1,j) (i+1,j+1) (i,j+1)`. The solid spans
     ///   from `bottom` up to that surface. MuJoCo's hfield rows run the other way (its first
     ///   row is the +y edge): the MJCF file's `elevation` is `numpy.flipud(heights)`.
-    fn solids<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::solids::solids(py, &self.terrain)
+    ///
+    /// With `merged`, the ground's axis-aligned boxes come merged as the default MJCF file
+    /// writes them (boxes of equal height sharing a whole side face, across tiles; the union
+    /// is unchanged): each merged box is one row, whose `index` is its first source solid.
+    #[pyo3(signature = (merged = false))]
+    fn solids<'py>(&self, py: Python<'py>, merged: bool) -> PyResult<Bound<'py, PyDict>> {
+        crate::solids::solids(py, &self.terrain, merged)
     }
 
     /// The ground's top surface ignoring overhangs at `resolution` metres: `float32` array
@@ -522,7 +527,7 @@ impl PyTerrain {
     /// (default formats `obj,meta`); else the one file `path`, its format by extension.
     /// `name` defaults to `terrain` (a course's name for a course). Missing folders are
     /// created. Returns the paths written (`str`), the metadata last.
-    #[pyo3(signature = (path, formats = None, name = None, resolution = 0.05, voxel_size = 0.1, y_up = false))]
+    #[pyo3(signature = (path, formats = None, name = None, resolution = 0.05, voxel_size = 0.1, y_up = false, mjcf_names = false))]
     #[allow(clippy::too_many_arguments)]
     fn save(
         &self,
@@ -533,6 +538,7 @@ impl PyTerrain {
         resolution: f32,
         voxel_size: f32,
         y_up: bool,
+        mjcf_names: bool,
     ) -> PyResult<Vec<String>> {
         let artifacts = formats.map(inputs::artifacts).transpose()?;
         let name = name.unwrap_or_else(|| self.default_name());
@@ -541,6 +547,7 @@ impl PyTerrain {
             resolution,
             voxel_size,
             y_up,
+            mjcf_names,
         };
         let paths = py
             .detach(|| -> terraingen::Result<Vec<PathBuf>> {

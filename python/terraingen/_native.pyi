@@ -151,8 +151,9 @@ class Terrain:
     def to_trimesh(self, part: _Part = "all") -> Any:
         """``mesh(part)`` as a ``trimesh.Trimesh`` (``process=False``); needs ``pip install
         trimesh``."""
-    def solids(self) -> _Solids:
-        """The solids as collider primitives (see ``_Solids``)."""
+    def solids(self, merged: bool = False) -> _Solids:
+        """The solids as collider primitives (see ``_Solids``); with ``merged``, the ground's
+        axis-aligned boxes merged as the default MJCF file writes them."""
     def heightmap(self, resolution: float = 0.05) -> npt.NDArray[np.float32]:
         """Top of the ground ignoring overhangs, ``a[iy, ix]`` at ``x = (ix + 0.5)·res``,
         ``y = (iy + 0.5)·res`` (row 0 = minimum y); the ``S_heightmap.npy`` values."""
@@ -173,6 +174,7 @@ class Terrain:
         resolution: float = 0.05,
         voxel_size: float = 0.1,
         y_up: bool = False,
+        mjcf_names: bool = False,
     ) -> List[str]:
         """Writes the terrain's files all or nothing, as the CLI's ``--out PATH [--formats
         LIST] [--name NAME]``: into a folder (with ``formats``, an existing folder, or a path

@@ -268,22 +268,33 @@ def test_solids_follow_the_contract(small, tmp_path):
         assert h["heights"].dtype == np.float32 and h["heights"].ndim == 2
         assert (h["heights"] > h["bottom"]).all()
         assert (h["max"] > h["min"]).all()
-    # one MJCF geom per solid, in index order, with exactly our numbers
+    # with mjcf_names, one MJCF geom per solid, in index order, with exactly our numbers;
+    # by default the file merges ground boxes, as solids(merged=True) does
+    small.save(tmp_path / "n.xml", mjcf_names=True)
+    check_solids_against_mjcf(small, tmp_path / "n.xml", merged=False)
     small.save(tmp_path / "t.xml")
-    check_solids_against_mjcf(small, tmp_path / "t.xml")
+    check_solids_against_mjcf(small, tmp_path / "t.xml", merged=True)
+    assert len(small.solids(merged=True)["boxes"]) < len(boxes)
 
 
 def floats(text):
     return np.array([float(x) for x in text.split()], dtype=np.float32)
 
 
-def check_solids_against_mjcf(terrain, path):
-    """Every solid of `terrain.solids()` is the MJCF file's geom of the same index, bit for
-    bit: boxes' pos/size/quat, prisms' mesh assets, heightfields' elevation."""
-    solids = terrain.solids()
+def check_solids_against_mjcf(terrain, path, merged):
+    """Every entry of `terrain.solids(merged)` is the MJCF file's geom at its place (entries
+    in index order; all solids when not merged), bit for bit: boxes' pos/size/quat, prisms'
+    mesh assets, heightfields' elevation."""
+    solids = terrain.solids(merged=merged)
     root = ElementTree.parse(path).getroot()
-    geoms = root.find("worldbody").findall(".//geom")
-    assert len(geoms) == terrain.solid_count
+    written = root.find("worldbody").findall(".//geom")
+    order = sorted([int(b["index"]) for b in solids["boxes"]]
+                   + [c["index"] for c in solids["convex"]]
+                   + [h["index"] for h in solids["heightfields"]])
+    assert len(written) == len(order)
+    if not merged:
+        assert order == list(range(terrain.solid_count))
+    geoms = dict(zip(order, written))
     meshes = {m.get("name"): m for m in root.find("asset").findall("mesh")}
     hfields = {h.get("name"): h for h in root.find("asset").findall("hfield")}
     tag_of = {}
@@ -314,8 +325,8 @@ def check_solids_against_mjcf(terrain, path):
         # the MJCF's first elevation row is the +y edge (MuJoCo's order): ours is min y
         elevation = floats(f.get("elevation")).reshape(ny1, nx1)
         np.testing.assert_array_equal(elevation, np.flipud(h["heights"]))
-    assert sorted(tag_of) == list(range(terrain.solid_count))
-    for k, g in enumerate(geoms):
+    assert sorted(tag_of) == order
+    for k, g in geoms.items():
         assert g.get("class") == tag_of[k]
 
 
@@ -331,8 +342,8 @@ def rough_terrain():
 
 def test_prisms_and_heightfields_are_the_mjcf_files(tmp_path):
     t = rough_terrain()
-    t.save(tmp_path / "t.xml")
-    check_solids_against_mjcf(t, tmp_path / "t.xml")
+    t.save(tmp_path / "t.xml", mjcf_names=True)
+    check_solids_against_mjcf(t, tmp_path / "t.xml", merged=False)
     for c in t.solids()["convex"]:
         v, f = c["vertices"].astype(np.float64), c["faces"]
         # closed and outward: positive volume by the divergence theorem
