@@ -165,14 +165,9 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
     solids = terrain.solids()
     BOX = mujoco.mjtGeom.mjGEOM_BOX
 
-    added: list[tuple[int, Any]] = []
-
-    def geom(index: int, tag: str, **kw):
-        g = body.add_geom(classes[tag], **kw)
-        if names:
-            g.name = f"{prefix}{tag}_{index}"
-        added.append((index, g))
-        return g
+    # one job per solid, run in the crate's solid order so that geom k (and the k-th mesh or
+    # hfield asset) comes where the MJCF file has it
+    jobs: list[tuple[int, Any]] = []
 
     boxes = solids.get("boxes")
     if boxes is not None and len(boxes):
@@ -182,9 +177,10 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
         quats = np.asarray(_xd(boxes["quat"])).reshape(-1, 4)
         rotated = ~np.all(boxes["quat"] == identity, axis=1)
         for k, row in enumerate(boxes):
-            kw = {"quat": quats[k].tolist()} if rotated[k] else {}
-            geom(int(row["index"]), _tag_name(row["tag"]), type=BOX, pos=centres[k].tolist(),
-                 size=sizes[k].tolist(), **kw)
+            kw = {"type": BOX, "pos": centres[k].tolist(), "size": sizes[k].tolist()}
+            if rotated[k]:
+                kw["quat"] = quats[k].tolist()
+            jobs.append((int(row["index"]), (_tag_name(row["tag"]), None, kw)))
 
     for prism in solids.get("convex", ()):
         index, tag = int(prism["index"]), _tag_name(prism["tag"])
@@ -195,11 +191,12 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
         name = f"{prefix}prism_{index}"
         if spec.mesh(name) is not None:
             raise ValueError(f"the spec already has a mesh named {name!r}: use another prefix")
-        spec.add_mesh(name=name, uservert=verts.astype(np.float64).ravel().tolist(),
-                      userface=faces.ravel().tolist(),
-                      inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
+        asset = ("mesh", {"name": name, "uservert": verts.astype(np.float64).ravel().tolist(),
+                          "userface": faces.ravel().tolist(),
+                          "inertia": mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL})
         # vertices are in terrain coordinates: the geom frame is the offset alone
-        geom(index, tag, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, pos=offset.tolist())
+        kw = {"type": mujoco.mjtGeom.mjGEOM_MESH, "meshname": name, "pos": offset.tolist()}
+        jobs.append((index, (tag, asset, kw)))
 
     for hf in solids.get("heightfields", ()):
         index, tag = int(hf["index"]), _tag_name(hf["tag"])
@@ -208,14 +205,25 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
             raise ValueError(f"the spec already has an hfield named {name!r}: use another "
                              "prefix")
         nrow, ncol, size, data, (cx, cy), z, quat = _hfield_layout(hf)
-        spec.add_hfield(name=name, nrow=nrow, ncol=ncol, size=size,
-                        userdata=data.astype(np.float64).tolist())
-        kw = {"quat": quat} if quat is not None else {}
-        geom(index, tag, type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=name,
-             pos=(np.asarray(_xd([cx, cy, z])) + offset).tolist(), **kw)
+        asset = ("hfield", {"name": name, "nrow": nrow, "ncol": ncol, "size": size,
+                            "userdata": data.astype(np.float64).tolist()})
+        kw = {"type": mujoco.mjtGeom.mjGEOM_HFIELD, "hfieldname": name,
+              "pos": (np.asarray(_xd([cx, cy, z])) + offset).tolist()}
+        if quat is not None:
+            kw["quat"] = quat
+        jobs.append((index, (tag, asset, kw)))
 
-    added.sort(key=lambda item: item[0])
-    return [g for _, g in added]
+    jobs.sort(key=lambda job: job[0])
+    added = []
+    for index, (tag, asset, kw) in jobs:
+        if asset is not None:
+            kind, akw = asset
+            (spec.add_mesh if kind == "mesh" else spec.add_hfield)(**akw)
+        g = body.add_geom(classes[tag], **kw)
+        if names:
+            g.name = f"{prefix}{tag}_{index}"
+        added.append(g)
+    return added
 
 
 def to_spec(terrain, model: str = "terrain", **kwargs):
