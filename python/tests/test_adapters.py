@@ -464,3 +464,53 @@ def test_pybullet_recipe_drops_rest_on_heightmap(terrain):
     # Bullet rests a sphere within its contact slop (measured 1e-5 m) of the surface
     assert np.all(np.abs(rest[:, 2] - RADIUS - points[:, 2]) < REST_TOL), rest[:, 2] - points[:, 2]
     assert np.all(np.hypot(rest[:, 0] - points[:, 0], rest[:, 1] - points[:, 1]) < 0.01)
+
+
+def _isaaclab_source_root():
+    """The folder holding Isaac Lab's ``utils/configclass.py`` and ``terrains/``: the installed
+    package itself, or, in the PyPI wheel, ``isaaclab/source/isaaclab/isaaclab``."""
+    spec = importlib.util.find_spec("isaaclab")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    base = Path(spec.submodule_search_locations[0])
+    for root in (base, base / "source" / "isaaclab" / "isaaclab"):
+        if (root / "utils" / "configclass.py").exists() and \
+                (root / "terrains" / "sub_terrain_cfg.py").exists():
+            return root
+    return None
+
+
+def test_isaaclab_configclass_takes_our_config_as_its_generator_does(monkeypatch):
+    """With Isaac Lab's own ``configclass`` and ``SubTerrainBaseCfg`` (loaded unchanged from the
+    installed package without Isaac Sim, which its package ``__init__`` needs), our config is a
+    real subclass, and the generator's steps work on it: copy, set ``difficulty`` and ``seed``,
+    ``to_dict`` and its md5 hash (the tile cache key), then ``function(difficulty, cfg)``."""
+    root = _isaaclab_source_root()
+    if root is None:
+        pytest.skip("Isaac Lab's sources are not installed (pip install --no-deps isaaclab)")
+    pytest.importorskip("torch", reason="isaaclab.utils.dict imports torch")
+    for name in [m for m in sys.modules if m == "isaaclab" or m.startswith("isaaclab.")]:
+        monkeypatch.delitem(sys.modules, name)
+    for name, sub in (("isaaclab", root), ("isaaclab.utils", root / "utils"),
+                      ("isaaclab.terrains", root / "terrains")):
+        stub = types.ModuleType(name)
+        stub.__path__ = [str(sub)]
+        monkeypatch.setitem(sys.modules, name, stub)
+    configclass = importlib.import_module("isaaclab.utils.configclass").configclass
+    dict_utils = importlib.import_module("isaaclab.utils.dict")
+    sys.modules["isaaclab.utils"].configclass = configclass
+    base = importlib.import_module("isaaclab.terrains.sub_terrain_cfg").SubTerrainBaseCfg
+    sys.modules["isaaclab.terrains"].SubTerrainBaseCfg = base
+    monkeypatch.setattr(tg_isaaclab, "_CLASS", None)
+    Cfg = tg_isaaclab.TerrainGenTerrainCfg
+    assert issubclass(Cfg, base) and tg_isaaclab.ISAACLAB_AVAILABLE
+    cfg = Cfg(size=(8.0, 6.0), seed=5, proportion=0.5)
+    tile = cfg.copy()
+    tile.difficulty = 0.4
+    tile.seed = 11
+    as_dict = tile.to_dict()
+    assert as_dict["function"] == "terraingen.isaaclab:terraingen_terrain"
+    assert dict_utils.dict_to_md5_hash(as_dict) != dict_utils.dict_to_md5_hash(cfg.to_dict())
+    meshes, origin = tile.function(0.4, tile)
+    assert np.allclose(meshes[0].bounds[:, :2], [[0.0, 0.0], [8.0, 6.0]], atol=1e-6)
+    assert origin.shape == (3,)
