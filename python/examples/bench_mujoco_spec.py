@@ -33,7 +33,7 @@ def main() -> None:
     terrain = terraingen.generate(seed=args.seed, grid=(w, h))
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "terrain.xml"
-        terrain.export(str(path))
+        terrain.save(str(path))
         spec_times, xml_times = [], []
         for _ in range(args.repeat):
             t0 = time.perf_counter()

@@ -73,7 +73,7 @@ def terraingen_terrain(difficulty: float, cfg) -> tuple[list, np.ndarray]:
                                   tile_size=cfg.tile_size, overhangs=cfg.overhangs,
                                   levels=cfg.levels, config=cfg.config)
     meshes = []
-    for part in ("ground", "overhang"):
+    for part in ("ground", "overhangs"):
         vertices, faces = terrain.mesh(part)
         if len(faces):
             meshes.append(trimesh.Trimesh(vertices=np.asarray(vertices, dtype=np.float64),

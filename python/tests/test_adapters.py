@@ -60,7 +60,7 @@ def terrain():
 @pytest.fixture(scope="module")
 def mjcf_path(terrain, tmp_path_factory):
     path = tmp_path_factory.mktemp("mjcf") / "terrain.xml"
-    terrain.export(str(path))
+    terrain.save(str(path))
     return path
 
 
