@@ -14,6 +14,8 @@ accessed so that ``import terraingen.mjlab`` works without mjlab) maps, per tile
 
 - ``difficulty`` to our curriculum level ``round(difficulty * (levels - 1))``
   (``terraingen::levels``: easy tiles, high overhangs, wide openings and level plates at 0);
+  in curriculum mode mjlab gives row ``r`` of ``num_rows`` the difficulty ``r / (num_rows - 1)``
+  (over ``difficulty_range``), so ``levels = num_rows`` makes row ``r`` our level ``r``;
 - ``rng`` (the generator's ``numpy.random.Generator``, seeded by ``TerrainGeneratorCfg.seed``)
   to our seed: one 63-bit draw hashed with ``seed``, so the grid is reproducible and every tile
   differs;
