@@ -78,6 +78,37 @@ def _xd(values) -> list[float]:
     return a.astype(str).astype(np.float64).tolist()
 
 
+#: Faces smaller than this (m²) or thinner than ``MIN_FACE_HEIGHT`` (m) are left out, as the
+#: MJCF export does (``MIN_FACE_AREA`` / ``MIN_FACE_HEIGHT`` in ``src/export/mjcf.rs``; MuJoCo
+#: refuses faces below 1e-14 m²).
+MIN_FACE_AREA = 1e-10
+MIN_FACE_HEIGHT = 1e-5
+
+
+def _prism_mesh(vertices: np.ndarray, faces: np.ndarray):
+    """A prism's mesh as the MJCF export writes it (``prism_mesh`` in ``src/export/mjcf.rs``):
+    equal vertices welded, too small or too thin faces dropped, vertices renumbered in order
+    of first use. A mesh that already is the export's comes back unchanged."""
+    _, first, inverse = np.unique(vertices, axis=0, return_index=True, return_inverse=True)
+    # welded ids in order of first appearance, as the export's linear search gives them
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    welded = vertices[np.sort(first)]
+    tri = rank[inverse.ravel()][faces]
+    p = welded.astype(np.float64)[tri]
+    a, b, c = p[:, 0], p[:, 1], p[:, 2]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    longest = np.maximum.reduce([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1),
+                                 np.linalg.norm(a - c, axis=1)])
+    tri = tri[(area >= MIN_FACE_AREA) & (2.0 * area >= MIN_FACE_HEIGHT * longest)]
+    used, first_use = np.unique(tri.ravel(), return_index=True)
+    by_use = used[np.argsort(first_use, kind="stable")]
+    renumber = np.full(len(welded), -1, dtype=np.int64)
+    renumber[by_use] = np.arange(len(by_use))
+    return welded[by_use], renumber[tri].astype(np.int32)
+
+
 def _class(spec, name: str, tag: str):
     """The default class ``name`` of ``spec``, created with the export's settings if missing."""
     existing = spec.find_default(name)
@@ -184,8 +215,8 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
 
     for prism in solids.get("convex", ()):
         index, tag = int(prism["index"]), _tag_name(prism["tag"])
-        verts = np.asarray(prism["vertices"], dtype=np.float32)
-        faces = np.asarray(prism["faces"], dtype=np.int32)
+        verts, faces = _prism_mesh(np.asarray(prism["vertices"], dtype=np.float32),
+                                   np.asarray(prism["faces"], dtype=np.int64).reshape(-1, 3))
         if len(faces) < 4:
             raise ValueError(f"solid {index}: a prism needs at least 4 faces, got {len(faces)}")
         name = f"{prefix}prism_{index}"
