@@ -22,6 +22,7 @@ only when a function here is called, so ``import terraingen`` never needs it.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Sequence
 
 import numpy as np
@@ -75,7 +76,9 @@ def _xd(values) -> list[float]:
     path, not just equal to f32 precision.
     """
     a = np.asarray(values, dtype=np.float32).ravel()
-    return a.astype(str).astype(np.float64).tolist()
+    # terrains repeat a few numbers (tile edges, half sizes): convert each distinct one once
+    distinct, inverse = np.unique(a, return_inverse=True)
+    return distinct.astype(str).astype(np.float64)[inverse.ravel()].tolist()
 
 
 #: Faces smaller than this (m²) or thinner than ``MIN_FACE_HEIGHT`` (m) are left out, as the
@@ -88,25 +91,36 @@ MIN_FACE_HEIGHT = 1e-5
 def _prism_mesh(vertices: np.ndarray, faces: np.ndarray):
     """A prism's mesh as the MJCF export writes it (``prism_mesh`` in ``src/export/mjcf.rs``):
     equal vertices welded, too small or too thin faces dropped, vertices renumbered in order
-    of first use. A mesh that already is the export's comes back unchanged."""
-    _, first, inverse = np.unique(vertices, axis=0, return_index=True, return_inverse=True)
-    # welded ids in order of first appearance, as the export's linear search gives them
-    order = np.argsort(first, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    welded = vertices[np.sort(first)]
-    tri = rank[inverse.ravel()][faces]
-    p = welded.astype(np.float64)[tri]
-    a, b, c = p[:, 0], p[:, 1], p[:, 2]
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    longest = np.maximum.reduce([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - b, axis=1),
-                                 np.linalg.norm(a - c, axis=1)])
-    tri = tri[(area >= MIN_FACE_AREA) & (2.0 * area >= MIN_FACE_HEIGHT * longest)]
-    used, first_use = np.unique(tri.ravel(), return_index=True)
-    by_use = used[np.argsort(first_use, kind="stable")]
-    renumber = np.full(len(welded), -1, dtype=np.int64)
-    renumber[by_use] = np.arange(len(by_use))
-    return welded[by_use], renumber[tri].astype(np.int32)
+    of first use. A mesh that already is the export's comes back unchanged. (Plain Python: a
+    prism has a handful of vertices, for which numpy's per-call cost would dominate.)"""
+    welded: list[tuple] = []
+    slot: dict[tuple, int] = {}
+    remap = []
+    for v in map(tuple, vertices.tolist()):
+        k = slot.get(v)
+        if k is None:
+            k = slot[v] = len(welded)
+            welded.append(v)
+        remap.append(k)
+    # the same test in double precision as the export's face_ok (the f32 values, exactly)
+    wd = welded
+    used: dict[int, int] = {}
+    out_faces = []
+    for f in faces.tolist():
+        t = [remap[i] for i in f]
+        a, b, c = (wd[i] for i in t)
+        ab = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
+        ac = (c[0] - a[0], c[1] - a[1], c[2] - a[2])
+        cross = (ab[1] * ac[2] - ab[2] * ac[1], ab[2] * ac[0] - ab[0] * ac[2],
+                 ab[0] * ac[1] - ab[1] * ac[0])
+        area = 0.5 * math.sqrt(cross[0] ** 2 + cross[1] ** 2 + cross[2] ** 2)
+        longest = max(math.dist(a, b), math.dist(b, c), math.dist(c, a))
+        if not (area >= MIN_FACE_AREA and 2.0 * area >= MIN_FACE_HEIGHT * longest):
+            continue
+        out_faces.append([used.setdefault(i, len(used)) for i in t])
+    order = sorted(used, key=used.get)
+    return (np.array([welded[i] for i in order], dtype=np.float32).reshape(-1, 3),
+            np.array(out_faces, dtype=np.int32).reshape(-1, 3))
 
 
 def _class(spec, name: str, tag: str):

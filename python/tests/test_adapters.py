@@ -362,6 +362,11 @@ def test_mjlab_generator_places_our_tiles(monkeypatch):
     assert len(made) == 3
     # rows 0, 1, 2 of a 3-row curriculum: difficulties 0, 0.5, 1 -> our levels 0, 1, 2
     assert [kw["difficulty"] for kw, _ in made] == [0.0, 0.5, 1.0]
+    # graded by our levels: level 0 keeps risers to 5 cm and overhangs at the top of their
+    # clearance range; the top level is the config itself
+    easy, top = made[0][1].metadata["config"], made[2][1].metadata["config"]
+    assert easy["max_riser"] == 0.05 and easy["overhangs"]["clearance"][0] == 1.0
+    assert top["max_riser"] is None and top["overhangs"]["clearance"][0] < 1.0
     assert len({kw["seed"] for kw, _ in made}) == 3
     assert model.ngeom == sum(_solid_count(t) for _, t in made)
     start = 0
