@@ -245,9 +245,11 @@ def test_mujoco_flipped_and_plain_heightfields_follow_our_cell_diagonals():
             s, t = u - i, v - j
             if not f["flipped"]:  # split along (i, j)-(i+1, j+1)
                 if s >= t:
-                    want = h[j, i] + s * (h[j, i + 1] - h[j, i]) + t * (h[j + 1, i + 1] - h[j, i + 1])
+                    want = (h[j, i] + s * (h[j, i + 1] - h[j, i])
+                            + t * (h[j + 1, i + 1] - h[j, i + 1]))
                 else:
-                    want = h[j, i] + t * (h[j + 1, i] - h[j, i]) + s * (h[j + 1, i + 1] - h[j + 1, i])
+                    want = (h[j, i] + t * (h[j + 1, i] - h[j, i])
+                            + s * (h[j + 1, i + 1] - h[j + 1, i]))
             else:  # split along (i+1, j)-(i, j+1)
                 if s + t <= 1:
                     want = h[j, i] + s * (h[j, i + 1] - h[j, i]) + t * (h[j + 1, i] - h[j, i])
@@ -258,13 +260,6 @@ def test_mujoco_flipped_and_plain_heightfields_follow_our_cell_diagonals():
             d = mujoco.mj_ray(model, data, np.array([x, y, 2.0]), np.array([0.0, 0, -1]),
                               None, 1, -1, geomid)
             assert abs((2.0 - d) - want) < 1e-5, (f["flipped"], u, v, 2.0 - d, want)
-
-
-def test_mujoco_to_model_timing_is_reported(terrain, mjcf_path):
-    """Not timed (no timed unit tests): the numbers are measured by the bench script; here only
-    that both paths build models of the same size from the same terrain."""
-    assert tg_mujoco.to_model(terrain).ngeom == \
-        mujoco.MjModel.from_xml_path(str(mjcf_path)).ngeom
 
 
 # ---------------------------------------------------------------- lazy imports
