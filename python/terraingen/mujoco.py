@@ -172,7 +172,10 @@ def _hfield_layout(hf: dict):
 
 def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = (0.0, 0.0, 0.0),
                 names: bool = False, body=None, class_prefix: str | None = None) -> list:
-    """Adds every solid of ``terrain`` to ``spec`` as one static geom, in the crate's order.
+    """Adds ``terrain``'s solids to ``spec`` as static geoms, in the crate's order: the model of
+    the default MJCF export (the ground's axis-aligned boxes of equal height merged into larger
+    boxes, unnamed geoms), or with ``names`` the ``--mjcf-names`` export's (one named geom per
+    solid).
 
     Args:
         spec: a ``mujoco.MjSpec`` (a robot model, an mjlab scene, an empty spec, ...).
@@ -183,8 +186,9 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
             names must be new in ``spec``: add a second terrain with another prefix.
         pos: offset (x, y, z), metres, added to every geom: the terrain's minimum corner lands
             there.
-        names: name the geoms (as the MJCF export does); off by default, as MuJoCo needs no
-            geom names and they cost a name lookup table.
+        names: one geom per solid, named ``{prefix}ground_K`` / ``{prefix}overhang_K`` (as
+            ``--mjcf-names`` writes them); off by default: unnamed geoms with the ground boxes
+            merged (``terrain.solids(merged=True)``), fewer geoms for MuJoCo to load and step.
         body: the ``MjsBody`` to add the geoms to; default ``spec.worldbody`` (static world
             geoms, which collide with everything but each other). A body without joints is
             static too.
@@ -193,7 +197,8 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
             terrains can share them.
 
     Returns:
-        The added ``MjsGeom`` objects, one per solid, in the order of the crate's solid list.
+        The added ``MjsGeom`` objects in the order of the crate's solid list (one per solid with
+        ``names``; a merged box comes where its first solid is).
 
     Raises:
         ImportError: MuJoCo is not installed (``pip install mujoco``).
@@ -207,7 +212,7 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
         body = spec.worldbody
     offset = np.asarray(pos, dtype=np.float64).reshape(3)
     classes = {tag: _class(spec, f"{class_prefix}{tag}", tag) for tag in _TAGS}
-    solids = terrain.solids()
+    solids = terrain.solids(merged=not names)
     BOX = mujoco.mjtGeom.mjGEOM_BOX
 
     # one job per solid, run in the crate's solid order so that geom k (and the k-th mesh or
@@ -274,16 +279,15 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
 def to_spec(terrain, model: str = "terrain", **kwargs):
     """A new ``mujoco.MjSpec`` holding only ``terrain`` (see :func:`add_to_spec`).
 
-    Defaults to ``prefix=""`` and ``names=True``, the names and classes of the MJCF export
-    (``ground_K``, ``prism_K``, classes ``ground`` and ``overhang``), so that it can replace
-    ``MjSpec.from_file("S.xml")`` anywhere, ``attach`` included. ``kwargs`` go to
-    :func:`add_to_spec`.
+    Defaults to ``prefix=""``, the asset names and classes of the MJCF export (``prism_K``,
+    ``hfield_K``, classes ``ground`` and ``overhang``) and its merged, unnamed geoms, so that
+    it can replace ``MjSpec.from_file("S.xml")`` anywhere, ``attach`` included; ``names=True``
+    replaces the ``--mjcf-names`` file. ``kwargs`` go to :func:`add_to_spec`.
     """
     mujoco = _import_mujoco()
     spec = mujoco.MjSpec()
     spec.modelname = model
     kwargs.setdefault("prefix", "")
-    kwargs.setdefault("names", True)
     add_to_spec(spec, terrain, **kwargs)
     return spec
 

@@ -57,15 +57,17 @@ def terrain():
     return t
 
 
-@pytest.fixture(scope="module")
-def mjcf_path(terrain, tmp_path_factory):
+@pytest.fixture(scope="module", params=[False, True], ids=["merged", "mjcf_names"])
+def mjcf_export(terrain, tmp_path_factory, request):
+    """(path, names): the MJCF export, by default (merged boxes, unnamed geoms) and with
+    ``mjcf_names``."""
     path = tmp_path_factory.mktemp("mjcf") / "terrain.xml"
-    terrain.save(str(path))
-    return path
+    terrain.save(str(path), mjcf_names=request.param)
+    return path, request.param
 
 
-def _solid_count(t) -> int:
-    s = t.solids()
+def _solid_count(t, merged=False) -> int:
+    s = t.solids(merged=merged)
     return len(s["boxes"]) + len(s["convex"]) + len(s["heightfields"])
 
 
@@ -104,7 +106,11 @@ def _flat_open_points(t, model, data, n: int, rng) -> np.ndarray:
 
 
 def test_mujoco_model_has_one_static_geom_per_solid_with_the_export_classes(terrain):
-    model = tg_mujoco.to_model(terrain)
+    # by default the ground boxes are merged: fewer geoms
+    merged = tg_mujoco.to_model(terrain)
+    assert merged.ngeom == _solid_count(terrain, merged=True) < _solid_count(terrain)
+    assert all(merged.geom(k).name == "" for k in range(merged.ngeom))
+    model = tg_mujoco.to_model(terrain, names=True)
     s = terrain.solids()
     assert model.ngeom == _solid_count(terrain)
     assert model.nbody == 1 and model.nv == 0
@@ -123,8 +129,9 @@ def test_mujoco_model_has_one_static_geom_per_solid_with_the_export_classes(terr
     assert np.allclose(model.geom_rgba[tags == 1], tg_mujoco.OVERHANG_RGBA)
 
 
-def test_mujoco_spec_equals_the_mjcf_export_bit_for_bit(terrain, mjcf_path):
-    ours = tg_mujoco.to_model(terrain)
+def test_mujoco_spec_equals_the_mjcf_export_bit_for_bit(terrain, mjcf_export):
+    mjcf_path, names = mjcf_export
+    ours = tg_mujoco.to_model(terrain, names=names)
     theirs = mujoco.MjModel.from_xml_path(str(mjcf_path))
     assert ours.ngeom == theirs.ngeom
     assert [ours.geom(k).name for k in range(ours.ngeom)] == \
@@ -152,12 +159,9 @@ def test_mujoco_rays_hit_the_heightmap(terrain):
     for c in cells:
         iy, ix = divmod(int(c), hm.shape[1])
         x, y = (ix + 0.5) * RES, (iy + 0.5) * RES
-        # Cast a hair (1e-7, 3e-7 m) beside the cell centre: a vertical ray exactly in the
-        # shared vertical face of two solids (the diagonal between the two prisms of a ramp
-        # corner runs through cell centres) is degenerate for MuJoCo's ray-mesh test, which
-        # then misses or reports a point down that face. The surface is continuous there and
-        # slopes at most 1, so the hit moves by at most 3e-7 m.
-        d = mujoco.mj_ray(model, data, np.array([x + 1e-7, y + 3e-7, top]),
+        # exactly at the cell centre: ramp corners are heightfield cells, so no two solids
+        # share a vertical face a ray could run inside (tests/consumers.rs casts every cell)
+        d = mujoco.mj_ray(model, data, np.array([x, y, top]),
                           np.array([0.0, 0, -1]), ground_only, 1, -1, geomid)
         assert d >= 0, f"the ray at ({x}, {y}) hits nothing"
         errors.append(abs((top - d) - float(hm[iy, ix])))
@@ -196,13 +200,15 @@ def test_mujoco_dropped_bodies_rest_on_the_heightmap(terrain, shape):
 
 def test_mujoco_add_to_spec_offsets_prefixes_and_refuses_taken_names(terrain):
     spec = mujoco.MjSpec()
-    a = tg_mujoco.add_to_spec(spec, terrain, prefix="a/", names=True)
+    a = tg_mujoco.add_to_spec(spec, terrain, prefix="a/")
     b = tg_mujoco.add_to_spec(spec, terrain, prefix="b/", pos=(20.0, -3.0, 0.5))
-    n = _solid_count(terrain)
+    n = _solid_count(terrain, merged=True)
     assert len(a) == len(b) == n
+    c = tg_mujoco.add_to_spec(spec, terrain, prefix="c/", names=True)
+    assert len(c) == _solid_count(terrain)
     model = spec.compile()
-    assert model.ngeom == 2 * n
-    assert model.geom(0).name.startswith("a/") and model.geom(n).name == ""
+    assert model.ngeom == 2 * n + len(c)
+    assert model.geom(0).name == "" and model.geom(2 * n).name.startswith("c/ground_")
     assert spec.find_default("a/ground") is not None
     assert spec.find_default("b/overhang") is not None
     # the same geoms, moved (mesh geoms included: their frame is the offset)
@@ -363,7 +369,7 @@ def test_mjlab_generator_places_our_tiles(monkeypatch):
     assert easy["max_riser"] == 0.05 and easy["overhangs"]["clearance"][0] == 1.0
     assert top["max_riser"] is None and top["overhangs"]["clearance"][0] < 1.0
     assert len({kw["seed"] for kw, _ in made}) == 3
-    assert model.ngeom == sum(_solid_count(t) for _, t in made)
+    assert model.ngeom == sum(_solid_count(t, merged=True) for _, t in made)
     start = 0
     for row, (kw, t) in enumerate(made):
         corner = gen._get_sub_terrain_position(row, 0)
