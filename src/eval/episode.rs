@@ -10,9 +10,9 @@
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
-use super::observe::{ObservationConfig, Observer};
+use super::observe::{Needs, Observation, ObservationConfig, Observer};
 use super::policy::{Context, Policy};
-use super::robot::{Robot, RobotConfig};
+use super::robot::{Command, Robot, RobotConfig, RobotState, StepEvents};
 use super::world::World;
 use crate::{Error, Result};
 
@@ -353,7 +353,8 @@ impl EpisodeConfig {
 
 /// Runs one episode of `policy` in `world`: the robot starts at the trial's start turned by
 /// its [`Variation`]'s yaw from the goal direction, and is `robot` with the variation's
-/// [`RobotJitter`] applied (the policy's [`Context`] sees the jittered robot).
+/// [`RobotJitter`] applied (the policy's [`Context`] sees the jittered robot). A loop over an
+/// [`Episode`].
 pub fn run_episode(
     world: &World,
     robot: &RobotConfig,
@@ -362,52 +363,171 @@ pub fn run_episode(
     trial: &Trial,
     policy: &mut dyn Policy,
 ) -> Result<EpisodeResult> {
-    let vary = cfg.variation(trial.seed);
-    let robot = &vary.jitter.apply(robot);
-    let to_goal = trial.goal - trial.start;
-    let distance = to_goal.length();
-    let yaw = to_goal.y.atan2(to_goal.x) + vary.yaw;
-    let mut bot = Robot::spawn(robot, world, trial.start, yaw)?;
-    let goal = trial.goal.extend(
-        world
-            .ground_below(trial.goal.extend(bot.state.position.z + 10.0), 100.0)
-            .unwrap_or(0.0),
-    );
-    let mut observer = Observer::new(observations, robot, trial.seed);
+    let mut episode = Episode::start(world, robot, observations, cfg, trial)?;
     let needs = policy.needs();
-    let dt = 1.0 / cfg.policy_rate;
-    let steps = cfg.max_steps();
-    let window = cfg.window_steps();
-    let mut result = EpisodeResult {
-        outcome: Outcome::Timeout,
-        time: cfg.time_limit,
-        progress: 0.0,
-        trunk_contact_steps: 0,
-        blocked_steps: 0,
-        final_position: bot.state.position,
-        commands: CommandMeans::default(),
-    };
-    // the last step with legs blocked / trunk contact, and the distance to the goal by step
-    let (mut last_blocked, mut last_contact) = (None::<usize>, None::<usize>);
-    let mut to_go: Vec<f32> = Vec::with_capacity(steps + 1);
-    to_go.push(trial.start.distance(trial.goal));
-    let mut sums = [0.0f64; 6];
-    let mut taken = 0usize;
-    for step in 0..steps {
-        let time_left = cfg.time_limit - step as f32 * dt;
-        let obs = observer.observe(world, &bot.state, goal, time_left, cfg.time_limit, needs);
+    while episode.outcome().is_none() {
+        let (obs, ctx) = episode.observe(world, needs);
+        let command = policy.act(obs, &ctx)?;
+        episode.step(world, command);
+    }
+    Ok(episode.finish(world))
+}
+
+/// What one [`Episode::step`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeStep {
+    /// The robot's events in the step (trunk contact, blocked legs, fall, ceiling contact).
+    pub events: StepEvents,
+    /// How the episode ended, if it did in this step (success, fall, or at the time limit
+    /// one of the timeout classes).
+    pub outcome: Option<Outcome>,
+}
+
+/// One episode, stepped by its caller: [`Episode::start`], then per step
+/// [`Episode::observe`] and [`Episode::step`] until a step reports an outcome, then
+/// [`Episode::finish`]. It owns its (jittered) robot parameters, its state and its
+/// [`Observer`], and borrows nothing: every method takes the [`World`] it runs in (always
+/// the same one), so an environment can keep episodes next to the worlds they run in.
+/// [`run_episode`] is the loop over it.
+#[derive(Debug, Clone)]
+pub struct Episode {
+    cfg: EpisodeConfig,
+    trial: Trial,
+    /// The robot with the trial's jitter.
+    robot: RobotConfig,
+    state: RobotState,
+    goal: Vec3,
+    observer: Observer,
+    dt: f32,
+    steps: usize,
+    step: usize,
+    result: EpisodeResult,
+    /// The last step with legs blocked / trunk contact.
+    last_blocked: Option<usize>,
+    last_contact: Option<usize>,
+    /// The distance to the goal by step.
+    to_go: Vec<f32>,
+    sums: [f64; 6],
+    ended: Option<Outcome>,
+}
+
+impl Episode {
+    /// Starts trial `trial` in `world`: spawns the robot (`robot` with the trial's
+    /// [`RobotJitter`]) at the trial's start, turned by the variation's yaw from the goal
+    /// direction, and makes the episode's [`Observer`] (seeded by the trial's seed). Errors
+    /// where the robot cannot stand at the start ([`Robot::spawn`]).
+    pub fn start(
+        world: &World,
+        robot: &RobotConfig,
+        observations: &ObservationConfig,
+        cfg: &EpisodeConfig,
+        trial: &Trial,
+    ) -> Result<Episode> {
+        let vary = cfg.variation(trial.seed);
+        let robot = vary.jitter.apply(robot);
+        let to_goal = trial.goal - trial.start;
+        let yaw = to_goal.y.atan2(to_goal.x) + vary.yaw;
+        let state = Robot::spawn(&robot, world, trial.start, yaw)?.state;
+        let goal = trial.goal.extend(
+            world
+                .ground_below(trial.goal.extend(state.position.z + 10.0), 100.0)
+                .unwrap_or(0.0),
+        );
+        let observer = Observer::new(observations, &robot, trial.seed);
+        let steps = cfg.max_steps();
+        let mut to_go = Vec::with_capacity(steps + 1);
+        to_go.push(trial.start.distance(trial.goal));
+        let result = EpisodeResult {
+            outcome: Outcome::Timeout,
+            time: cfg.time_limit,
+            progress: 0.0,
+            trunk_contact_steps: 0,
+            blocked_steps: 0,
+            final_position: state.position,
+            commands: CommandMeans::default(),
+        };
+        let mut episode = Episode {
+            cfg: cfg.clone(),
+            trial: *trial,
+            robot,
+            state,
+            goal,
+            observer,
+            dt: 1.0 / cfg.policy_rate,
+            steps,
+            step: 0,
+            result,
+            last_blocked: None,
+            last_contact: None,
+            to_go,
+            sums: [0.0; 6],
+            ended: None,
+        };
+        if steps == 0 {
+            // no time at all: classified where it stands, as a time limit reached
+            let outcome = episode.classify(world);
+            episode.result.outcome = outcome;
+            episode.ended = Some(outcome);
+        }
+        Ok(episode)
+    }
+
+    /// The observations of the current step (only what `needs` asks for; proprioception
+    /// always) and the [`Context`] a policy acts in.
+    pub fn observe<'a>(
+        &'a mut self,
+        world: &'a World<'a>,
+        needs: Needs,
+    ) -> (&'a Observation, Context<'a>) {
+        let time_left = self.cfg.time_limit - self.step as f32 * self.dt;
+        let obs = self.observer.observe(
+            world,
+            &self.state,
+            self.goal,
+            time_left,
+            self.cfg.time_limit,
+            needs,
+        );
         let ctx = Context {
             world,
-            state: &bot.state,
-            robot,
-            goal,
-            step,
+            state: &self.state,
+            robot: &self.robot,
+            goal: self.goal,
+            step: self.step,
         };
-        let command = policy.act(obs, &ctx)?;
-        let ev = bot.step(world, command, dt);
-        taken += 1;
-        let c = bot.state.command;
-        for (s, x) in sums.iter_mut().zip([
+        (obs, ctx)
+    }
+
+    /// The [`Context`] of the current step without observing (for a privileged policy that
+    /// reads none, such as the teacher).
+    pub fn context<'a>(&'a self, world: &'a World<'a>) -> Context<'a> {
+        Context {
+            world,
+            state: &self.state,
+            robot: &self.robot,
+            goal: self.goal,
+            step: self.step,
+        }
+    }
+
+    /// Advances the robot one policy step following `command` (clamped to the robot's limits
+    /// by [`Robot::step`]). The step's outcome is set when it reaches the goal, falls, or
+    /// takes the last step of the time limit (then classified as in [`Outcome`]). After an
+    /// outcome the episode is over: a further step changes nothing and reports it again.
+    pub fn step(&mut self, world: &World, command: Command) -> EpisodeStep {
+        if let Some(outcome) = self.ended {
+            return EpisodeStep {
+                events: StepEvents::default(),
+                outcome: Some(outcome),
+            };
+        }
+        let step = self.step;
+        let mut bot = Robot::resume(&self.robot, self.state.clone());
+        let ev = bot.step(world, command, self.dt);
+        self.state = bot.state;
+        self.step += 1;
+        let c = self.state.command;
+        for (s, x) in self.sums.iter_mut().zip([
             c.vx.abs(),
             c.vy.abs(),
             c.yaw_rate.abs(),
@@ -417,43 +537,136 @@ pub fn run_episode(
         ]) {
             *s += f64::from(x);
         }
+        let result = &mut self.result;
         result.trunk_contact_steps += u32::from(ev.trunk_contact);
         result.blocked_steps += u32::from(ev.legs_blocked);
         if ev.trunk_contact {
-            last_contact = Some(step);
+            self.last_contact = Some(step);
         }
         if ev.legs_blocked {
-            last_blocked = Some(step);
+            self.last_blocked = Some(step);
         }
-        let p = bot.state.position.truncate();
-        to_go.push(p.distance(trial.goal));
+        let trial = &self.trial;
+        let to_goal = trial.goal - trial.start;
+        let distance = to_goal.length();
+        let p = self.state.position.truncate();
+        self.to_go.push(p.distance(trial.goal));
         if distance > 0.0 {
             let along = (p - trial.start).dot(to_goal) / (distance * distance);
             result.progress = result.progress.max(along.clamp(0.0, 1.0));
         }
-        result.final_position = bot.state.position;
-        let elapsed = (step + 1) as f32 * dt;
+        result.final_position = self.state.position;
+        let elapsed = (step + 1) as f32 * self.dt;
         if ev.fell {
             result.outcome = Outcome::Fell;
             result.time = elapsed;
-            break;
-        }
-        if p.distance(trial.goal) <= cfg.goal_radius {
+            self.ended = Some(Outcome::Fell);
+        } else if p.distance(trial.goal) <= self.cfg.goal_radius {
             result.outcome = Outcome::Success;
             result.time = elapsed;
             result.progress = 1.0;
-            break;
+            self.ended = Some(Outcome::Success);
+        } else if self.step >= self.steps {
+            let outcome = self.classify(world);
+            self.result.outcome = outcome;
+            self.ended = Some(outcome);
+        }
+        EpisodeStep {
+            events: ev,
+            outcome: self.ended,
         }
     }
-    if taken > 0 {
-        result.commands = CommandMeans::from_array(sums.map(|s| (s / taken as f64) as f32));
+
+    /// The timeout class of the robot where it stands now ([`Outcome`]).
+    fn classify(&self, world: &World) -> Outcome {
+        let (state, robot) = (&self.state, &self.robot);
+        let at = ahead(world, state, robot, &AHEAD);
+        let before = ahead(world, state, robot, &[0.15, STOP_AHEAD]);
+        let window = self.cfg.window_steps();
+        classify_timeout(
+            &self.to_go,
+            self.last_blocked,
+            self.last_contact,
+            at,
+            before,
+            window,
+        )
     }
-    if result.outcome == Outcome::Timeout {
-        let at = ahead(world, &bot.state, robot, &AHEAD);
-        let before = ahead(world, &bot.state, robot, &[0.15, STOP_AHEAD]);
-        result.outcome = classify_timeout(&to_go, last_blocked, last_contact, at, before, window);
+
+    /// The result: the outcome (an episode finished before its end is classified as a
+    /// timeout there, as if time had run out at this step), time, progress, contact counts,
+    /// final position and mean commands.
+    pub fn finish(mut self, world: &World) -> EpisodeResult {
+        if self.step > 0 {
+            let n = self.step as f64;
+            self.result.commands = CommandMeans::from_array(self.sums.map(|s| (s / n) as f32));
+        }
+        if self.ended.is_none() {
+            self.result.outcome = self.classify(world);
+            self.result.time = self.step as f32 * self.dt;
+        }
+        self.result
     }
-    Ok(result)
+
+    /// How the episode ended, once it has.
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.ended
+    }
+
+    /// Policy steps taken.
+    pub fn steps_taken(&self) -> usize {
+        self.step
+    }
+
+    /// Steps in a full episode ([`EpisodeConfig::max_steps`]).
+    pub fn max_steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Seconds since the start.
+    pub fn time(&self) -> f32 {
+        self.step as f32 * self.dt
+    }
+
+    /// Largest fraction of the start → goal distance covered so far (0 to 1).
+    pub fn progress(&self) -> f32 {
+        self.result.progress
+    }
+
+    /// Horizontal distance from the trunk centre to the goal now, m.
+    pub fn distance_to_goal(&self) -> f32 {
+        self.to_go.last().copied().unwrap_or(0.0)
+    }
+
+    /// The robot's true state.
+    pub fn state(&self) -> &RobotState {
+        &self.state
+    }
+
+    /// The robot's parameters in this episode (with the trial's jitter).
+    pub fn robot(&self) -> &RobotConfig {
+        &self.robot
+    }
+
+    /// The goal (on the ground below it), world frame.
+    pub fn goal(&self) -> Vec3 {
+        self.goal
+    }
+
+    /// The trial.
+    pub fn trial(&self) -> &Trial {
+        &self.trial
+    }
+
+    /// The episode's settings.
+    pub fn config(&self) -> &EpisodeConfig {
+        &self.cfg
+    }
+
+    /// The episode's observer (its noise generator and observation settings).
+    pub fn observer(&self) -> &Observer {
+        &self.observer
+    }
 }
 
 /// How far ahead of the trunk's front [`ahead`] looks for a step, m.

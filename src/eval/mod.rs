@@ -19,7 +19,8 @@ pub mod table;
 pub mod world;
 
 pub use episode::{
-    run_episode, CommandMeans, EpisodeConfig, EpisodeResult, Outcome, RobotJitter, Trial,
+    run_episode, CommandMeans, Episode, EpisodeConfig, EpisodeResult, EpisodeStep, Outcome,
+    RobotJitter, Trial,
 };
 pub use observe::{Needs, Observation, ObservationConfig, Observer};
 pub use policy::{Policy, PolicySource};

@@ -459,6 +459,13 @@ impl<'c> Robot<'c> {
         Ok(Robot { cfg, state })
     }
 
+    /// The robot with parameters `cfg` in `state` (a state an earlier robot with the same
+    /// parameters reached): what an [`Episode`](super::episode::Episode), which owns its
+    /// parameters and state, steps through.
+    pub(crate) fn resume(cfg: &'c RobotConfig, state: RobotState) -> Robot<'c> {
+        Robot { cfg, state }
+    }
+
     /// The robot's parameters.
     pub fn config(&self) -> &RobotConfig {
         self.cfg
