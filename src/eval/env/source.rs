@@ -1,0 +1,386 @@
+//! Where an environment's terrains come from, and which trial each episode walks.
+//!
+//! - [`Source::Courses`]: the benchmark courses (the specs `eval --courses` runs). Episode
+//!   `j` of env `i` (both from 0) is global episode `g = j · num_envs + i`, which walks
+//!   course `g mod courses`, trial `g div courses` of that course, exactly as `eval` runs
+//!   it: the trial from [`table::trial`] with eval's seed, on flat ground the course as
+//!   built, on a rough background the course of [`table::trial_spec`] (a new ground per
+//!   trial). With `num_envs` equal to the number of courses env `i` walks course `i`'s trials
+//!   0, 1, 2, ... in order, so an eval cell replays through the environment.
+//! - [`Source::Training`]: random WFC terrains with overhangs from the generator, a new one
+//!   per episode: episode `j` of env `i` uses the child seed
+//!   `derive(seed, [TRAIN, i, j])`; its difficulty level ([`crate::levels::graded`]) is the
+//!   configured one or drawn uniformly from `stream(child, [LEVEL])`; the terrain is
+//!   generated from `derive(child, [a])` for the first attempt `a = 0, 1, ...` (at most
+//!   [`ATTEMPTS`]) whose terrain generates, has a spawn and a goal site and where the robot
+//!   stands at the spawn, at least half the terrain's length (along x) from the goal; the
+//!   robot walks from the first spawn site to the first goal site
+//!   ([`crate::sites`]), as the Procedural course kind does, with the trial seed
+//!   `derive(child, [a, TRIAL])`.
+//!
+//! The terrains are owned together with the rapier [`World`] that borrows them (a
+//! [`self_cell`]), shared read-only between the envs that walk the same flat course.
+
+use std::sync::Arc;
+
+use glam::Vec2;
+use rand::Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::Config;
+use crate::courses::{Background, Course, CourseBuilder, CourseKind, CourseParams, CourseSpec};
+use crate::eval::episode::{EpisodeConfig, Trial};
+use crate::eval::table;
+use crate::eval::world::World;
+use crate::generate::Generator;
+use crate::overhangs::OverhangConfig;
+use crate::rng::{derive, stream};
+use crate::tiles::TileLibrary;
+use crate::{Error, Result, Terrain};
+
+self_cell::self_cell!(
+    /// A terrain together with the rapier world of its colliders.
+    pub struct Arena {
+        owner: Terrain,
+        #[covariant]
+        dependent: World,
+    }
+);
+
+impl std::fmt::Debug for Arena {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.borrow_dependent().fmt(f)
+    }
+}
+
+impl Arena {
+    /// The world of `terrain`.
+    pub fn of(terrain: Terrain) -> Result<Arena> {
+        Arena::try_new(terrain, |t| World::new(t))
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World<'_> {
+        self.borrow_dependent()
+    }
+
+    /// The terrain.
+    pub fn terrain(&self) -> &Terrain {
+        self.borrow_owner()
+    }
+}
+
+/// Seed tag of training terrains.
+const TRAIN: u64 = 0x5452_4149;
+/// Seed tag of a training episode's level draw.
+const LEVEL: u64 = 0x4c45_564c;
+/// Seed tag of a training episode's trial seed.
+const TRIAL: u64 = 0x5452_4c53;
+/// Terrains tried per training episode before the reset fails.
+pub const ATTEMPTS: u64 = 16;
+/// Largest training grid side, tiles.
+pub const MAX_TRAINING_GRID: usize = 64;
+/// Most difficulty levels.
+pub const MAX_LEVELS: usize = 1000;
+
+/// Random training terrains (module docs). RON/serde with `deny_unknown_fields`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingConfig {
+    /// Master seed of the terrains.
+    pub seed: u64,
+    /// Tiles along x and y (from 2 to [`MAX_TRAINING_GRID`] each).
+    pub grid: (usize, usize),
+    /// Edge length of a tile, metres.
+    pub tile_size: f64,
+    /// Number of difficulty levels ([`crate::levels`]; 1: the full ranges only).
+    pub levels: usize,
+    /// The level every episode uses; `None`: drawn per episode, uniform in `0..levels`.
+    pub level: Option<usize>,
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        TrainingConfig {
+            seed: 0,
+            grid: (6, 4),
+            tile_size: 1.0,
+            levels: 1,
+            level: None,
+        }
+    }
+}
+
+impl TrainingConfig {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<()> {
+        let (w, h) = self.grid;
+        if !(2..=MAX_TRAINING_GRID).contains(&w) || !(2..=MAX_TRAINING_GRID).contains(&h) {
+            return Err(Error::config(
+                "terrains.grid",
+                format!("({w}, {h})"),
+                &format!("from 2 to {MAX_TRAINING_GRID} tiles each way"),
+            ));
+        }
+        if !(1..=MAX_LEVELS).contains(&self.levels) {
+            return Err(Error::config(
+                "terrains.levels",
+                self.levels,
+                &format!("from 1 to {MAX_LEVELS}"),
+            ));
+        }
+        if let Some(l) = self.level {
+            if l >= self.levels {
+                return Err(Error::config(
+                    "terrains.level",
+                    l,
+                    &format!("a level below levels = {}", self.levels),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The generation config at full difficulty: that of the Procedural course kind (the
+    /// flat spawn tile at the west middle, default overhangs) on this grid.
+    pub fn config(&self) -> Config {
+        Config {
+            grid: self.grid,
+            tile_size: self.tile_size,
+            spawn: Some(crate::courses::FLAT_TILE.to_string()),
+            overhangs: Some(OverhangConfig::default()),
+            ..Config::default()
+        }
+    }
+}
+
+/// Where an environment's terrains come from (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Source {
+    /// Benchmark courses: the specs and eval's seed.
+    Courses {
+        /// The courses, in eval's order.
+        specs: Vec<CourseSpec>,
+        /// Eval's `--seed`.
+        seed: u64,
+    },
+    /// Random training terrains.
+    Training(TrainingConfig),
+}
+
+impl Source {
+    /// The master seed: eval's seed, or the training terrains' seed.
+    pub fn seed(&self) -> u64 {
+        match self {
+            Source::Courses { seed, .. } => *seed,
+            Source::Training(t) => t.seed,
+        }
+    }
+}
+
+impl Source {
+    /// The courses `eval --courses` runs for `name`: `all`, `paper`, or a comma-separated list
+    /// of kinds, on `background` with `seed` ([`crate::courses::specs`]).
+    pub fn courses(
+        params: &CourseParams,
+        name: &str,
+        background: Background,
+        seed: u64,
+    ) -> Result<Vec<CourseSpec>> {
+        let kinds: Vec<CourseKind> = match name {
+            "all" => CourseKind::ALL.to_vec(),
+            "paper" => CourseKind::PAPER.to_vec(),
+            list => list
+                .split(',')
+                .map(|k| k.trim().parse::<CourseKind>())
+                .collect::<Result<_>>()?,
+        };
+        Ok(crate::courses::specs(params, &kinds, background, seed))
+    }
+}
+
+/// One episode's terrain and trial.
+#[derive(Debug, Clone)]
+pub struct Drawn {
+    /// The terrain with its world.
+    pub arena: Arc<Arena>,
+    /// The trial.
+    pub trial: Trial,
+    /// The course index (course sources) or `None` (training).
+    pub course: Option<usize>,
+    /// The trial index of the course, or the training attempt that gave the terrain.
+    pub index: usize,
+    /// The difficulty level (training) or 0.
+    pub level: usize,
+}
+
+/// A [`Source`] ready to draw episodes: built base courses or prepared generators.
+pub(crate) enum Prepared<'a> {
+    Courses {
+        builder: CourseBuilder<'a>,
+        /// Built specs, with their world where every trial shares it (flat ground).
+        bases: Vec<(Course, Option<Arc<Arena>>)>,
+    },
+    Training {
+        cfg: TrainingConfig,
+        /// One generator and config per level.
+        levels: Vec<(Generator<'a>, Config)>,
+    },
+}
+
+impl<'a> Prepared<'a> {
+    /// Builds the courses (in parallel) or prepares the generators.
+    pub(crate) fn new(
+        library: &'a TileLibrary,
+        params: &CourseParams,
+        source: &Source,
+    ) -> Result<Prepared<'a>> {
+        match source {
+            Source::Courses { specs, .. } => {
+                if specs.is_empty() {
+                    return Err(Error::config("courses", "(none)", "at least one course"));
+                }
+                table::episode_count(specs.len(), 1, 1)?;
+                let builder = CourseBuilder::new(library, params)?;
+                let bases = specs
+                    .par_iter()
+                    .map(|s| {
+                        let course = builder.build(s)?;
+                        let shared = match s.background {
+                            Background::Flat => Some(Arc::new(Arena::of(course.terrain.clone())?)),
+                            Background::Rough => None,
+                        };
+                        Ok((course, shared))
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                Ok(Prepared::Courses { builder, bases })
+            }
+            Source::Training(cfg) => {
+                cfg.validate()?;
+                let top = cfg.config();
+                let first = Generator::new(library, &top)?;
+                let levels = (0..cfg.levels)
+                    .map(|l| {
+                        let c = crate::levels::graded(&top, library, l, cfg.levels);
+                        Ok((first.for_config(&c)?, c))
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                Ok(Prepared::Training {
+                    cfg: cfg.clone(),
+                    levels,
+                })
+            }
+        }
+    }
+
+    /// Episode `episode` of env `env` of `num_envs` with the master seed `seed` (module
+    /// docs); `stands` says whether the robot stands at a trial's start (training attempts
+    /// that fail it are skipped).
+    pub(crate) fn draw(
+        &self,
+        env: usize,
+        episode: u64,
+        num_envs: usize,
+        seed: u64,
+        cfg: &EpisodeConfig,
+        stands: &dyn Fn(&World, &Trial) -> bool,
+    ) -> Result<Drawn> {
+        match self {
+            Prepared::Courses { builder, bases } => {
+                let g = u128::from(episode) * num_envs as u128 + env as u128;
+                let c = (g % bases.len() as u128) as usize;
+                let t = usize::try_from(g / bases.len() as u128).map_err(|_| {
+                    Error::config(
+                        "episode",
+                        episode,
+                        "an episode count that fits a trial index",
+                    )
+                })?;
+                let (base, shared) = &bases[c];
+                // start and goal (x, y) of a rough trial's course are the base course's
+                let trial = table::trial(base, cfg, seed, t);
+                let arena = match shared {
+                    Some(a) => a.clone(),
+                    None => {
+                        let course = builder.build(&table::trial_spec(&base.spec, t))?;
+                        Arc::new(Arena::of(course.terrain)?)
+                    }
+                };
+                Ok(Drawn {
+                    arena,
+                    trial,
+                    course: Some(c),
+                    index: t,
+                    level: 0,
+                })
+            }
+            Prepared::Training { cfg: tc, levels } => {
+                let child = derive(seed, &[TRAIN, env as u64, episode]);
+                let level = tc
+                    .level
+                    .unwrap_or_else(|| stream(child, &[LEVEL]).random_range(0..levels.len()));
+                let (generator, config) = &levels[level];
+                let mut last = None;
+                for a in 0..ATTEMPTS {
+                    let attempt = || -> Result<Option<(Arena, Trial)>> {
+                        let terrain = generator.generate(derive(child, &[a]))?;
+                        let sites = crate::sites::find_sites(&terrain, &config.sites)?;
+                        let (Some(s), Some(g)) = (sites.spawns.first(), sites.goals.first()) else {
+                            return Ok(None);
+                        };
+                        let trial = Trial {
+                            start: Vec2::new(s.x, s.y),
+                            goal: Vec2::new(g.x, g.y),
+                            seed: derive(child, &[a, TRIAL]),
+                        };
+                        let far = (tc.grid.0 as f64 * tc.tile_size / 2.0) as f32;
+                        if trial.start.distance(trial.goal) < far {
+                            return Ok(None);
+                        }
+                        let arena = Arena::of(terrain)?;
+                        Ok(stands(arena.world(), &trial).then_some((arena, trial)))
+                    };
+                    match attempt() {
+                        Ok(Some((arena, trial))) => {
+                            return Ok(Drawn {
+                                arena: Arc::new(arena),
+                                trial,
+                                course: None,
+                                index: a as usize,
+                                level,
+                            })
+                        }
+                        Ok(None) => {}
+                        Err(e) => last = Some(e),
+                    }
+                }
+                Err(last.unwrap_or_else(|| {
+                    Error::config(
+                        "terrains.seed",
+                        seed,
+                        &format!(
+                            "a seed whose terrains have spawn and goal sites (env {env}, episode {episode}: none in {ATTEMPTS} attempts)"
+                        ),
+                    )
+                }))
+            }
+        }
+    }
+
+    /// Number of courses (0 for training terrains).
+    pub(crate) fn course_count(&self) -> usize {
+        match self {
+            Prepared::Courses { bases, .. } => bases.len(),
+            Prepared::Training { .. } => 0,
+        }
+    }
+
+    /// The built base course `c` (course sources).
+    pub(crate) fn course(&self, c: usize) -> Option<&Course> {
+        match self {
+            Prepared::Courses { bases, .. } => bases.get(c).map(|b| &b.0),
+            Prepared::Training { .. } => None,
+        }
+    }
+}
