@@ -99,10 +99,11 @@ fn eval_cells_replayed_through_the_env_give_evals_results() {
         });
         for (c, per_course) in got.iter().enumerate() {
             let cell = table.cell(c, p);
-            for t in 0..trials {
+            assert!(per_course.len() >= trials);
+            for (t, got) in per_course.iter().take(trials).enumerate() {
                 assert_eq!(
-                    per_course[t],
-                    cell.episodes[t],
+                    got,
+                    &cell.episodes[t],
                     "{name} on {} trial {t}",
                     specs[c].name()
                 );

@@ -218,7 +218,7 @@ pub struct Drawn {
 /// A [`Source`] ready to draw episodes: built base courses or prepared generators.
 pub(crate) enum Prepared<'a> {
     Courses {
-        builder: CourseBuilder<'a>,
+        builder: Box<CourseBuilder<'a>>,
         /// Built specs, with their world where every trial shares it (flat ground).
         bases: Vec<(Course, Option<Arc<Arena>>)>,
     },
@@ -242,7 +242,7 @@ impl<'a> Prepared<'a> {
                     return Err(Error::config("courses", "(none)", "at least one course"));
                 }
                 table::episode_count(specs.len(), 1, 1)?;
-                let builder = CourseBuilder::new(library, params)?;
+                let builder = Box::new(CourseBuilder::new(library, params)?);
                 let bases = specs
                     .par_iter()
                     .map(|s| {

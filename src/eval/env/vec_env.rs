@@ -764,14 +764,14 @@ fn needs_of(cfg: &EnvConfig) -> Needs {
 
 /// Splits `out` into one [`EnvOut`] per env (lengths checked by [`VecEnv::check`]).
 fn split<'b>(out: &'b mut Outputs, n: usize, l: OutputLens) -> Vec<EnvOut<'b>> {
-    fn chunks<'s, T>(s: &'s mut [T], n: usize, len: usize) -> Vec<&'s mut [T]> {
+    fn chunks<T>(s: &mut [T], n: usize, len: usize) -> Vec<&mut [T]> {
         if len == 0 || s.is_empty() {
             (0..n).map(|_| <&mut [T]>::default()).collect()
         } else {
             s.chunks_mut(len).collect()
         }
     }
-    fn each<'s, T>(s: &'s mut [T], n: usize) -> Vec<Option<&'s mut T>> {
+    fn each<T>(s: &mut [T], n: usize) -> Vec<Option<&mut T>> {
         if s.is_empty() {
             (0..n).map(|_| None).collect()
         } else {

@@ -1,0 +1,137 @@
+//! Benchmark table: `eval::env::VecEnv` steps per second at 64 envs on random training
+//! terrains (6 × 4 tiles with overhangs, a new terrain per episode), with proprio + rays and
+//! with noisy 32³ voxels + proprio, against the bare robot step (`Robot::step` alone, one
+//! core) measured in the same run.
+//!
+//! Run with `cargo bench --bench env` (add `-- --quick` for fewer steps). Columns: env steps
+//! per second of wall time on a 1-thread pool and on the current rayon pool (all cores),
+//! microseconds of wall time per env step, that time × the threads over the bare robot step
+//! (the cost of one env step in robot steps: observation, reward, bookkeeping and resets
+//! included; on a loaded machine the threads share fewer cores, which inflates it), and the
+//! episodes that ended (and were reset, each with a new terrain) during the run.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use terraingen::eval::env::{Buffers, EnvConfig, ObsKind, Source, TrainingConfig, VecEnv};
+use terraingen::eval::{Command, Robot, World};
+use terraingen::TileLibrary;
+
+const ENVS: usize = 64;
+
+/// Seconds per env step of `steps` batched steps of a fresh env observing `observe`.
+fn env_rate(library: &TileLibrary, observe: Vec<ObsKind>, steps: usize) -> (f64, usize) {
+    let cfg = EnvConfig {
+        observe,
+        ..EnvConfig::default()
+    };
+    let source = Source::Training(TrainingConfig {
+        seed: 1,
+        ..TrainingConfig::default()
+    });
+    let mut env = VecEnv::new(library, cfg, source, ENVS).expect("env");
+    let mut buf = Buffers::new(&env);
+    env.reset(None, &mut buf.outputs()).expect("reset");
+    let mut actions = vec![0.0f32; 6 * ENVS];
+    let mut resets = 0;
+    let t = Instant::now();
+    for s in 0..steps {
+        for (i, a) in actions.chunks_mut(6).enumerate() {
+            let w = ((s + 7 * i) as f32 * 0.05).sin();
+            a.copy_from_slice(&[0.8, 0.1 * w, 0.5 * w, 0.0, 0.0, 0.45 + 0.05 * w]);
+        }
+        env.step(&actions, &mut buf.outputs()).expect("step");
+        resets += buf.outcome.iter().filter(|&&o| o >= 0).count();
+        black_box(&buf.reward);
+    }
+    let per = t.elapsed().as_secs_f64() / (steps * ENVS) as f64;
+    (per, resets)
+}
+
+/// Seconds per bare robot step: the 64 robots of the env's first episodes (their terrains,
+/// starts and jittered parameters) stepped by `Robot::step` alone, on one thread, with the
+/// commands [`env_rate`] sends.
+fn robot_rate(library: &TileLibrary, steps: usize) -> f64 {
+    let source = Source::Training(TrainingConfig {
+        seed: 1,
+        ..TrainingConfig::default()
+    });
+    let mut env = VecEnv::new(library, EnvConfig::default(), source, ENVS).expect("env");
+    let mut buf = Buffers::new(&env);
+    env.reset(None, &mut buf.outputs()).expect("reset");
+    let worlds: Vec<World> = (0..ENVS)
+        .map(|i| World::new(env.terrain(i).expect("terrain")).expect("world"))
+        .collect();
+    let episodes: Vec<_> = (0..ENVS)
+        .map(|i| env.episode(i).expect("episode"))
+        .collect();
+    let mut bots: Vec<Robot> = episodes
+        .iter()
+        .zip(&worlds)
+        .map(|(e, w)| {
+            let mut bot = Robot::spawn(e.robot(), w, e.trial().start, 0.0).expect("spawn");
+            bot.state = e.state().clone();
+            bot
+        })
+        .collect();
+    let t = Instant::now();
+    for s in 0..steps {
+        for (i, (bot, w)) in bots.iter_mut().zip(&worlds).enumerate() {
+            let w_ = ((s + 7 * i) as f32 * 0.05).sin();
+            let c = Command::from_array([0.8, 0.1 * w_, 0.5 * w_, 0.0, 0.0, 0.45 + 0.05 * w_]);
+            black_box(bot.step(w, c, 0.02));
+        }
+    }
+    t.elapsed().as_secs_f64() / (steps * ENVS) as f64
+}
+
+fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let steps = if quick { 100 } else { 600 };
+    let library = TileLibrary::default();
+    let threads = rayon::current_num_threads();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    let bare = robot_rate(&library, steps);
+    println!(
+        "VecEnv, {ENVS} envs on random 6 × 4 training terrains, {steps} batched steps; \
+         load average {}",
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
+    );
+    println!();
+    println!(
+        "| observations | threads | env steps/s | µs per env step (wall) | × bare robot step (wall × threads) | autoresets |"
+    );
+    println!("| --- | ---: | ---: | ---: | ---: | ---: |");
+    println!(
+        "| bare `Robot::step` | 1 | {:.0} | {:.1} | 1.00 | |",
+        1.0 / bare,
+        bare * 1e6
+    );
+    for (name, observe) in [
+        ("proprio", vec![ObsKind::Proprio]),
+        ("proprio + rays", vec![ObsKind::Proprio, ObsKind::Rays]),
+        (
+            "noisy voxels 32³ + proprio",
+            vec![ObsKind::Voxels, ObsKind::Proprio],
+        ),
+    ] {
+        for t in [1, threads] {
+            let (per, resets) = if t == 1 {
+                one.install(|| env_rate(&library, observe.clone(), steps))
+            } else {
+                env_rate(&library, observe.clone(), steps)
+            };
+            println!(
+                "| {name} | {t} | {:.0} | {:.1} | {:.2} | {resets} |",
+                1.0 / per,
+                per * 1e6,
+                per * t as f64 / bare
+            );
+        }
+    }
+}
