@@ -1,0 +1,58 @@
+"""Benchmark table of terraingen.gym.ConfinedNavVecEnv: env steps per second at 64 envs on
+random training terrains (6 x 4 tiles with overhangs), with proprio + rays and with noisy
+32^3 voxels + proprio, and the Python overhead per batched step: the wrapper's ``step``
+(action conversion, copies of the observations, the ``info`` dict) against the native step
+alone (the Rust work, GIL released) measured in the same run.
+
+Run: ``python python/bench/bench_env.py [--steps N] [--envs N]``. Goals (2 cores): >= 50 000
+env steps/s with proprio + rays, >= 5 000 with voxels, Python overhead < 20 % at 64 envs.
+"""
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+from terraingen.gym import ConfinedNavVecEnv
+
+
+def measure(observations, envs, steps):
+    env = ConfinedNavVecEnv(envs, terrains=dict(seed=1), observations=observations)
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    lo, hi = env.single_action_space.low, env.single_action_space.high
+    actions = [rng.uniform(lo, hi, (envs, 6)).astype(np.float32) for _ in range(16)]
+    native = env.native
+    # the native step alone (the Rust work) and the full wrapper step, interleaved so that
+    # both see the same machine load
+    t_native = t_full = 0.0
+    for s in range(steps):
+        a = actions[s % 16]
+        t = time.perf_counter()
+        if s % 2 == 0:
+            native.step(a)
+            t_native += time.perf_counter() - t
+        else:
+            env.step(a)
+            t_full += time.perf_counter() - t
+    half = steps // 2
+    return envs * half / t_full, t_native / half, t_full / half
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--envs", type=int, default=64)
+    args = p.parse_args()
+    print(f"{args.envs} envs, {args.steps} batched steps, {os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}")
+    print()
+    print("| observations | env steps/s | ms per batched step (wrapper) | ms native step | Python overhead |")
+    print("| --- | ---: | ---: | ---: | ---: |")
+    for name, obs in [("proprio + rays", ("proprio", "rays")), ("noisy voxels 32^3 + proprio", ("voxels", "proprio"))]:
+        rate, native, full = measure(obs, args.envs, args.steps)
+        print(f"| {name} | {rate:.0f} | {full * 1e3:.2f} | {native * 1e3:.2f} | {100 * (full - native) / full:.1f} % |")
+
+
+if __name__ == "__main__":
+    main()
