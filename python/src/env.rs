@@ -14,8 +14,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use terraingen::courses::{Background, CourseSpec};
 use terraingen::eval::env::{
-    outcome_code, EnvConfig, ObsSlices, Outputs, Source, TrainingConfig, VecEnv, ACTION_LEN,
-    TERMS,
+    outcome_code, EnvConfig, ObsSlices, Outputs, Source, TrainingConfig, VecEnv, ACTION_LEN, TERMS,
 };
 use terraingen::eval::Outcome;
 use terraingen::TileLibrary;
@@ -91,22 +90,40 @@ impl PyVecEnv {
     fn run(
         &mut self,
         py: Python<'_>,
-        f: impl FnOnce(&mut VecEnv<'static>, &[f32], &mut Outputs) -> terraingen::Result<()>
-            + Send,
+        f: impl FnOnce(&mut VecEnv<'static>, &[f32], &mut Outputs) -> terraingen::Result<()> + Send,
     ) -> PyResult<()> {
         let a = &self.arrays;
-        let mut obs = a.obs.iter().map(|x| rw(py, x)).collect::<PyResult<Vec<_>>>()?;
+        let mut obs = a
+            .obs
+            .iter()
+            .map(|x| rw(py, x))
+            .collect::<PyResult<Vec<_>>>()?;
         let mut fin = a
             .final_obs
             .iter()
             .map(|x| rw(py, x))
             .collect::<PyResult<Vec<_>>>()?;
-        let mut floats = [&a.reward, &a.terms, &a.progress, &a.time, &a.teacher, &a.privileged_rays]
-            .map(|x| rw(py, x));
+        let mut floats = [
+            &a.reward,
+            &a.terms,
+            &a.progress,
+            &a.time,
+            &a.teacher,
+            &a.privileged_rays,
+        ]
+        .map(|x| rw(py, x));
         let mut flags = [&a.terminated, &a.truncated].map(|x| rw(py, x));
         let mut outcome = rw(py, &a.outcome)?;
-        let mut o = obs.iter_mut().map(slice).collect::<PyResult<Vec<_>>>()?.into_iter();
-        let mut f4 = fin.iter_mut().map(slice).collect::<PyResult<Vec<_>>>()?.into_iter();
+        let mut o = obs
+            .iter_mut()
+            .map(slice)
+            .collect::<PyResult<Vec<_>>>()?
+            .into_iter();
+        let mut f4 = fin
+            .iter_mut()
+            .map(slice)
+            .collect::<PyResult<Vec<_>>>()?
+            .into_iter();
         let mut fl = Vec::new();
         for g in floats.iter_mut() {
             match g {
