@@ -7,6 +7,7 @@
 //! or ONNX) → [`robot`] (the reduced-order model follows the 6D command); [`table`] runs the
 //! episodes (whole or as [`shard`]s), [`stats`] and [`report`] summarise them.
 
+pub mod env;
 pub mod episode;
 pub mod feasibility;
 pub mod observe;
@@ -19,7 +20,8 @@ pub mod table;
 pub mod world;
 
 pub use episode::{
-    run_episode, CommandMeans, EpisodeConfig, EpisodeResult, Outcome, RobotJitter, Trial,
+    run_episode, CommandMeans, Episode, EpisodeConfig, EpisodeResult, EpisodeStep, Outcome,
+    RobotJitter, Trial,
 };
 pub use observe::{Needs, Observation, ObservationConfig, Observer};
 pub use policy::{Policy, PolicySource};
