@@ -211,6 +211,17 @@ impl Config {
                 "1 to 1000",
             ));
         }
+        let (lo, hi) = crate::wfc::chunked::CHUNK_RANGE;
+        if !(lo..=hi).contains(&self.wfc.chunk) {
+            return Err(Error::config("wfc.chunk", self.wfc.chunk, "8 to 1000 cells"));
+        }
+        if self.wfc.chunked_above > MAX_GRID_TILES {
+            return Err(Error::config(
+                "wfc.chunked_above",
+                self.wfc.chunked_above,
+                "0 to 1,000,000 cells",
+            ));
+        }
         Ok(())
     }
 

@@ -167,7 +167,9 @@ impl<'a> Generator<'a> {
         &self.connectivity
     }
 
-    /// Solves only the tile grid for `seed`.
+    /// Solves only the tile grid for `seed`: in one piece ([`wfc::solve`]) up to
+    /// `wfc.chunked_above` cells (16,384 = 128 × 128 by default), in chunks of `wfc.chunk`
+    /// cells ([`wfc::solve_chunked`]) above.
     pub fn solve_grid(&self, seed: u64) -> Result<wfc::Solution> {
         let (w, h) = self.config.grid;
         let problem = Problem {
@@ -178,7 +180,11 @@ impl<'a> Generator<'a> {
             restrictions: self.restrictions.clone(),
             excluded: self.excluded.clone(),
         };
-        Ok(wfc::solve(&problem, seed, &self.config.wfc)?)
+        let o = &self.config.wfc;
+        if w * h > o.chunked_above {
+            return Ok(wfc::solve_chunked(&problem, seed, o, o.chunk)?);
+        }
+        Ok(wfc::solve(&problem, seed, o)?)
     }
 
     /// Generates the terrain for `seed`: solve, assemble the ground, add overhangs.

@@ -19,9 +19,11 @@
 //!   no tile can satisfy) are reported at once; a search that exhausts every alternative proves
 //!   the problem unsatisfiable; otherwise the solver stops after `max_attempts`.
 
+pub mod chunked;
 mod rules;
 mod solver;
 
+pub use chunked::solve_chunked;
 pub use rules::{opposite, Rules, Side, SIDES};
 pub use solver::{
     solve, solver_bytes, Problem, Solution, SolveOptions, SolveStats, MAX_SOLVER_BYTES, MAX_TILES,

@@ -36,6 +36,12 @@ pub struct SolveOptions {
     pub budget_growth: f64,
     /// Attempts before giving up.
     pub max_attempts: u32,
+    /// Edge of the square chunks, in cells, that grids of more than `chunked_above` cells are
+    /// solved in (see [`crate::wfc::chunked`]); 8 to 1000.
+    pub chunk: usize,
+    /// Grids with more cells than this are solved in chunks, smaller ones in one piece
+    /// (0 to 1,000,000; 1,000,000 turns chunking off, since no grid is larger).
+    pub chunked_above: usize,
 }
 
 impl Default for SolveOptions {
@@ -44,6 +50,8 @@ impl Default for SolveOptions {
             backtrack_budget: 1000,
             budget_growth: 2.0,
             max_attempts: 8,
+            chunk: 32,
+            chunked_above: 128 * 128,
         }
     }
 }
@@ -84,6 +92,14 @@ pub struct Solution {
 /// assert_eq!((s.tiles[0], s.tiles[63]), (0, 2));
 /// ```
 pub fn solve(problem: &Problem, seed: u64, options: &SolveOptions) -> Result<Solution, WfcError> {
+    validate(problem)?;
+    check_memory(problem)?;
+    let tables = Tables::new(problem.rules);
+    solve_prepared(problem, seed, options, &tables, (0, 0))
+}
+
+/// Checks the tile count, the grid and the weights of `problem`.
+pub(super) fn validate(problem: &Problem) -> Result<(), WfcError> {
     let rules = problem.rules;
     if rules.n_tiles == 0 || rules.n_tiles > MAX_TILES {
         return Err(WfcError::Invalid(format!(
@@ -108,9 +124,20 @@ pub fn solve(problem: &Problem, seed: u64, options: &SolveOptions) -> Result<Sol
             "weights must be one finite non-negative number per tile, with a finite sum".into(),
         ));
     }
-    check_memory(problem)?;
-    let tables = Tables::new(rules);
-    let mut base = State::new(problem, &tables);
+    Ok(())
+}
+
+/// [`solve`] on a validated problem with tables built for its rules. `origin` is the position
+/// of the problem's cell (0, 0) in a larger grid, used only to name cells in errors.
+pub(super) fn solve_prepared(
+    problem: &Problem,
+    seed: u64,
+    options: &SolveOptions,
+    tables: &Tables,
+    origin: (usize, usize),
+) -> Result<Solution, WfcError> {
+    let mut base = State::new(problem, tables);
+    base.origin = origin;
     base.initial_propagation(problem)?;
     let mut budget = options.backtrack_budget.max(1) as f64;
     let mut total_backtracks = 0;
@@ -173,7 +200,7 @@ pub fn solver_bytes(problem: &Problem) -> f64 {
     2.0 * cells * per_cell + tables
 }
 
-fn check_memory(problem: &Problem) -> Result<(), WfcError> {
+pub(super) fn check_memory(problem: &Problem) -> Result<(), WfcError> {
     let bytes = solver_bytes(problem);
     if bytes <= MAX_SOLVER_BYTES as f64 {
         return Ok(());
@@ -199,7 +226,7 @@ struct Contradiction(usize);
 const BACKJUMP_RADIUS: usize = 2;
 
 /// Per-rules lookup tables shared by every attempt.
-struct Tables {
+pub(super) struct Tables {
     words: usize,
     /// label masks: `masks[(d * n_labels + l) * words ..][..words]`
     masks: Vec<u64>,
@@ -210,7 +237,7 @@ struct Tables {
 }
 
 impl Tables {
-    fn new(rules: &Rules) -> Tables {
+    pub(super) fn new(rules: &Rules) -> Tables {
         let (t, nl) = (rules.n_tiles, rules.n_labels);
         let words = t.div_ceil(64);
         let mut masks = vec![0u64; SIDES * nl * words];
@@ -239,6 +266,8 @@ struct State<'r> {
     tables: &'r Tables,
     width: usize,
     height: usize,
+    /// where cell (0, 0) sits in a larger grid, for naming cells in errors
+    origin: (usize, usize),
     cells: usize,
     words: usize,
     dom: Vec<u64>,
@@ -274,6 +303,7 @@ impl<'r> State<'r> {
             tables,
             width: problem.width,
             height: problem.height,
+            origin: (0, 0),
             cells,
             words,
             dom: full.repeat(cells),
@@ -312,7 +342,11 @@ impl<'r> State<'r> {
     }
 
     fn describe(&self, cell: usize) -> String {
-        format!("cell ({}, {})", cell % self.width, cell / self.width)
+        format!(
+            "cell ({}, {})",
+            self.origin.0 + cell % self.width,
+            self.origin.1 + cell / self.width
+        )
     }
 
     /// Bans the tiles in `mask` (one slice of `words` words) from `cell`.
