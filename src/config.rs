@@ -213,7 +213,11 @@ impl Config {
         }
         let (lo, hi) = crate::wfc::chunked::CHUNK_RANGE;
         if !(lo..=hi).contains(&self.wfc.chunk) {
-            return Err(Error::config("wfc.chunk", self.wfc.chunk, "8 to 1000 cells"));
+            return Err(Error::config(
+                "wfc.chunk",
+                self.wfc.chunk,
+                "8 to 1000 cells",
+            ));
         }
         if self.wfc.chunked_above > MAX_GRID_TILES {
             return Err(Error::config(

@@ -6,7 +6,7 @@
 
 use glam::Vec2;
 
-use crate::config::Config;
+use crate::config::{Config, FixedCell};
 use crate::connectivity::Connectivity;
 use crate::error::{Error, Result};
 use crate::geometry::tolerance::HEIGHT_SLACK;
@@ -242,6 +242,125 @@ impl<'a> Generator<'a> {
 /// ```
 pub fn generate(library: &TileLibrary, config: &Config, seed: u64) -> Result<Terrain> {
     Generator::new(library, config)?.generate(seed)
+}
+
+/// Tag of the world chunks' seeds (`hash(seed, WORLD_TAG, i, j)`).
+const WORLD_TAG: u64 = 0x574f_524c;
+
+/// A large world of `config.grid` tiles made chunk by chunk, for simulators that page terrain
+/// in and out: chunk `(i, j)` covers tiles `[i C, (i+1) C) × [j C, (j+1) C)` (fewer at the
+/// east and north ends) and is a [`Terrain`] of its own, in its own coordinates with its
+/// south-west corner at [`WorldChunk::origin`].
+///
+/// Each chunk is solved alone with its outer edges flat at the seam height (`config.border`,
+/// 0 m if unset), so neighbouring chunks always join: their shared edges are both flat at that
+/// height, and their ground solids meet exactly along it. A chunk depends only on (seed,
+/// config, chunk size, chunk coordinates): not on which other chunks were made, nor in what
+/// order. The world's fixed cells and spawn tile go to the chunks that hold them; overhangs are
+/// placed per chunk, inside it. The price of independence: terrain features never cross a
+/// chunk edge (a flat line at the seam height runs along every chunk boundary).
+#[derive(Debug, Clone)]
+pub struct World<'a> {
+    base: Generator<'a>,
+    chunk: usize,
+}
+
+/// One chunk of a [`World`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldChunk {
+    /// Chunk coordinates `(i, j)`.
+    pub index: (usize, usize),
+    /// Grid cell of the chunk's south-west tile in the world, `(i C, j C)`.
+    pub cell: (usize, usize),
+    /// World position of the chunk's south-west corner, metres (its terrain's (0, 0)).
+    pub origin: (f64, f64),
+    /// The chunk's config (its grid, flat border, fixed cells) as it was generated.
+    pub config: Config,
+    /// The chunk's terrain, in chunk coordinates.
+    pub terrain: Terrain,
+}
+
+impl<'a> World<'a> {
+    /// A world of `config.grid` tiles in chunks of `chunk` × `chunk` tiles
+    /// ([`crate::wfc::chunked::CHUNK_RANGE`]).
+    pub fn new(library: &'a TileLibrary, config: &Config, chunk: usize) -> Result<World<'a>> {
+        let (lo, hi) = wfc::chunked::CHUNK_RANGE;
+        if !(lo..=hi).contains(&chunk) {
+            return Err(Error::config("chunk", chunk, "8 to 1000 tiles"));
+        }
+        let base = Generator::new(library, config)?;
+        let world = World { base, chunk };
+        // every chunk's config is valid once one full chunk's is
+        world.chunk_config((0, 0))?;
+        Ok(world)
+    }
+
+    /// Chunks along x and y.
+    pub fn chunks(&self) -> (usize, usize) {
+        let (w, h) = self.base.config.grid;
+        (w.div_ceil(self.chunk), h.div_ceil(self.chunk))
+    }
+
+    /// The config chunk `(i, j)` is generated with: its grid, the seam height as its border,
+    /// and the world's fixed cells and spawn tile that fall in it, moved to chunk coordinates.
+    pub fn chunk_config(&self, (i, j): (usize, usize)) -> Result<Config> {
+        let (nx, ny) = self.chunks();
+        if i >= nx || j >= ny {
+            return Err(Error::config(
+                "chunk",
+                format!("({i}, {j})"),
+                &format!("a chunk of the {nx}x{ny} chunks of the world"),
+            ));
+        }
+        let world = &self.base.config;
+        let (c, (w, h)) = (self.chunk, world.grid);
+        let (x0, y0) = (i * c, j * c);
+        let (cw, ch) = ((x0 + c).min(w) - x0, (y0 + c).min(h) - y0);
+        let inside = |x: usize, y: usize| (x0..x0 + cw).contains(&x) && (y0..y0 + ch).contains(&y);
+        let mut fixed: Vec<FixedCell> = world
+            .fixed
+            .iter()
+            .filter(|f| inside(f.x, f.y))
+            .map(|f| FixedCell {
+                x: f.x - x0,
+                y: f.y - y0,
+                tile: f.tile.clone(),
+            })
+            .collect();
+        let (sx, sy) = spawn_cell(h);
+        if let (Some(tile), true) = (&world.spawn, inside(sx, sy)) {
+            fixed.push(FixedCell {
+                x: sx - x0,
+                y: sy - y0,
+                tile: tile.clone(),
+            });
+        }
+        let config = Config {
+            grid: (cw, ch),
+            border: Some(world.border.unwrap_or(0.0)),
+            spawn: None,
+            fixed,
+            ..world.clone()
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Generates chunk `(i, j)` of the world with seed `seed`.
+    pub fn chunk(&self, seed: u64, (i, j): (usize, usize)) -> Result<WorldChunk> {
+        let config = self.chunk_config((i, j))?;
+        let chunk_seed = rng::derive(seed, &[WORLD_TAG, i as u64, j as u64]);
+        let terrain = self.base.for_config(&config)?.generate(chunk_seed)?;
+        let s = self.base.config.tile_size;
+        let cell = (i * self.chunk, j * self.chunk);
+        Ok(WorldChunk {
+            index: (i, j),
+            cell,
+            origin: (cell.0 as f64 * s, cell.1 as f64 * s),
+            config,
+            terrain,
+        })
+    }
 }
 
 #[cfg(test)]

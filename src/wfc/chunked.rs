@@ -418,7 +418,10 @@ impl Ctx<'_, '_> {
                 x1: r.x1.saturating_add(m).min(grid.x1),
                 y1: r.y1.saturating_add(m).min(grid.y1),
             };
-            let seed = rng::derive(self.seed, &[TAG, RECOVERY, i as u64, j as u64, level as u64]);
+            let seed = rng::derive(
+                self.seed,
+                &[TAG, RECOVERY, i as u64, j as u64, level as u64],
+            );
             let fixed = |x: usize, y: usize| canvas.get(x, y);
             match self.solve_rect(region, &fixed, false, self.options, seed) {
                 Ok((tiles, s)) => {
