@@ -18,6 +18,7 @@ mod generate;
 mod output;
 mod signals;
 mod tiles;
+mod world;
 
 use std::path::{Path, PathBuf};
 
@@ -58,6 +59,8 @@ enum Command {
     Config,
     /// Generate many terrains in parallel into a folder, with a resumable manifest.
     Batch(batch::BatchArgs),
+    /// Generate a large world chunk by chunk: one terrain per chunk, joining seamlessly.
+    World(world::WorldArgs),
     /// Build a benchmark course (Overhanging, Obstacle, Combined), or the whole grid.
     Course(course::CourseArgs),
     /// Run policies on the benchmark courses and write success-rate tables.
@@ -108,6 +111,7 @@ fn main() {
             Ok(())
         }
         Some(Command::Batch(args)) => batch::run(&args),
+        Some(Command::World(args)) => world::run(&args),
         Some(Command::Course(args)) => course::run(&args),
         #[cfg(feature = "eval")]
         Some(Command::Eval(args)) => eval::run(&args),
