@@ -2,7 +2,8 @@
 //!
 //! [`Generator`] does the seed-independent work once (validating the config, computing edge
 //! labels and rules, resolving weights, fixed cells and the border), so batch generation pays
-//! it only once; [`generate`] is the one-call form.
+//! it only once; [`generate`] is the one-call form. [`World`] makes a world too large for one
+//! terrain chunk by chunk, each chunk a terrain that joins its neighbours exactly.
 
 use glam::Vec2;
 

@@ -1,45 +1,39 @@
-//! Chunked WFC: large grids solved as square chunks with fixed seams, in parallel, at a cost
-//! per cell that does not grow with the grid; and single chunks of a world, each computed on
-//! its own (streaming).
+//! Chunked WFC: large grids solved as square chunks, in parallel, at a cost per cell that does
+//! not grow with the grid (the monolithic search's backjumps undo more unrelated work the
+//! larger the grid, and its heap grows with it).
 //!
-//! The grid is cut by seam lines at every multiple of the chunk edge `C`, in x and in y.
-//! Chunk `(i, j)` is the rectangle `[iC, (i+1)C) × [jC, (j+1)C)` (clipped to the grid); it
-//! owns the corner cell `(iC, jC)`, its south seam (row `jC`), its west seam (column `iC`) and
-//! its interior. Every piece is a small WFC problem with its own seed,
-//! `hash(seed, piece kind, i, j, retry)`:
+//! The grid is cut into chunks of `C` × `C` cells (fewer at the east and north ends); chunk
+//! `(i, j)` covers `[iC, (i+1)C) × [jC, (j+1)C)`. Chunks are solved in **waves**: wave `t` holds
+//! the chunks with `i + 2j = t`. A chunk's west neighbour `(i-1, j)` is in wave `t-1`, its
+//! south neighbours `(i, j-1)` and `(i+1, j-1)` in waves `t-2` and `t-1`, so when a chunk is
+//! solved its west and south sides are known and its east and north sides are not: like the
+//! frontier of a single search, never a region closed on all sides (closed regions, tried
+//! first, failed on most seeds with this library). Each chunk is solved together with a
+//! look-ahead margin of `max(2, C/8)` cells to the east and north, which is dropped: the cells
+//! it leaves at its east edge are chosen so that the next chunk still has tiles for the cells
+//! where its west and south neighbours meet. Two chunks of one wave never touch (they are two
+//! columns apart or in rows two apart), so a wave runs in parallel (rayon) and its results are
+//! committed in chunk order: the grid does not depend on the thread count. Seeds:
+//! `hash(seed, i, j, retry)` per chunk.
 //!
-//! 1. **corners**: each corner cell is solved as the middle of a 3 × 3 block (so it has tiles
-//!    that can surround it) and only the middle is kept; it depends on nothing else;
-//! 2. **seams**: each seam segment between two corners is solved as the middle line of a
-//!    3-wide strip whose ends touch the two corners (fixed); only the middle line is kept, so a
-//!    seam always has a valid row of tiles on both sides. It depends only on its two corners;
-//! 3. **interiors**: each chunk's interior is solved with the four seams around it fixed.
+//! Every neighbour pair is compatible: inside a chunk by the solver, across a chunk's edge
+//! because its edge cells are restricted to the tiles compatible with the solved cells beyond.
+//! The problem's restrictions (fixed cells, border, spawn tile), exclusions and weights hold in
+//! every chunk that contains the cells they name.
 //!
-//! Pieces of one step never touch each other, so each step runs in parallel (rayon) and its
-//! results are collected in chunk order: the grid is the same for any thread count. Every
-//! neighbour pair is compatible: inside a piece by the solver, across a piece's edge because the
-//! piece's edge cells are restricted to the tiles compatible with the fixed cells beyond it. The
-//! problem's restrictions (fixed cells, border, spawn tile), exclusions and weights are passed
-//! on to every piece containing the cells they name.
-//!
-//! A piece that fails is retried with [`RETRIES`] further seeds. Since a chunk depends only on
-//! its own corners, seams and interior and on its neighbours' four corners and two seams,
-//! [`solve_chunk`] computes one chunk of a world from `(seed, problem, chunk coordinates)`
-//! alone, the same tiles [`solve_chunked`] puts there, whatever other chunks are made and in
-//! which order (streaming; a chunk whose pieces all fail is an error there).
-//!
-//! **Recovery** ([`solve_chunked`] only): after the three steps, each chunk with an unsolved
-//! cell, in row-major order, is solved again as a region: the chunk grown by a margin of
-//! `m_L = ⌈C/2⌉ · (2^L − 1)` cells on every side (clipped to the grid) at level `L = 0, 1, 2,
-//! ...`, with every cell inside free (previous results there are replaced) and the solved
-//! cells just outside fixed, and seed `hash(seed, chunk, L)`. The first level that solves is
-//! committed. Termination: `m_L` grows strictly with `L`, so after at most
-//! `⌈log2(2 · max(width, height) / ⌈C/2⌉ + 1)⌉` levels the region is the whole grid with no
-//! fixed cell outside it, which is exactly the monolithic problem ([`super::solve`]); its
-//! answer, a solution or the monolithic solver's error, is final. Each solve is bounded by
-//! `max_attempts`, so the whole procedure ends. Because that last resort may be needed,
-//! [`solve_chunked`] refuses the grids the monolithic solver refuses for memory
-//! ([`super::MAX_SOLVER_BYTES`]); otherwise it only holds one chunk's search state per thread.
+//! A chunk's search is short (at most 2 attempts from a budget of 100 backtracks); a chunk that
+//! fails is tried with [`RETRIES`] further seeds, then **repaired**, right after its wave: it is
+//! solved again as a region, the chunk grown by `m_L = ⌈C/2⌉ · (2^L − 1)` cells on every side
+//! (clipped to the grid) at level `L = 0, 1, 2, ...`, every cell inside free (earlier results
+//! there are replaced), the solved cells just outside fixed, with the full search limits and
+//! seed `hash(seed, i, j, L)`. The first level that solves is committed. Termination: `m_L`
+//! grows strictly with `L`, so after at most `⌈log2(2 max(width, height) / ⌈C/2⌉ + 1)⌉ + 1`
+//! levels the region is the whole grid with no fixed cell outside it: exactly the monolithic
+//! problem ([`super::solve`]), whose answer, a solution or its error, is final; each solve is
+//! bounded by `max_attempts`, so the whole procedure ends, and a grid is solved whenever the
+//! monolithic solver would solve it. Because that last resort may be needed, [`solve_chunked`]
+//! refuses the grids the monolithic solver refuses for memory ([`super::MAX_SOLVER_BYTES`]);
+//! otherwise it holds the grid's tiles and one chunk's search state per thread.
 
 use std::sync::OnceLock;
 
@@ -253,8 +247,8 @@ impl<'p, 'r> Ctx<'p, 'r> {
         Ok((s.tiles, s.stats))
     }
 
-    /// [`Ctx::solve_rect`] with up to [`RETRIES`] further seeds; keeps the stats of the
-    /// failed tries too.
+    /// [`Ctx::solve_rect`] with the piece limits and up to [`RETRIES`] further seeds; keeps the
+    /// stats of the failed tries too.
     fn solve_piece(
         &self,
         rect: Rect,
