@@ -262,8 +262,10 @@ const WORLD_TAG: u64 = 0x574f_524c;
 /// chunk edge (a flat line at the seam height runs along every chunk boundary).
 #[derive(Debug, Clone)]
 pub struct World<'a> {
+    /// the world's generator, without overhangs (their size budgets apply per chunk)
     base: Generator<'a>,
     chunk: usize,
+    overhangs: Option<crate::config::OverhangConfig>,
 }
 
 /// One chunk of a [`World`].
@@ -289,8 +291,16 @@ impl<'a> World<'a> {
         if !(lo..=hi).contains(&chunk) {
             return Err(Error::config("chunk", chunk, "8 to 1000 tiles"));
         }
-        let base = Generator::new(library, config)?;
-        let world = World { base, chunk };
+        let ground = Config {
+            overhangs: None,
+            ..config.clone()
+        };
+        let base = Generator::new(library, &ground)?;
+        let world = World {
+            base,
+            chunk,
+            overhangs: config.overhangs.clone(),
+        };
         // every chunk's config is valid once one full chunk's is
         world.chunk_config((0, 0))?;
         Ok(world)
@@ -341,6 +351,7 @@ impl<'a> World<'a> {
             border: Some(world.border.unwrap_or(0.0)),
             spawn: None,
             fixed,
+            overhangs: self.overhangs.clone(),
             ..world.clone()
         };
         config.validate()?;

@@ -228,6 +228,27 @@ impl GenOptions {
     /// The config file (or the default) with the flags applied, checked; a value a flag set
     /// that the library refuses is a [`UsageError`] naming the flag.
     pub(crate) fn config(&self) -> anyhow::Result<Config> {
+        let (config, flags) = self.unchecked()?;
+        config.validate().map_err(|e| flag_error(e, &flags))?;
+        Ok(config)
+    }
+
+    /// [`GenOptions::config`] for a world: the overhangs' size budgets are checked per chunk
+    /// (by `World::new`), not over the whole world.
+    pub(crate) fn world_config(&self) -> anyhow::Result<Config> {
+        let (config, flags) = self.unchecked()?;
+        Config {
+            overhangs: None,
+            ..config.clone()
+        }
+        .validate()
+        .map_err(|e| flag_error(e, &flags))?;
+        Ok(config)
+    }
+
+    /// The config file (or the default) with the flags applied, and the flags that set
+    /// fields, unchecked.
+    fn unchecked(&self) -> anyhow::Result<(Config, Vec<(&'static str, &'static str)>)> {
         let mut config = match &self.config {
             Some(p) => Config::load(p)?,
             None => Config::default(),
@@ -244,8 +265,7 @@ impl GenOptions {
         if self.no_overhangs {
             config.overhangs = None;
         }
-        config.validate().map_err(|e| flag_error(e, &flags))?;
-        Ok(config)
+        Ok((config, flags))
     }
 }
 

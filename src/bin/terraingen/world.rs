@@ -48,12 +48,17 @@ struct Entry {
 /// Runs `terraingen world`.
 pub(crate) fn run(args: &WorldArgs) -> Result<()> {
     let start = Instant::now();
-    let config = args.gen.config()?;
+    // the overhangs' size budgets apply per chunk, so the world's config is checked without
+    // them here and each chunk's with them (World::new)
+    let config = args.gen.world_config()?;
     let artifacts = args.export.artifacts()?;
-    let options = args.export.checked_options(&artifacts, &config)?;
     let library = crate::load_library(args.gen.tiles.as_deref())?;
     let world = World::new(&library, &config, args.chunk)
         .map_err(|e| flag_error(e, &[("chunk", "--chunk")]))?;
+    // the export options are checked for the largest chunk, chunk (0, 0)
+    let options = args
+        .export
+        .checked_options(&artifacts, &world.chunk_config((0, 0))?)?;
     let pool = thread_pool(args.jobs)?;
     let (nx, ny) = world.chunks();
     let all: Vec<(usize, usize)> = (0..ny).flat_map(|j| (0..nx).map(move |i| (i, j))).collect();
