@@ -2,11 +2,12 @@
 //!
 //! [`Generator`] does the seed-independent work once (validating the config, computing edge
 //! labels and rules, resolving weights, fixed cells and the border), so batch generation pays
-//! it only once; [`generate`] is the one-call form.
+//! it only once; [`generate`] is the one-call form. [`World`] makes a world too large for one
+//! terrain chunk by chunk, each chunk a terrain that joins its neighbours exactly.
 
 use glam::Vec2;
 
-use crate::config::Config;
+use crate::config::{Config, FixedCell};
 use crate::connectivity::Connectivity;
 use crate::error::{Error, Result};
 use crate::geometry::tolerance::HEIGHT_SLACK;
@@ -167,7 +168,9 @@ impl<'a> Generator<'a> {
         &self.connectivity
     }
 
-    /// Solves only the tile grid for `seed`.
+    /// Solves only the tile grid for `seed`: in one piece ([`wfc::solve`]) up to
+    /// `wfc.chunked_above` cells (16,384 = 128 × 128 by default), in chunks of `wfc.chunk`
+    /// cells ([`wfc::solve_chunked`]) above.
     pub fn solve_grid(&self, seed: u64) -> Result<wfc::Solution> {
         let (w, h) = self.config.grid;
         let problem = Problem {
@@ -178,7 +181,11 @@ impl<'a> Generator<'a> {
             restrictions: self.restrictions.clone(),
             excluded: self.excluded.clone(),
         };
-        Ok(wfc::solve(&problem, seed, &self.config.wfc)?)
+        let o = &self.config.wfc;
+        if w * h > o.chunked_above {
+            return Ok(wfc::solve_chunked(&problem, seed, o, o.chunk)?);
+        }
+        Ok(wfc::solve(&problem, seed, o)?)
     }
 
     /// Generates the terrain for `seed`: solve, assemble the ground, add overhangs.
@@ -236,6 +243,136 @@ impl<'a> Generator<'a> {
 /// ```
 pub fn generate(library: &TileLibrary, config: &Config, seed: u64) -> Result<Terrain> {
     Generator::new(library, config)?.generate(seed)
+}
+
+/// Tag of the world chunks' seeds (`hash(seed, WORLD_TAG, i, j)`).
+const WORLD_TAG: u64 = 0x574f_524c;
+
+/// A large world of `config.grid` tiles made chunk by chunk, for simulators that page terrain
+/// in and out: chunk `(i, j)` covers tiles `[i C, (i+1) C) × [j C, (j+1) C)` (fewer at the
+/// east and north ends) and is a [`Terrain`] of its own, in its own coordinates with its
+/// south-west corner at [`WorldChunk::origin`].
+///
+/// Each chunk is solved alone with its outer edges flat at the seam height (`config.border`,
+/// 0 m if unset), so neighbouring chunks always join: their shared edges are both flat at that
+/// height, and their ground solids meet exactly along it. A chunk depends only on (seed,
+/// config, chunk size, chunk coordinates): not on which other chunks were made, nor in what
+/// order. The world's fixed cells and spawn tile go to the chunks that hold them; overhangs are
+/// placed per chunk, inside it. The price of independence: terrain features never cross a
+/// chunk edge (a flat line at the seam height runs along every chunk boundary).
+#[derive(Debug, Clone)]
+pub struct World<'a> {
+    /// the world's generator, without overhangs (their size budgets apply per chunk)
+    base: Generator<'a>,
+    chunk: usize,
+    overhangs: Option<crate::config::OverhangConfig>,
+}
+
+/// One chunk of a [`World`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldChunk {
+    /// Chunk coordinates `(i, j)`.
+    pub index: (usize, usize),
+    /// Grid cell of the chunk's south-west tile in the world, `(i C, j C)`.
+    pub cell: (usize, usize),
+    /// World position of the chunk's south-west corner, metres (its terrain's (0, 0)).
+    pub origin: (f64, f64),
+    /// The chunk's config (its grid, flat border, fixed cells) as it was generated.
+    pub config: Config,
+    /// The chunk's terrain, in chunk coordinates.
+    pub terrain: Terrain,
+}
+
+impl<'a> World<'a> {
+    /// A world of `config.grid` tiles in chunks of `chunk` × `chunk` tiles
+    /// ([`crate::wfc::chunked::CHUNK_RANGE`]).
+    pub fn new(library: &'a TileLibrary, config: &Config, chunk: usize) -> Result<World<'a>> {
+        let (lo, hi) = wfc::chunked::CHUNK_RANGE;
+        if !(lo..=hi).contains(&chunk) {
+            return Err(Error::config("chunk", chunk, "8 to 1000 tiles"));
+        }
+        let ground = Config {
+            overhangs: None,
+            ..config.clone()
+        };
+        let base = Generator::new(library, &ground)?;
+        let world = World {
+            base,
+            chunk,
+            overhangs: config.overhangs.clone(),
+        };
+        // every chunk's config is valid once one full chunk's is
+        world.chunk_config((0, 0))?;
+        Ok(world)
+    }
+
+    /// Chunks along x and y.
+    pub fn chunks(&self) -> (usize, usize) {
+        let (w, h) = self.base.config.grid;
+        (w.div_ceil(self.chunk), h.div_ceil(self.chunk))
+    }
+
+    /// The config chunk `(i, j)` is generated with: its grid, the seam height as its border,
+    /// and the world's fixed cells and spawn tile that fall in it, moved to chunk coordinates.
+    pub fn chunk_config(&self, (i, j): (usize, usize)) -> Result<Config> {
+        let (nx, ny) = self.chunks();
+        if i >= nx || j >= ny {
+            return Err(Error::config(
+                "chunk",
+                format!("({i}, {j})"),
+                &format!("a chunk of the {nx}x{ny} chunks of the world"),
+            ));
+        }
+        let world = &self.base.config;
+        let (c, (w, h)) = (self.chunk, world.grid);
+        let (x0, y0) = (i * c, j * c);
+        let (cw, ch) = ((x0 + c).min(w) - x0, (y0 + c).min(h) - y0);
+        let inside = |x: usize, y: usize| (x0..x0 + cw).contains(&x) && (y0..y0 + ch).contains(&y);
+        let mut fixed: Vec<FixedCell> = world
+            .fixed
+            .iter()
+            .filter(|f| inside(f.x, f.y))
+            .map(|f| FixedCell {
+                x: f.x - x0,
+                y: f.y - y0,
+                tile: f.tile.clone(),
+            })
+            .collect();
+        let (sx, sy) = spawn_cell(h);
+        if let (Some(tile), true) = (&world.spawn, inside(sx, sy)) {
+            fixed.push(FixedCell {
+                x: sx - x0,
+                y: sy - y0,
+                tile: tile.clone(),
+            });
+        }
+        let config = Config {
+            grid: (cw, ch),
+            border: Some(world.border.unwrap_or(0.0)),
+            spawn: None,
+            fixed,
+            overhangs: self.overhangs.clone(),
+            ..world.clone()
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Generates chunk `(i, j)` of the world with seed `seed`.
+    pub fn chunk(&self, seed: u64, (i, j): (usize, usize)) -> Result<WorldChunk> {
+        let config = self.chunk_config((i, j))?;
+        let chunk_seed = rng::derive(seed, &[WORLD_TAG, i as u64, j as u64]);
+        let terrain = self.base.for_config(&config)?.generate(chunk_seed)?;
+        let s = self.base.config.tile_size;
+        let cell = (i * self.chunk, j * self.chunk);
+        Ok(WorldChunk {
+            index: (i, j),
+            cell,
+            origin: (cell.0 as f64 * s, cell.1 as f64 * s),
+            config,
+            terrain,
+        })
+    }
 }
 
 #[cfg(test)]
