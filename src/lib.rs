@@ -114,7 +114,7 @@ pub mod wfc;
 
 pub use config::Config;
 pub use error::{Error, Result};
-pub use generate::{generate, Generator};
+pub use generate::{generate, Generator, World, WorldChunk};
 pub use index::{vertical_extent, SolidIndex};
 pub use maps::{ElevationMap, GridMap, VoxelGrid};
 pub use mesh::{TerrainMesh, TriMesh};

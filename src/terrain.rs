@@ -299,28 +299,16 @@ pub fn tile_solids(
                 })
             })
             .collect(),
-        TileShape::Planar { pieces } => match diagonal_split(pieces) {
-            // one heightfield cell: the same two triangles, with no face between them
-            Some((heights, flipped)) => vec![Solid::ground(Shape::Heightfield(Heightfield::new(
-                world(0.0, 0.0),
-                world(1.0, 1.0),
-                1,
-                1,
-                heights.to_vec(),
-                bottom,
-                flipped,
-            )?))],
-            None => pieces
-                .iter()
-                .map(|p| {
-                    Solid::ground(Shape::Prism {
-                        footprint: p.footprint.iter().map(|q| world(q[0], q[1])).collect(),
-                        top: p.heights.iter().map(|&h| h as f32).collect(),
-                        bottom,
-                    })
+        TileShape::Planar { pieces } => pieces
+            .iter()
+            .map(|p| {
+                Solid::ground(Shape::Prism {
+                    footprint: p.footprint.iter().map(|q| world(q[0], q[1])).collect(),
+                    top: p.heights.iter().map(|&h| h as f32).collect(),
+                    bottom,
                 })
-                .collect(),
-        },
+            })
+            .collect(),
         TileShape::Heightfield {
             n,
             heights,
@@ -335,46 +323,6 @@ pub fn tile_solids(
             *flipped,
         )?))],
     })
-}
-
-/// The vertex heights (row-major: (0, 0), (1, 0), (0, 1), (1, 1)) and diagonal (`flipped`:
-/// (1, 0)–(0, 1)) of a planar tile made of two triangles that split the unit square along a
-/// diagonal (ramp corners), or `None` for any other pieces.
-///
-/// Such a tile is one heightfield cell rather than two prisms: two prisms share a vertical
-/// face along the diagonal, and a vertical ray that runs inside that face is a degenerate
-/// case some ray casters get wrong (MuJoCo's `mj_ray` enters the mesh through the side face
-/// and reports a point under the surface); a heightfield cell has the same surface and no
-/// such face.
-fn diagonal_split(pieces: &[crate::tiles::shape::Piece]) -> Option<([f32; 4], bool)> {
-    const CORNERS: [[f64; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]];
-    let [a, b] = pieces else { return None };
-    if a.footprint.len() != 3 || b.footprint.len() != 3 {
-        return None;
-    }
-    let mut heights = [None::<f64>; 4];
-    let mut count = [0usize; 4];
-    for p in [a, b] {
-        for (q, &h) in p.footprint.iter().zip(&p.heights) {
-            let k = CORNERS.iter().position(|c| c == q)?;
-            if heights[k].is_some_and(|g| g != h) {
-                return None;
-            }
-            heights[k] = Some(h);
-            count[k] += 1;
-        }
-    }
-    // the diagonal's two corners are in both triangles, the other two in one each
-    let flipped = match count {
-        [2, 1, 1, 2] => false,
-        [1, 2, 2, 1] => true,
-        _ => return None,
-    };
-    let mut out = [0.0f32; 4];
-    for (o, h) in out.iter_mut().zip(heights) {
-        *o = h? as f32;
-    }
-    Some((out, flipped))
 }
 
 /// Greedy merge of equal-height raster cells into rectangles `(i0, j0, i1, j1, height)`

@@ -741,11 +741,11 @@ fn files_hash(dir: &Path, names: &[String]) -> u64 {
 /// wrote them before the kinds beyond the paper existed (main at fb1b732).
 const MAIN_PAPER_GRID_HASH: u64 = 0x34c0_29a9_c190_5a65;
 
-/// [`files_hash`] of `course --kind combined --value 0.4 --background rough --seed 3
-/// --formats obj,meta,mjcf`: main's since the ramp corners of the rough background became
-/// heightfield cells (MuJoCo's rays fell through the face their two prisms shared) and the
-/// MJCF merged its ground boxes (main at c65078a+1).
-const MAIN_ROUGH_COMBINED_HASH: u64 = 0x9830_6e39_3d54_d731;
+/// [`files_hash`] of the OBJ and MJCF of main's `course --kind combined --value 0.4
+/// --background rough --seed 3 --formats obj,meta,mjcf` (main at 19ae307, before the MJCF
+/// merged its boxes: today's MJCF with `--mjcf-names`; the metadata now lists other file
+/// sizes).
+const MAIN_ROUGH_COMBINED_HASH: u64 = 0xf39e_ccdb_6a7a_acc9;
 
 #[test]
 fn a_rough_paper_course_is_byte_for_byte_mains() {
@@ -771,15 +771,18 @@ fn a_rough_paper_course_is_byte_for_byte_mains() {
         let o = run(a, dir.path());
         assert!(o.status.success(), "{}", stderr(&o));
     }
-    let names = ["json", "obj", "xml"].map(|e| format!("combined_0.40_rough3.{e}"));
-    assert_eq!(
-        files_hash(&dir.path().join("r"), &names),
-        MAIN_ROUGH_COMBINED_HASH
-    );
-    // --mjcf-names: one named geom per solid, everything else the same
+    // main's files: the default run's OBJ and the MJCF with --mjcf-names (the default MJCF
+    // merges boxes and names no geom)
+    let names = ["obj", "xml"].map(|e| format!("combined_0.40_rough3.{e}"));
+    let mains = dir.path().join("m");
+    std::fs::create_dir(&mains).unwrap();
+    for (n, from) in names.iter().zip(["r", "n"]) {
+        std::fs::copy(dir.path().join(from).join(n), mains.join(n)).unwrap();
+    }
+    assert_eq!(files_hash(&mains, &names), MAIN_ROUGH_COMBINED_HASH);
     let read = |d: &str, n: &String| std::fs::read(dir.path().join(d).join(n)).unwrap();
-    assert_eq!(read("n", &names[1]), read("r", &names[1]));
-    assert!(read("r", &names[2]).len() < read("n", &names[2]).len());
+    assert_eq!(read("r", &names[0]), read("n", &names[0]));
+    assert!(read("r", &names[1]).len() < read("n", &names[1]).len());
 }
 
 #[test]

@@ -285,3 +285,50 @@ def merge(dir: _PathLike) -> str:
 
 def _from_recipe(recipe: str) -> Terrain:
     """Makes a pickled terrain again from its recipe (JSON); used by ``Terrain.__reduce__``."""
+
+class VecEnv:
+    """N environments of the evaluation harness stepped in Rust (``eval::env::VecEnv``); the
+    engine under ``terraingen.gym.ConfinedNavVecEnv``. Outputs go into arrays allocated once
+    (``buffers()``), written in place by ``reset`` and ``step`` with the GIL released."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        config: Optional[str] = None,
+        courses: Optional[str] = None,
+        courses_name: Optional[str] = None,
+        background: str = "flat",
+        course_seed: int = 0,
+        seed: Optional[int] = None,
+        training: Optional[str] = None,
+    ) -> None: ...
+    @property
+    def num_envs(self) -> int:
+        """Number of environments."""
+    @property
+    def course_count(self) -> int:
+        """Number of courses (0 for training terrains)."""
+    @property
+    def observations(self) -> List[str]:
+        """The observations returned, in the contract's names."""
+    @property
+    def reward_terms(self) -> List[str]:
+        """The reward term names, in the columns of ``buffers()["terms"]``."""
+    @property
+    def outcome_names(self) -> List[str]:
+        """Outcome names by code (``buffers()["outcome"]``; -1 while an episode runs)."""
+    def action_bounds(self) -> Tuple[List[float], List[float]]:
+        """The command's lower and upper bounds (vx, vy, yaw rate, roll, pitch, height)."""
+    def config_json(self) -> str:
+        """The config as JSON."""
+    def buffers(self) -> Dict[str, Any]:
+        """The output arrays, written in place by ``reset`` and ``step``."""
+    def reset(self, seed: Optional[int] = None) -> None:
+        """Starts every env's next episode and writes the first observations."""
+    def step(self, actions: npt.NDArray[np.float32]) -> None:
+        """Steps every env with ``actions`` (float32, num_envs × 6), autoresetting ended
+        episodes in the same step."""
+    def last_results(self) -> List[Optional[Dict[str, Any]]]:
+        """The last finished episode of each env as a dict, or None."""
+    def origins(self) -> List[Tuple[Optional[int], int, int]]:
+        """Where each env's current episode comes from: (course or None, trial, level)."""

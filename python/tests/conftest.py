@@ -51,3 +51,29 @@ def cli():
 def small():
     """A 6 x 6-tile terrain with overhangs (seed 3), generated once."""
     return terraingen.generate(seed=3, grid=(6, 6))
+
+
+# In CI every optional consumer is installed, so a skipped test means a missing package, not
+# a choice: with TERRAINGEN_ALLOWED_SKIPS set (a regular expression), the session fails when a
+# test is skipped for a reason that does not match it (.ci/run allows only Isaac Lab's, whose
+# sources need torch).
+_SKIPS = []
+
+
+def pytest_runtest_logreport(report):
+    if report.skipped:
+        _SKIPS.append((report.nodeid, str(report.longrepr)))
+
+
+def pytest_sessionfinish(session, exitstatus):
+    import re
+
+    allowed = os.environ.get("TERRAINGEN_ALLOWED_SKIPS")
+    if allowed is None:
+        return
+    bad = [(n, why) for n, why in _SKIPS if not re.search(allowed, why)]
+    if bad:
+        for n, why in bad:
+            print(f"\nFAIL: skipped, but TERRAINGEN_ALLOWED_SKIPS={allowed!r} does not allow it: "
+                  f"{n}: {why}")
+        session.exitstatus = 1

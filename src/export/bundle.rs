@@ -510,7 +510,10 @@ mod tests {
                 assert_eq!(r.unwrap().len(), 1);
             } else {
                 let e = r.unwrap_err().to_string();
-                assert!(e.contains("cargo feature `union`") && e.contains("sdf"), "{e}");
+                assert!(
+                    e.contains("cargo feature `union`") && e.contains("sdf"),
+                    "{e}"
+                );
             }
         }
     }

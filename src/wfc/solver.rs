@@ -37,11 +37,24 @@ pub struct SolveOptions {
     /// Attempts before giving up.
     pub max_attempts: u32,
     /// Edge of the square chunks, in cells, that grids of more than `chunked_above` cells are
-    /// solved in (see [`crate::wfc::chunked`]); 8 to 1000.
+    /// solved in (see [`crate::wfc::chunked`]); 8 to 1000. Left out of written configs (the
+    /// metadata JSON, `batch.json`, `terraingen config`) at its default, so that files
+    /// written before it existed keep their bytes and batch folders stay resumable.
+    #[serde(skip_serializing_if = "is_default_chunk")]
     pub chunk: usize,
     /// Grids with more cells than this are solved in chunks, smaller ones in one piece
-    /// (0 to 1,000,000; 1,000,000 turns chunking off, since no grid is larger).
+    /// (0 to 1,000,000; 1,000,000 turns chunking off, since no grid is larger). Left out of
+    /// written configs at its default, as `chunk`.
+    #[serde(skip_serializing_if = "is_default_chunked_above")]
     pub chunked_above: usize,
+}
+
+fn is_default_chunk(c: &usize) -> bool {
+    *c == SolveOptions::default().chunk
+}
+
+fn is_default_chunked_above(c: &usize) -> bool {
+    *c == SolveOptions::default().chunked_above
 }
 
 impl Default for SolveOptions {

@@ -1,0 +1,107 @@
+"""MuJoCo end to end for a large world, in one run: our MJCF file -> MjModel, our terrain ->
+MjSpec -> MjModel (terraingen.mujoco), and mjlab's rough terrain (ROUGH_TERRAINS_CFG: 10 x 20
+tiles of 8 m, 12 800 m^2) generated and compiled, for the same area (80 x 40 tiles of 2 m).
+
+    python python/bench/bench_mujoco_load.py [--repeat 3]
+
+Needs mujoco and the terraingen package; the mjlab row needs mjlab, installed as lightly as
+it goes: `pip install --no-deps mjlab scipy` (its terrain generator needs only mujoco, numpy
+and scipy; its package __init__ imports its whole RL stack, which this script skips by loading
+mjlab's modules without it, and torch, whose `torch.jit.script` mjlab's math module calls at
+import and which torch 2.16 no longer has: a no-op stands in for it). Without mjlab the row says
+so. Prints a table of medians and each row's ratio to mjlab's.
+"""
+
+import argparse
+import importlib.util
+import os
+import statistics
+import sys
+import tempfile
+import time
+import types
+
+import mujoco
+
+import terraingen
+from terraingen.mujoco import to_model
+
+
+def mjlab_rough():
+    """mjlab's rough terrain generator and config, or None with the reason."""
+    spec = importlib.util.find_spec("mjlab")
+    if spec is None:
+        return None, "mjlab is not installed (pip install --no-deps mjlab scipy)"
+    try:
+        import torch
+
+        if not hasattr(torch.jit, "script"):
+            torch.jit.script = lambda f: f
+    except ImportError:
+        return None, "mjlab's modules import torch (pip install torch)"
+    root = spec.submodule_search_locations[0]
+    stub = types.ModuleType("mjlab")
+    stub.__path__ = [root]
+    sys.modules["mjlab"] = stub
+    try:
+        from mjlab.terrains.config import ROUGH_TERRAINS_CFG
+        from mjlab.terrains.terrain_generator import TerrainGenerator
+    except Exception as e:  # noqa: BLE001 - report any import failure as the row's reason
+        return None, f"mjlab's terrain modules do not import: {e!r}"
+    return (TerrainGenerator, ROUGH_TERRAINS_CFG), None
+
+
+def timed(f, repeat):
+    times, out = [], None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = f()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    rows = []
+    mj, why = mjlab_rough()
+    if mj:
+        gen, cfg = mj
+
+        def mjlab_model():
+            spec = mujoco.MjSpec()
+            gen(cfg).compile(spec)
+            return spec.compile()
+
+        t, m = timed(mjlab_model, args.repeat)
+        area = cfg.size[0] * cfg.size[1] * cfg.num_rows * cfg.num_cols
+        rows.append(("mjlab ROUGH_TERRAINS_CFG: generate + compile", t, m.ngeom, area))
+    t_gen, terrain = timed(lambda: terraingen.generate(seed=args.seed, grid=(80, 40),
+                                                       tile_size=2.0), args.repeat)
+    area = 160.0 * 80.0
+    with tempfile.TemporaryDirectory() as d:
+        for names in (False, True):
+            path = os.path.join(d, f"t{int(names)}.xml")
+            t_write, _ = timed(lambda: terrain.save(path, mjcf_names=names), args.repeat)
+            t, m = timed(lambda: mujoco.MjModel.from_xml_path(path), args.repeat)
+            label = "--mjcf-names (one named geom per solid)" if names else "default (merged)"
+            rows.append((f"terraingen MJCF {label}: from_xml_path", t, m.ngeom, area))
+            rows.append((f"  + generate ({t_gen:.2f} s) + write ({t_write:.2f} s)",
+                         t + t_gen + t_write, m.ngeom, area))
+    t, m = timed(lambda: to_model(terrain), args.repeat)
+    rows.append(("terraingen.mujoco.to_model (MjSpec, no file)", t, m.ngeom, area))
+    base = rows[0][1] if mj else None
+    print(f"MuJoCo {mujoco.__version__}, medians of {args.repeat}")
+    print(f"| {'what':<62} | {'s':>6} | {'geoms':>6} | {'m²':>6} | {'÷ mjlab':>7} |")
+    print(f"| {'-' * 62} | {'-' * 6} | {'-' * 6} | {'-' * 6} | {'-' * 7} |")
+    for label, t, n, a in rows:
+        ratio = f"{t / base:.2f}" if base else "n/a"
+        print(f"| {label:<62} | {t:6.2f} | {n:6d} | {a:6.0f} | {ratio:>7} |")
+    if why:
+        print(f"(no mjlab row: {why})")
+
+
+if __name__ == "__main__":
+    main()
