@@ -212,6 +212,7 @@ fn write_courses<'py>(
         resolution,
         voxel_size,
         y_up,
+        ..ExportOptions::default()
     };
     // the export budgets depend only on the courses' extent, as the CLI checks them
     let extent = terraingen::Config {
@@ -338,6 +339,7 @@ fn batch<'py>(
         resolution,
         voxel_size,
         y_up,
+        ..ExportOptions::default()
     };
     options.validate(&artifacts, &config).py()?;
     let text = py

@@ -286,13 +286,14 @@ def merge(dir: _PathLike) -> str:
 def _from_recipe(recipe: str) -> Terrain:
     """Makes a pickled terrain again from its recipe (JSON); used by ``Terrain.__reduce__``."""
 
+@final
 class VecEnv:
     """N environments of the evaluation harness stepped in Rust (``eval::env::VecEnv``); the
     engine under ``terraingen.gym.ConfinedNavVecEnv``. Outputs go into arrays allocated once
     (``buffers()``), written in place by ``reset`` and ``step`` with the GIL released."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         num_envs: int,
         config: Optional[str] = None,
         courses: Optional[str] = None,
@@ -301,7 +302,7 @@ class VecEnv:
         course_seed: int = 0,
         seed: Optional[int] = None,
         training: Optional[str] = None,
-    ) -> None: ...
+    ) -> "VecEnv": ...
     @property
     def num_envs(self) -> int:
         """Number of environments."""

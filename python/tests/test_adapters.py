@@ -215,8 +215,9 @@ def test_mujoco_add_to_spec_offsets_prefixes_and_refuses_taken_names(terrain):
     assert spec.find_default("a/ground") is not None
     assert spec.find_default("b/overhang") is not None
     # the same geoms, moved (mesh geoms included: their frame is the offset)
-    assert np.allclose(model.geom_pos[n:], model.geom_pos[:n] + [20.0, -3.0, 0.5], atol=1e-12)
-    assert np.array_equal(model.geom_size[n:], model.geom_size[:n])
+    assert np.allclose(model.geom_pos[n:2 * n], model.geom_pos[:n] + [20.0, -3.0, 0.5],
+                       atol=1e-12)
+    assert np.array_equal(model.geom_size[n:2 * n], model.geom_size[:n])
     with pytest.raises(ValueError, match="use another prefix"):
         tg_mujoco.add_to_spec(spec, terrain, prefix="a/")
 
@@ -235,7 +236,7 @@ def test_mujoco_flipped_and_plain_heightfields_follow_our_cell_diagonals():
                        "heights": heights, "flipped": flipped})
 
     class Handmade:
-        def solids(self):
+        def solids(self, merged=False):
             return {"boxes": np.zeros(0, dtype=[("index", "<i4"), ("tag", "u1"),
                                                 ("center", "<f4", (3,)),
                                                 ("half_extents", "<f4", (3,)),
