@@ -39,6 +39,13 @@ def mjlab_rough():
             torch.jit.script = lambda f: f
     except ImportError:
         return None, "mjlab's modules import torch (pip install torch)"
+    # mjlab's terrain entity imports its GPU simulator (mujoco_warp, warp) for type names only;
+    # where they are not installed, placeholders stand in (the generator never calls them)
+    for name in ("warp", "mujoco_warp"):
+        if importlib.util.find_spec(name) is None:
+            placeholder = types.ModuleType(name)
+            placeholder.__getattr__ = lambda attr: type(attr, (), {})
+            sys.modules[name] = placeholder
     root = spec.submodule_search_locations[0]
     stub = types.ModuleType("mjlab")
     stub.__path__ = [root]
