@@ -242,6 +242,68 @@ fn mujoco_compiles_the_mjcf_and_spheres_rest_where_our_maps_say() {
     );
 }
 
+#[test]
+#[ignore = "needs Python consumers: pip install -r tests/consumers/requirements.txt, then cargo test --release --test consumers -- --ignored"]
+fn mujoco_rays_hit_our_surface_at_every_raster_cell() {
+    // with and without overhangs; the default MJCF writes each ramp corner as one heightfield
+    // cell (as two prisms, their shared vertical face made MuJoCo's rays fall through it)
+    let library = TileLibrary::default();
+    let res = 0.05f32;
+    let tmp = tempfile::tempdir().unwrap();
+    let cases = [(SEED, true), (1, false), (7, true)];
+    for (seed, overhangs) in cases {
+        let mut config = Config {
+            grid: GRID,
+            ..Config::default()
+        };
+        if !overhangs {
+            config.overhangs = None;
+        }
+        let t = generate(&library, &config, seed).unwrap();
+        let dir = tmp.path().join(format!("s{seed}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut xml = Vec::new();
+        terraingen::export::mjcf::write_mjcf(&mut xml, &t, "t", false).unwrap();
+        std::fs::write(dir.join("t.xml"), xml).unwrap();
+        let index = terraingen::SolidIndex::new(&t);
+        let ext = t.bounds().max;
+        let (nx, ny) = (
+            (ext.x / res).round() as usize,
+            (ext.y / res).round() as usize,
+        );
+        let mut tops = Vec::with_capacity(nx * ny);
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let p = Vec2::new((ix as f32 + 0.5) * res, (iy as f32 + 0.5) * res);
+                let mut top = f32::NAN;
+                index.column(p, |_, _, hi| {
+                    top = if top.is_nan() { hi } else { top.max(hi) }
+                });
+                tops.push(top);
+            }
+        }
+        let mut npy = Vec::new();
+        terraingen::export::npy::write_npy(&mut npy, &[ny, nx], &tops).unwrap();
+        std::fs::write(dir.join("tops.npy"), npy).unwrap();
+        let spec = dir.join("rays.spec.json");
+        let body = json!({"mjcf": "t.xml", "tops": "tops.npy", "resolution": res, "tol": 1e-4});
+        std::fs::write(&spec, body.to_string()).unwrap();
+        let script =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/consumers/check_mujoco_rays.py");
+        let o = Command::new(python())
+            .arg(&script)
+            .arg(&spec)
+            .output()
+            .unwrap();
+        let (out, err) = (
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr),
+        );
+        eprintln!("seed {seed}: {out}{err}");
+        assert!(o.status.success(), "seed {seed}:\n{out}\n{err}");
+    }
+}
+
 /// Run as asked for (`--ignored`) without Python on `PATH`, a consumer check fails with a
 /// message naming what is missing, instead of passing without checking.
 #[test]

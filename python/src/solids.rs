@@ -9,9 +9,9 @@ use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use terraingen::export::merge::BoxMerge;
+use terraingen::export::merge::{BoxMerge, Written};
 use terraingen::export::mjcf::prism_mesh;
-use terraingen::{Shape, Tag, Terrain};
+use terraingen::{Heightfield, Shape, Tag, Terrain};
 
 use crate::terrain::{faces, points, rows};
 
@@ -59,6 +59,26 @@ struct Boxes {
     quat: Vec<f32>,
 }
 
+/// One `"heightfields"` entry.
+fn heightfield<'py>(
+    py: Python<'py>,
+    k: usize,
+    tag: &str,
+    h: &Heightfield,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("index", k)?;
+    d.set_item("tag", tag)?;
+    d.set_item("min", PyArray1::from_slice(py, &h.min().to_array()))?;
+    d.set_item("max", PyArray1::from_slice(py, &h.max().to_array()))?;
+    d.set_item("bottom", h.bottom())?;
+    let heights = Array2::from_shape_vec((h.ny() + 1, h.nx() + 1), h.heights().to_vec())
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    d.set_item("heights", heights.into_pyarray(py))?;
+    d.set_item("flipped", h.flipped())?;
+    Ok(d)
+}
+
 /// See `Terrain.solids` (python/src/terrain.rs) for the layout.
 pub fn solids<'py>(
     py: Python<'py>,
@@ -73,12 +93,18 @@ pub fn solids<'py>(
     for (k, solid) in terrain.solids().iter().enumerate() {
         let index = i32::try_from(k).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let tag = TAGS[tag_number(solid.tag) as usize];
+        let written = merge.as_ref().map_or(Written::Solid, |m| m.at(k));
         match &solid.shape {
+            _ if matches!(written, Written::Nothing) => continue, // covered earlier
+            Shape::Prism { .. } if matches!(written, Written::Field(_)) => {
+                if let Written::Field(h) = written {
+                    heightfields.append(heightfield(py, k, tag, h)?)?;
+                }
+            }
             Shape::AxisBox { min, max } => {
-                let (min, max) = match merge.as_ref().and_then(|m| m.at(k)) {
-                    Some(None) => continue, // covered by a box at an earlier solid
-                    Some(Some(b)) => (&b.min, &b.max),
-                    None => (min, max),
+                let (min, max) = match written {
+                    Written::Box(b) => (&b.min, &b.max),
+                    _ => (min, max),
                 };
                 boxes.index.push(index);
                 boxes.tag.push(tag_number(solid.tag));
@@ -111,20 +137,7 @@ pub fn solids<'py>(
                 d.set_item("faces", faces(py, &triangles)?)?;
                 convex.append(d)?;
             }
-            Shape::Heightfield(h) => {
-                let d = PyDict::new(py);
-                d.set_item("index", k)?;
-                d.set_item("tag", tag)?;
-                d.set_item("min", PyArray1::from_slice(py, &h.min().to_array()))?;
-                d.set_item("max", PyArray1::from_slice(py, &h.max().to_array()))?;
-                d.set_item("bottom", h.bottom())?;
-                let heights =
-                    Array2::from_shape_vec((h.ny() + 1, h.nx() + 1), h.heights().to_vec())
-                        .map_err(|e| PyValueError::new_err(e.to_string()))?;
-                d.set_item("heights", heights.into_pyarray(py))?;
-                d.set_item("flipped", h.flipped())?;
-                heightfields.append(d)?;
-            }
+            Shape::Heightfield(h) => heightfields.append(heightfield(py, k, tag, h)?)?,
         }
     }
     let n = boxes.index.len();

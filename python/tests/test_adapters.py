@@ -159,12 +159,10 @@ def test_mujoco_rays_hit_the_heightmap(terrain):
     for c in cells:
         iy, ix = divmod(int(c), hm.shape[1])
         x, y = (ix + 0.5) * RES, (iy + 0.5) * RES
-        # Cast a hair (1e-7, 3e-7 m) beside the cell centre: a vertical ray exactly in the
-        # shared vertical face of two solids (the diagonal between the two prisms of a ramp
-        # corner runs through cell centres) is degenerate for MuJoCo's ray-mesh test, which
-        # then misses or reports a point down that face. The surface is continuous there and
-        # slopes at most 1, so the hit moves by at most 3e-7 m.
-        d = mujoco.mj_ray(model, data, np.array([x + 1e-7, y + 3e-7, top]),
+        # exactly at the cell centre: the default model writes each ramp corner as one
+        # heightfield cell, so no vertical face two solids share lies on a ray (as two
+        # prisms, MuJoCo's ray entered through that face and reported a point below)
+        d = mujoco.mj_ray(model, data, np.array([x, y, top]),
                           np.array([0.0, 0, -1]), ground_only, 1, -1, geomid)
         assert d >= 0, f"the ray at ({x}, {y}) hits nothing"
         errors.append(abs((top - d) - float(hm[iy, ix])))

@@ -11,11 +11,14 @@
 //! not a minimal cover (that is NP-hard for rectilinear regions in general), but on our
 //! terrains it removes most ground boxes (see [`BoxMerge`]'s counts in the README).
 //!
-//! Rotated boxes, prisms and heightfields are left as they are.
+//! Ramp corners, two triangular prisms that split a tile along its diagonal, are written as one
+//! heightfield cell with the same surface ([`Written::Field`]): MuJoCo's `mj_ray` falls
+//! through the vertical face the two prisms share. Rotated boxes, other prisms and
+//! heightfields are left as they are.
 
 use glam::Vec3;
 
-use crate::solid::{Shape, Solid, Tag};
+use crate::solid::{Heightfield, Shape, Solid, Tag};
 
 /// A box of the merge: its corners and the solids it covers.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,6 +41,21 @@ pub struct BoxMerge {
     /// otherwise (not an axis box, or covered by a box written at an earlier solid).
     first: Vec<Option<usize>>,
     merged: Vec<bool>,
+    /// Ramp corners: solid `k` → the heightfield cell written for it and solid `k + 1`.
+    fields: std::collections::BTreeMap<usize, Heightfield>,
+}
+
+/// What a writer puts at a solid's place ([`BoxMerge::at`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Written<'a> {
+    /// The solid itself.
+    Solid,
+    /// A merged box (the solid is its first source).
+    Box(&'a MergedBox),
+    /// One heightfield cell for this prism and the next (a ramp corner).
+    Field(&'a Heightfield),
+    /// Nothing: covered by what an earlier solid's place holds.
+    Nothing,
 }
 
 impl BoxMerge {
@@ -72,10 +90,22 @@ impl BoxMerge {
                 merged[k] = true;
             }
         }
+        let mut fields = std::collections::BTreeMap::new();
+        let mut k = 0;
+        while k + 1 < solids.len() {
+            match corner_field(&solids[k], &solids[k + 1]) {
+                Some(f) => {
+                    fields.insert(k, f);
+                    k += 2;
+                }
+                None => k += 1,
+            }
+        }
         BoxMerge {
             boxes,
             first,
             merged,
+            fields,
         }
     }
 
@@ -85,7 +115,7 @@ impl BoxMerge {
     }
 
     /// Number of geoms a writer emits: one per solid, less the solids covered by a box
-    /// written at an earlier one.
+    /// written at an earlier one and the second prisms of ramp corners.
     pub fn geom_count(&self) -> usize {
         self.first.len()
             - self
@@ -93,17 +123,94 @@ impl BoxMerge {
                 .iter()
                 .map(|b| b.sources.len() - 1)
                 .sum::<usize>()
+            - self.fields.len()
     }
 
-    /// What to write at solid `k`: `Some(Some(b))` merged box `b` (solid `k` is its first
-    /// source), `Some(None)` nothing (covered by an earlier box), `None` the solid itself
-    /// (not an axis box).
-    pub fn at(&self, k: usize) -> Option<Option<&MergedBox>> {
+    /// What to write at solid `k`.
+    pub fn at(&self, k: usize) -> Written<'_> {
+        if let Some(f) = self.fields.get(&k) {
+            return Written::Field(f);
+        }
+        if k > 0 && self.fields.contains_key(&(k - 1)) {
+            return Written::Nothing;
+        }
         if !self.merged.get(k).copied().unwrap_or(false) {
+            return Written::Solid;
+        }
+        self.first[k].map_or(Written::Nothing, |b| Written::Box(&self.boxes[b]))
+    }
+}
+
+/// Two consecutive prisms that are the two triangles of a ramp corner (same tag and bottom,
+/// footprints splitting an axis-aligned rectangle along a diagonal, equal heights on it) as one
+/// heightfield cell with the same surface. MuJoCo's `mj_ray` is wrong for a vertical ray
+/// inside the vertical face the two prisms share (it enters through that face and reports a
+/// point below the surface); a heightfield cell has no such face. Only the MJCF (and the
+/// MjSpec path) write them so: the terrain's solids stay the two prisms.
+fn corner_field(a: &Solid, b: &Solid) -> Option<Heightfield> {
+    let (
+        Shape::Prism {
+            footprint: fa,
+            top: ta,
+            bottom: ba,
+        },
+        Shape::Prism {
+            footprint: fb,
+            top: tb,
+            bottom: bb,
+        },
+    ) = (&a.shape, &b.shape)
+    else {
+        return None;
+    };
+    if a.tag != b.tag || ba.to_bits() != bb.to_bits() || fa.len() != 3 || fb.len() != 3 {
+        return None;
+    }
+    let points: Vec<(glam::Vec2, f32)> = fa
+        .iter()
+        .zip(ta)
+        .chain(fb.iter().zip(tb))
+        .map(|(p, &z)| (*p, z))
+        .collect();
+    let xs = distinct(points.iter().map(|(p, _)| p.x));
+    let ys = distinct(points.iter().map(|(p, _)| p.y));
+    let [x0, x1]: [f32; 2] = xs.as_slice().try_into().ok()?;
+    let [y0, y1]: [f32; 2] = ys.as_slice().try_into().ok()?;
+    // corner (i, j) of the rectangle: its height, and in how many triangles it is
+    let mut heights = [None::<f32>; 4];
+    let mut count = [0usize; 4];
+    for (p, z) in &points {
+        let i = usize::from(p.x == x1) + 2 * usize::from(p.y == y1);
+        if heights[i].is_some_and(|h: f32| h.to_bits() != z.to_bits()) {
             return None;
         }
-        Some(self.first[k].map(|b| &self.boxes[b]))
+        heights[i] = Some(*z);
+        count[i] += 1;
     }
+    let flipped = match count {
+        [2, 1, 1, 2] => false,
+        [1, 2, 2, 1] => true,
+        _ => return None,
+    };
+    let h = heights.map(|h| h.unwrap_or(f32::NAN));
+    Heightfield::new(
+        glam::Vec2::new(x0, y0),
+        glam::Vec2::new(x1, y1),
+        1,
+        1,
+        h.to_vec(),
+        *ba,
+        flipped,
+    )
+    .ok()
+}
+
+/// The distinct values of `v`, ascending (bit-exact).
+fn distinct(v: impl Iterator<Item = f32>) -> Vec<f32> {
+    let mut out: Vec<f32> = v.collect();
+    out.sort_by(f32::total_cmp);
+    out.dedup_by(|a, b| a.to_bits() == b.to_bits());
+    out
 }
 
 #[derive(Clone, Copy)]
@@ -198,7 +305,9 @@ mod tests {
             for (k, s) in solids.iter().enumerate() {
                 let axis_box = matches!(s.shape, Shape::AxisBox { .. });
                 assert_eq!(seen[k], u32::from(axis_box), "solid {k}");
-                assert_eq!(merge.at(k).is_some(), axis_box);
+                if axis_box {
+                    assert!(matches!(merge.at(k), Written::Box(_) | Written::Nothing));
+                }
             }
             // merged boxes are disjoint: no two overlap with positive volume
             let boxes = merge.boxes();
@@ -238,8 +347,49 @@ mod tests {
         );
         assert_eq!(boxes[1].sources, vec![3]);
         assert_eq!(boxes[2].sources, vec![4]);
-        assert_eq!(merge.at(0), Some(Some(&boxes[0])));
-        assert_eq!(merge.at(1), Some(None));
-        assert_eq!(merge.at(4), Some(Some(&boxes[2])));
+        assert_eq!(merge.at(0), Written::Box(&boxes[0]));
+        assert_eq!(merge.at(1), Written::Nothing);
+        assert_eq!(merge.at(4), Written::Box(&boxes[2]));
+    }
+
+    #[test]
+    fn ramp_corners_become_heightfield_cells_with_the_prisms_surface() {
+        use crate::index::vertical_extent;
+        let library = TileLibrary::default();
+        let mut found = 0;
+        for seed in 0..4 {
+            let config = Config {
+                grid: (10, 10),
+                overhangs: None,
+                ..Config::default()
+            };
+            let t = generate(&library, &config, seed).unwrap();
+            let solids = t.solids();
+            let merge = BoxMerge::new(solids);
+            for k in 0..solids.len() {
+                let Written::Field(f) = merge.at(k) else {
+                    continue;
+                };
+                found += 1;
+                assert_eq!(merge.at(k + 1), Written::Nothing);
+                let cell = Shape::Heightfield(f.clone());
+                // the same top and bottom as the prism holding each sample point
+                for a in 0..=8 {
+                    for b in 0..=8 {
+                        let p = f.min()
+                            + (f.max() - f.min()) * glam::Vec2::new(a as f32, b as f32) / 8.0;
+                        let want = [&solids[k].shape, &solids[k + 1].shape]
+                            .iter()
+                            .filter_map(|s| vertical_extent(s, p))
+                            .map(|(_, hi)| hi)
+                            .fold(f32::NEG_INFINITY, f32::max);
+                        let (lo, hi) = vertical_extent(&cell, p).unwrap();
+                        assert!((hi - want).abs() < 1e-5, "{p}: {hi} vs {want}");
+                        assert_eq!(lo, f.bottom());
+                    }
+                }
+            }
+        }
+        assert!(found > 5, "only {found} ramp corners");
     }
 }

@@ -54,7 +54,7 @@ use std::io::Write;
 
 use glam::{DVec3, Vec3};
 
-use super::merge::BoxMerge;
+use super::merge::{BoxMerge, Written};
 use crate::mesh::solid_mesh;
 use crate::solid::{Shape, Solid, Tag};
 use crate::terrain::Terrain;
@@ -74,9 +74,11 @@ pub const MIN_PRISM_VOLUME: f64 = 1e-12;
 pub const FLAT_HFIELD_ELEVATION: f32 = 1e-3;
 
 /// Writes `terrain` as an MJCF model named `model` to `w`: by default (`names` false) with
-/// unnamed geoms and the ground's axis-aligned boxes merged ([`BoxMerge`]), each merged box
-/// written where its first source solid would be; with `names`, one geom per solid, named by
-/// its index (`ground_K`, `overhang_K`).
+/// unnamed geoms, the ground's axis-aligned boxes merged ([`BoxMerge`]), each merged box
+/// written where its first source solid would be, and each ramp corner (two triangular prisms
+/// sharing a vertical diagonal face, which MuJoCo's rays fall through) as one heightfield cell
+/// `hfield_K` with the same surface; with `names`, one geom per solid, named by its index
+/// (`ground_K`, `overhang_K`).
 ///
 /// Fails with [`std::io::ErrorKind::InvalidData`] if a solid cannot be represented (a prism
 /// without volume, a heightfield whose bottom is not below its lowest vertex), and with
@@ -98,10 +100,17 @@ pub fn write_mjcf(
     out.push_str("  <asset>\n");
     for (k, solid) in solids.iter().enumerate() {
         let name = names.then_some(k);
-        match merge.as_ref().and_then(|m| m.at(k)) {
-            None => solid_xml(&mut out, &mut bodies, k, name, solid)?,
-            Some(Some(b)) => box_xml(&mut bodies, b.tag, b.min, b.max).map_err(fmt_error)?,
-            Some(None) => {}
+        match merge.as_ref().map_or(Written::Solid, |m| m.at(k)) {
+            Written::Solid => solid_xml(&mut out, &mut bodies, k, name, solid)?,
+            Written::Box(b) => box_xml(&mut bodies, b.tag, b.min, b.max).map_err(fmt_error)?,
+            Written::Field(f) => {
+                let cell = Solid {
+                    tag: solid.tag,
+                    shape: Shape::Heightfield(f.clone()),
+                };
+                solid_xml(&mut out, &mut bodies, k, name, &cell)?
+            }
+            Written::Nothing => {}
         }
     }
     out.push_str("  </asset>\n  <worldbody>\n");
@@ -832,7 +841,13 @@ mod tests {
                 "{} of {axis}",
                 merge.boxes().len()
             );
-            assert_eq!(all.len(), t.solids().len() - axis + merge.boxes().len());
+            let corners: Vec<usize> = (0..t.solids().len())
+                .filter(|&k| matches!(merge.at(k), Written::Field(_)))
+                .collect();
+            assert_eq!(
+                all.len(),
+                t.solids().len() - axis + merge.boxes().len() - corners.len()
+            );
             assert_eq!(all.len(), merge.geom_count());
             // the merged boxes, as written
             let boxes: Vec<_> = all
@@ -846,7 +861,18 @@ mod tests {
                 assert_eq!(v3(g.attr("size").unwrap()), h.as_dvec3());
                 assert_eq!(g.attr("class"), Some(class_name(b.tag)));
             }
-            // every other geom and every asset is the named file's, without the name
+            // every other geom and every asset is the named file's, without the name (but
+            // for ramp corners: two prism meshes there, one hfield cell here)
+            let corner_names: Vec<String> = corners
+                .iter()
+                .flat_map(|k| {
+                    [
+                        format!("\"prism_{k}\""),
+                        format!("\"prism_{}\"", k + 1),
+                        format!("\"hfield_{k}\""),
+                    ]
+                })
+                .collect();
             let unnamed = |line: &str| {
                 let mut l = line.to_string();
                 if let Some(at) = l.find(" name=\"ground_").or(l.find(" name=\"overhang_")) {
@@ -861,6 +887,7 @@ mod tests {
                         l.contains("<geom") || l.contains("<mesh ") || l.contains("<hfield ")
                     })
                     .filter(|l| !l.contains("type=\"box\"") || l.contains("quat="))
+                    .filter(|l| !corner_names.iter().any(|n| l.contains(n.as_str())))
                     .map(unnamed)
                     .collect()
             };
