@@ -955,6 +955,9 @@ impl Course {
     }
 }
 
+/// File name of the manifest [`CourseBuilder::write_all`] writes.
+pub const MANIFEST_FILE: &str = "manifest.json";
+
 /// Builds courses of one library and params, preparing the solver rules only once.
 #[derive(Debug, Clone)]
 pub struct CourseBuilder<'a> {
@@ -983,6 +986,44 @@ impl<'a> CourseBuilder<'a> {
         &self.params
     }
 
+    /// Builds every course of `specs` and writes its `artifacts` into `dir` (course files
+    /// named by [`CourseSpec::name`], then [`MANIFEST_FILE`]), all or nothing: staged in
+    /// parallel, committed together. What `terraingen course --all` and the Python package's
+    /// `write_courses` do.
+    pub fn write_all(
+        &self,
+        specs: &[CourseSpec],
+        artifacts: &[crate::export::bundle::Artifact],
+        options: ExportOptions,
+        dir: &std::path::Path,
+    ) -> Result<Manifest> {
+        use crate::export::Staging;
+        use rayon::prelude::*;
+        let built: Vec<Result<(ManifestEntry, Staging)>> = specs
+            .par_iter()
+            .map(|spec| {
+                let course = self.build(spec)?;
+                let exporter = course.exporter(options)?;
+                let mut staging = Staging::default();
+                let files = exporter.stage(artifacts, dir, &spec.name(), &mut staging)?;
+                Ok((ManifestEntry::new(&course, files), staging))
+            })
+            .collect();
+        let mut staging = Staging::default();
+        let mut entries = Vec::new();
+        for b in built {
+            let (entry, one) = b?;
+            staging.append(one);
+            entries.push(entry);
+        }
+        let manifest = Manifest::new(&self.params, entries);
+        staging.stage(dir.join(MANIFEST_FILE), |w| {
+            serde_json::to_writer_pretty(&mut *w, &manifest)?;
+            w.write_all(b"\n")
+        })?;
+        staging.commit()?;
+        Ok(manifest)
+    }
     /// Builds the course `spec` (checked by [`CourseParams::check_spec`]).
     pub fn build(&self, spec: &CourseSpec) -> Result<Course> {
         let p = &self.params;

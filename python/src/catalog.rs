@@ -194,10 +194,6 @@ fn write_courses<'py>(
     voxel_size: f32,
     y_up: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    use rayon::prelude::*;
-    use terraingen::courses::{Manifest, ManifestEntry};
-    use terraingen::export::Staging;
-
     let kinds = match which {
         Some(w) if !w.is_none() => kinds(w)?,
         _ => CourseKind::ALL.to_vec(),
@@ -227,30 +223,7 @@ fn write_courses<'py>(
             let library = inputs::library(tiles.as_ref())?;
             let builder = CourseBuilder::new(&library, &params)?;
             let manifest = crate::terrain::in_new_dir(&out, || {
-                let built: Vec<terraingen::Result<(ManifestEntry, Staging)>> = specs
-                    .par_iter()
-                    .map(|spec| {
-                        let course = builder.build(spec)?;
-                        let exporter = course.exporter(options)?;
-                        let mut staging = Staging::default();
-                        let files = exporter.stage(&artifacts, &out, &spec.name(), &mut staging)?;
-                        Ok((ManifestEntry::new(&course, files), staging))
-                    })
-                    .collect();
-                let mut staging = Staging::default();
-                let mut entries = Vec::new();
-                for b in built {
-                    let (entry, one) = b?;
-                    staging.append(one);
-                    entries.push(entry);
-                }
-                let manifest = Manifest::new(&params, entries);
-                staging.stage(out.join("manifest.json"), |w| {
-                    serde_json::to_writer_pretty(&mut *w, &manifest)?;
-                    w.write_all(b"\n")
-                })?;
-                staging.commit()?;
-                Ok(manifest)
+                builder.write_all(&specs, &artifacts, options, &out)
             })?;
             serde_json::to_string(&manifest).map_err(|e| terraingen::Error::Batch {
                 path: out.clone(),

@@ -5,12 +5,9 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
-use rayon::prelude::*;
 use terraingen::courses::{
-    self, Background, CourseBuilder, CourseKind, CourseParams, CourseSpec, Manifest, ManifestEntry,
+    self, Background, CourseBuilder, CourseKind, CourseParams, CourseSpec, MANIFEST_FILE,
 };
-use terraingen::export::bundle::{Artifact, ExportOptions};
-use terraingen::export::Staging;
 use terraingen::Config;
 
 use crate::flags::{flag_error, parse_name, parse_seed, ExportArgs};
@@ -158,7 +155,7 @@ pub fn run(args: &CourseArgs) -> Result<()> {
             let builder = CourseBuilder::new(&library, &params)?;
             let dir = output.dir();
             let manifest = in_new_dir(dir, || {
-                write_all(&builder, &params, &specs, output.artifacts(), options, dir)
+                Ok(builder.write_all(&specs, output.artifacts(), options, dir)?)
             })?;
             let files: Vec<_> = manifest
                 .courses
@@ -170,48 +167,10 @@ pub fn run(args: &CourseArgs) -> Result<()> {
                 count(manifest.courses.len(), "course", "courses"),
                 count(files.len(), "file", "files"),
                 start.elapsed().as_secs_f64(),
-                dir.join(MANIFEST).display()
+                dir.join(MANIFEST_FILE).display()
             );
             print_files(dir, &files);
         }
     }
     Ok(())
-}
-
-/// File name of the manifest of `--all`.
-const MANIFEST: &str = "manifest.json";
-
-/// Builds and writes every course of `specs` into `dir`, then the manifest, all or nothing.
-fn write_all(
-    builder: &CourseBuilder,
-    params: &CourseParams,
-    specs: &[CourseSpec],
-    artifacts: &[Artifact],
-    options: ExportOptions,
-    dir: &Path,
-) -> Result<Manifest> {
-    let built: Vec<terraingen::Result<(ManifestEntry, Staging)>> = specs
-        .par_iter()
-        .map(|spec| {
-            let course = builder.build(spec)?;
-            let exporter = course.exporter(options)?;
-            let mut staging = Staging::default();
-            let files = exporter.stage(artifacts, dir, &spec.name(), &mut staging)?;
-            Ok((ManifestEntry::new(&course, files), staging))
-        })
-        .collect();
-    let mut staging = Staging::default();
-    let mut entries = Vec::new();
-    for b in built {
-        let (entry, one) = b?;
-        staging.append(one);
-        entries.push(entry);
-    }
-    let manifest = Manifest::new(params, entries);
-    staging.stage(dir.join(MANIFEST), |w| {
-        serde_json::to_writer_pretty(&mut *w, &manifest)?;
-        w.write_all(b"\n")
-    })?;
-    staging.commit()?;
-    Ok(manifest)
 }
