@@ -225,13 +225,19 @@ fn write_courses<'py>(
             let manifest = crate::terrain::in_new_dir(&out, || {
                 builder.write_all(&specs, &artifacts, options, &out)
             })?;
-            serde_json::to_string(&manifest).map_err(|e| terraingen::Error::Batch {
-                path: out.clone(),
-                message: e.to_string(),
-            })
+            json_text(&manifest, &out)
         })
         .map_err(to_py)?;
     py.import("json")?.call_method1("loads", (text,))
+}
+
+/// `value` as JSON text, for `json.loads` on the Python side; a failure names the folder
+/// `out` it describes.
+fn json_text(value: &impl serde::Serialize, out: &std::path::Path) -> terraingen::Result<String> {
+    serde_json::to_string(value).map_err(|e| terraingen::Error::Batch {
+        path: out.to_path_buf(),
+        message: e.to_string(),
+    })
 }
 
 /// The seed of terrain `index` of a batch with seed `seed` (`terraingen batch` names it
@@ -336,10 +342,7 @@ fn batch<'py>(
             })?;
             let batch = Batch::new(&library, spec, shard, &out)?;
             let entries = pool.install(|| batch.run(|_| {}))?;
-            serde_json::to_string(&entries).map_err(|e| terraingen::Error::Batch {
-                path: out.clone(),
-                message: e.to_string(),
-            })
+            json_text(&entries, &out)
         })
         .map_err(to_py)?;
     py.import("json")?.call_method1("loads", (text,))
