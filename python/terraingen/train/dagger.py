@@ -53,9 +53,10 @@ class TrainConfig:
     batch: int = 16
     updates: int = 2
     replay: int = 6000
-    #: Each sampled sequence drops occupied voxels with a probability drawn uniformly from
-    #: [0, dropout_aug] (on top of the sensor noise), for robustness to sparser sensors.
-    dropout_aug: float = 0.2
+    #: Each sampled sequence drops occupied voxels (on top of the sensor noise) with a
+    #: probability drawn uniformly from these, for robustness to sparser sensors: 2^-k for
+    #: k = 0 (none), 4, 3, 2, applied to the stored bits as the AND of k random bytes.
+    dropout_aug: tuple = (0, 4, 3, 2)
     lr: float = 5e-4
     lr_end: float = 5e-5
     grad_clip: float = 1.0
@@ -118,10 +119,18 @@ class Replay:
         self.next = (self.next + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
 
-    def sample(self, rng: np.random.Generator, b: int):
-        """b sequences as torch tensors (voxels unpacked to float32 0/1)."""
+    def sample(self, rng: np.random.Generator, b: int, dropout=(0,)):
+        """b sequences as torch tensors (voxels unpacked to float32 0/1), each with its
+        occupied voxels dropped with probability 2^-k, k drawn from ``dropout`` (0: none)."""
         idx = np.sort(rng.choice(self.size, size=min(b, self.size), replace=False))
-        vox = np.unpackbits(self.vox[idx], axis=-1).reshape(len(idx), -1, *VOXELS)
+        bits = self.vox[idx]
+        for row, k in zip(bits, rng.choice(np.asarray(dropout), size=len(idx))):
+            if k > 0:
+                drop = rng.integers(0, 256, size=row.shape, dtype=np.uint8)
+                for _ in range(int(k) - 1):
+                    drop &= rng.integers(0, 256, size=row.shape, dtype=np.uint8)
+                row &= ~drop
+        vox = np.unpackbits(bits, axis=-1).reshape(len(idx), -1, *VOXELS)
         t = torch.from_numpy
         return (
             t(vox).float(), t(self.proprio[idx]), t(self.first[idx]), t(self.teacher[idx]),
@@ -193,7 +202,6 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    gen = torch.Generator().manual_seed(cfg.seed)
     env = _env(cfg, cfg.num_envs, cfg.seed, privileged=True)
     lo, hi = env.single_action_space.low, env.single_action_space.high
     student = Student(cfg.student, lo, hi)
@@ -217,7 +225,6 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
         start_it, env_steps, elapsed0 = state["iteration"], state["env_steps"], state["wall_s"]
         rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
-        gen.set_state(state["gen_rng"])
         # the env restarts its episode stream from a seed derived from the iteration: a resumed
         # run is reproducible, though not the same as an uninterrupted one
         obs, info = env.reset(seed=cfg.seed + 1_000_003 * start_it)
@@ -272,11 +279,7 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
         student.train()
         la = lr_ = 0.0
         for _ in range(cfg.updates):
-            vox, prop, fst, teach, rays, hs = replay.sample(rng, cfg.batch)
-            if cfg.dropout_aug > 0:
-                p = torch.from_numpy(rng.uniform(0, cfg.dropout_aug, size=len(vox)).astype(np.float32))
-                keep = torch.rand(vox.shape, generator=gen) >= p.view(-1, 1, 1, 1, 1)
-                vox = vox * keep
+            vox, prop, fst, teach, rays, hs = replay.sample(rng, cfg.batch, cfg.dropout_aug)
             cmd, recon, _ = student(vox, prop, fst, hs)
             k = cfg.burn_in
             loss_a = ((cmd[:, k:] - student.normalise_action(teach[:, k:])) ** 2).mean()
@@ -305,7 +308,6 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
             state = dict(student=student.state_dict(), opt=opt.state_dict(), sched=sched.state_dict(),
                          iteration=it + 1, env_steps=env_steps, wall_s=row["wall_s"],
                          rng=rng.bit_generator.state, torch_rng=torch.get_rng_state(),
-                         gen_rng=gen.get_state(),
                          config=cfg.to_dict())
             torch.save(state, out / "checkpoints" / f"it{it + 1:05d}.pt")
             torch.save(state, ckpt)

@@ -1,0 +1,163 @@
+"""The model card of a trained student: its evaluation tables, by terraingen's own harness.
+
+``python -m terraingen.train.card --policy DIR/student.onnx --training DIR/training.json
+--out policies/`` runs the ``terraingen`` CLI (``--cli``, ``$TERRAINGEN_CLI``,
+``<repo>/target/release/terraingen`` or ``terraingen`` on the PATH) for:
+
+1. the **full table**: ``builtin:high``, ``builtin:low``, ``builtin:teacher`` and the student on
+   every grid (``--courses all``, default trials and seed), written to ``OUT/eval/``
+   (``results.md``, ``results.csv``, ``heatmap.png``; ``results.json`` is left out of the
+   copy, it holds every episode);
+2. the **robustness tables**: the student alone with the sensor noise doubled
+   (``robust_noise_x2.ron``) and with 20 % voxel dropout (``robust_dropout20.ron``);
+3. the **CI table**: the student on ``ci_eval.ron``'s few cells per grid, few trials — what
+   ``tests/student.rs`` reruns in CI and compares against this card;
+
+and writes ``OUT/student.json``: architecture, inputs and outputs, the training config and
+summary (steps, wall time, seed, git revision) and the tables (per cell: success rate and its
+95 % Wilson interval).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[3]
+POLICIES = REPO / "policies"
+BASELINES = ["builtin:high", "builtin:low", "builtin:teacher"]
+
+
+def find_cli(given=None) -> str:
+    """The terraingen binary (module docs for the search order)."""
+    for c in (given, os.environ.get("TERRAINGEN_CLI"), REPO / "target" / "release" / "terraingen"):
+        if c and Path(c).is_file():
+            return str(c)
+    found = shutil.which("terraingen")
+    if found:
+        return found
+    raise FileNotFoundError(
+        "the terraingen CLI was not found: run `cargo build --release` at the repository root, "
+        "or give --cli / TERRAINGEN_CLI"
+    )
+
+
+def run_eval(cli: str, policies, out: Path, extra=()) -> dict:
+    """Runs ``terraingen eval`` and returns its results.json (parsed) and wall time."""
+    args = [cli, "eval", *[a for p in policies for a in ("--policy", str(p))], "--courses", "all",
+            "--out", str(out), *extra]
+    t = time.time()
+    subprocess.run(args, check=True, stdout=subprocess.DEVNULL)
+    results = json.loads((out / "results.json").read_text())
+    results["wall_s"] = round(time.time() - t, 1)
+    return results
+
+
+def cells(results: dict, policy_name=None) -> list:
+    """Per cell: policy, kind, value (and second), success rate and interval, mean commands."""
+    rows = []
+    names = results["policies"]
+    for c in results["cells"]:
+        course = results["courses"][c["course"]]
+        name = names[c["policy"]]
+        if policy_name is not None and name != policy_name:
+            continue
+        rows.append(dict(
+            policy=name, kind=course["kind"], value=course["value"],
+            **({"second": course["second"]} if "second" in course else {}),
+            success=round(c["success_rate"], 4), ci_low=round(c["ci_low"], 4),
+            ci_high=round(c["ci_high"], 4), feasible=c["feasible"],
+        ))
+    return rows
+
+
+def by_grid(rows: list) -> dict:
+    """Mean success per policy and grid kind, and overall."""
+    out: dict = {}
+    for r in rows:
+        out.setdefault(r["policy"], {}).setdefault(r["kind"], []).append(r["success"])
+    return {p: {**{k: round(sum(v) / len(v), 4) for k, v in g.items()},
+                "overall": round(sum(sum(v) for v in g.values()) / sum(len(v) for v in g.values()), 4)}
+            for p, g in out.items()}
+
+
+def make_card(policy: Path, training: Path, out: Path, cli=None, trials=None) -> dict:
+    """Runs the tables and writes ``out/student.json`` (module docs); returns the card."""
+    cli = find_cli(cli)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = json.loads(training.read_text())
+    extra = ("--trials", str(trials)) if trials else ()
+    name = str(policy)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        full = run_eval(cli, [*BASELINES, policy], tmp / "full", extra)
+        (out / "eval").mkdir(exist_ok=True)
+        for f in ("results.md", "results.csv", "heatmap.png"):
+            shutil.copy(tmp / "full" / f, out / "eval" / f)
+        robust = {}
+        for label, cfg in (("noise_x2", "robust_noise_x2.ron"), ("dropout20", "robust_dropout20.ron")):
+            r = run_eval(cli, [policy], tmp / label, (*extra, "--config", str(POLICIES / cfg)))
+            robust[label] = dict(config=f"policies/{cfg}", wall_s=r["wall_s"], by_grid=by_grid(cells(r))[name],
+                                 cells=cells(r))
+        ci = run_eval(cli, [policy], tmp / "ci", ("--trials", "4", "--config", str(POLICIES / "ci_eval.ron")))
+    full_cells = cells(full)
+    card = dict(
+        name="terraingen student",
+        file=policy.name,
+        description=("High-level navigation student of Miki et al. 2024 distilled by DAgger from "
+                     "terraingen's built-in privileged teacher on random WFC terrains with overhangs"),
+        architecture=dict(
+            voxel_encoder="3 x (Conv3d, LayerNorm over channels, ELU): 32^3 -> 8^3 -> 4^3 -> 2^3, then Linear + LayerNorm + ELU",
+            belief_encoder="GRU, input latent + normalised proprio",
+            belief_decoder="MLP from the belief state to the 128-ray spherical scan (auxiliary loss, not exported)",
+            head="MLP to the 6D command in [-1, 1], mapped onto the robot's limits",
+            sizes=summary["config"]["student"], parameters=summary["parameters"],
+        ),
+        inputs=dict(voxels=[1, 1, 32, 32, 32], proprio=[1, 19],
+                    h_in=[summary["config"]["student"]["layers"], 1, summary["config"]["student"]["hidden"]]),
+        outputs=dict(command=[1, 6], h_out=[summary["config"]["student"]["layers"], 1, summary["config"]["student"]["hidden"]]),
+        training=dict(
+            command="python -m terraingen.train --out out/train --table policies/",
+            method="DAgger (beta-mixture of teacher and student actions), truncated BPTT, action MSE + ray reconstruction MSE",
+            config=summary["config"], env_steps=summary["env_steps"], wall_s=summary["wall_s"],
+            git_revision=summary["git_revision"], torch=summary["torch"], python=summary["python"],
+            machine=summary["machine"], heldout_evals=summary["evals"],
+            heldout_teacher=summary["heldout_teacher"],
+        ),
+        eval=dict(command=f"terraingen eval --policy {' --policy '.join(BASELINES)} --policy policies/{policy.name} --courses all",
+                  trials=full["trials"], seed=full["seed"], wall_s=full["wall_s"],
+                  by_grid=by_grid(full_cells), cells=full_cells),
+        robustness=robust,
+        ci_table=dict(command=f"terraingen eval --policy policies/{policy.name} --courses all --trials 4 --config policies/ci_eval.ron",
+                      trials=4, cells=cells(ci)),
+    )
+    (out / "student.json").write_text(json.dumps(card, indent=1) + "\n")
+    return card
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m terraingen.train.card", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy", type=Path, required=True, help="the student's ONNX file")
+    p.add_argument("--training", type=Path, required=True, help="training.json of the run")
+    p.add_argument("--out", type=Path, default=POLICIES, help="folder of the card (default policies/)")
+    p.add_argument("--cli", default=None, help="the terraingen binary")
+    p.add_argument("--trials", type=int, default=None, help="trials of the full table (default: eval's)")
+    a = p.parse_args(argv)
+    for f in (a.policy, a.training):
+        if not f.is_file():
+            p.error(f"{f}: no such file")
+    card = make_card(a.policy, a.training, a.out, a.cli, a.trials)
+    print(json.dumps(card["eval"]["by_grid"], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
