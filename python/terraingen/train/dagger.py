@@ -46,7 +46,7 @@ class TrainConfig:
     """Every number of a training run (the defaults are the shipped student's run)."""
 
     seed: int = 0
-    iterations: int = 1400
+    iterations: int = 1200
     num_envs: int = 64
     seq_len: int = 32
     burn_in: int = 8
