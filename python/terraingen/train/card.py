@@ -1,7 +1,8 @@
 """The model card of a trained student: its evaluation tables, by terraingen's own harness.
 
 ``python -m terraingen.train.card --policy DIR/student.onnx --training DIR/training.json
---out policies/`` runs the ``terraingen`` CLI (``--cli``, ``$TERRAINGEN_CLI``,
+--out policies/`` copies the policy, ``training.json`` and ``train_log.csv`` into ``OUT`` and
+runs the ``terraingen`` CLI (``--cli``, ``$TERRAINGEN_CLI``,
 ``<repo>/target/release/terraingen`` or ``terraingen`` on the PATH) for:
 
 1. the **full table**: ``builtin:high``, ``builtin:low``, ``builtin:teacher`` and the student on
@@ -93,6 +94,16 @@ def make_card(policy: Path, training: Path, out: Path, cli=None, trials=None) ->
     cli = find_cli(cli)
     out.mkdir(parents=True, exist_ok=True)
     summary = json.loads(training.read_text())
+    # the card's folder holds the policy and the run's log beside the card
+    for src, dst in ((policy, out / "student.onnx"), (training, out / "training.json"),
+                     (training.parent / "train_log.csv", out / "train_log.csv")):
+        if src.resolve() != dst.resolve():
+            shutil.copy(src, dst)
+    policy = out / "student.onnx"
+    try:
+        policy = policy.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        pass
     extra = ("--trials", str(trials)) if trials else ()
     name = str(policy)
     with tempfile.TemporaryDirectory() as tmp:

@@ -231,7 +231,6 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
     else:
         with open(log_path, "w", newline="") as f:
             csv.writer(f).writerow(columns)
-        student.fit_normaliser(torch.from_numpy(obs["proprio"]))
     first = np.ones(n, bool)
     h = student.initial_state(n)
     bar = None

@@ -7,8 +7,8 @@ proprioception go into a two-layer GRU belief encoder with hidden size 128; a be
 reconstructs privileged information (here: the teacher's spherical ray scan, 128 rays) from the
 belief state as an auxiliary loss; an MLP head outputs the 6D command.
 
-Inputs are normalised inside the network (fixed per-term shifts and scales, buffers set once from
-the first collected data by :meth:`Student.fit_normaliser`) and the command is produced in
+Inputs are normalised inside the network (fixed per-term shifts and scales from the terms' physical
+ranges, :func:`proprio_normaliser`) and the command is produced in
 normalised units and mapped to the robot's ranges by fixed buffers, so the exported ONNX file is
 self-contained. :meth:`Student.step` is the exported graph, under terraingen's ONNX contract
 (README "ONNX policies"): inputs ``voxels`` [1, 1, 32, 32, 32], ``proprio`` [1, 19], ``h_in``
@@ -63,6 +63,18 @@ class StudentConfig:
 
 #: A tiny network for smoke runs and CI (same graph, fewer weights).
 SMOKE = StudentConfig(channels=(4, 8, 8), latent=16, hidden=16, layers=2, head=(16,), decoder=(16,))
+
+
+def proprio_normaliser(action_low, action_high):
+    """Shift and scale of each proprio term (README "Observations"; ``(p - shift) / scale`` is
+    of order 1 over the terms' physical ranges): velocities by the speed limits, rates by
+    1 rad/s, gravity around (0, 0, -1), body height around 0.45 m, the goal by 4 m, the time
+    fraction around 0.5, the last command by the command limits."""
+    low = torch.as_tensor(action_low, dtype=torch.float32)
+    high = torch.as_tensor(action_high, dtype=torch.float32)
+    shift = torch.tensor([0, 0, 0, 0, 0, 0, 0, 0, -1, 0.45, 0, 0, 0.5], dtype=torch.float32)
+    scale = torch.tensor([1, 0.5, 0.5, 1, 1, 1, 0.3, 0.3, 0.1, 0.1, 4, 4, 0.5], dtype=torch.float32)
+    return torch.cat([shift, (high + low) / 2]), torch.cat([scale, (high - low) / 2])
 
 
 class ChannelLayerNorm(nn.Module):
@@ -133,15 +145,9 @@ class Student(nn.Module):
         high = torch.as_tensor(action_high, dtype=torch.float32)
         self.register_buffer("act_mid", (high + low) / 2)
         self.register_buffer("act_half", (high - low) / 2)
-        self.register_buffer("obs_shift", torch.zeros(PROPRIO))
-        self.register_buffer("obs_scale", torch.ones(PROPRIO))
-
-    def fit_normaliser(self, proprio: torch.Tensor) -> None:
-        """Sets the proprio normaliser from samples [n, 19] (mean and std per term, std floored
-        at 0.05 so near-constant terms are not blown up)."""
-        p = proprio.reshape(-1, PROPRIO).double()
-        self.obs_shift.copy_(p.mean(0).float())
-        self.obs_scale.copy_(p.std(0).clamp_min(0.05).float())
+        shift, scale = proprio_normaliser(low, high)
+        self.register_buffer("obs_shift", shift)
+        self.register_buffer("obs_scale", scale)
 
     def normalise_action(self, a: torch.Tensor) -> torch.Tensor:
         """A command in robot units -> the head's units ([-1, 1] within the limits)."""
