@@ -89,6 +89,43 @@ def by_grid(rows: list) -> dict:
             for p, g in out.items()}
 
 
+PAPER = ("overhanging", "obstacle", "combined")
+
+
+def goals(full_cells: list, student: str, robust: dict) -> dict:
+    """Issue 12's goals, measured: the student within 5 points of the teacher on every cell of
+    the paper's three grids and above both baselines wherever the teacher is; within 5 points
+    of the teacher overall on the procedural set; and under 10 points lost overall with the
+    noise doubled or 20 % voxel dropout."""
+    cell = {}
+    for r in full_cells:
+        cell[(r["policy"], r["kind"], r["value"], r.get("second"))] = r["success"]
+    keys = sorted({k[1:] for k in cell}, key=lambda k: (k[0], k[1], k[2] or 0))
+    off, below = [], []
+    for k in keys:
+        if k[0] not in PAPER:
+            continue
+        st, te = cell[(student, *k)], cell[("builtin:teacher", *k)]
+        hi, lo = cell[("builtin:high", *k)], cell[("builtin:low", *k)]
+        if abs(st - te) > 0.05:
+            off.append(dict(kind=k[0], value=k[1], student=st, teacher=te))
+        if te > max(hi, lo) and st <= max(hi, lo):
+            below.append(dict(kind=k[0], value=k[1], student=st, high=hi, low=lo, teacher=te))
+    proc = [k for k in keys if k[0] == "procedural"]
+    mean = lambda p, ks: sum(cell[(p, *k)] for k in ks) / max(1, len(ks))  # noqa: E731
+    overall = mean(student, keys)
+    return dict(
+        paper_cells=sum(k[0] in PAPER for k in keys),
+        paper_cells_off_teacher_by_more_than_5_points=off,
+        paper_cells_not_above_both_baselines_where_the_teacher_is=below,
+        procedural_student=round(mean(student, proc), 4),
+        procedural_teacher=round(mean("builtin:teacher", proc), 4),
+        overall_student=round(overall, 4),
+        overall_teacher=round(mean("builtin:teacher", keys), 4),
+        robustness_loss_points={k: round(100 * (overall - v["by_grid"]["overall"]), 1) for k, v in robust.items()},
+    )
+
+
 def make_card(policy: Path, training: Path, out: Path, cli=None, trials=None) -> dict:
     """Runs the tables and writes ``out/student.json`` (module docs); returns the card."""
     cli = find_cli(cli)
@@ -146,6 +183,7 @@ def make_card(policy: Path, training: Path, out: Path, cli=None, trials=None) ->
                   trials=full["trials"], seed=full["seed"], wall_s=full["wall_s"],
                   by_grid=by_grid(full_cells), cells=full_cells),
         robustness=robust,
+        goals=goals(full_cells, name, robust),
         ci_table=dict(command=f"terraingen eval --policy policies/{policy.name} --courses all --trials 4 --config policies/ci_eval.ron",
                       trials=4, cells=cells(ci)),
     )

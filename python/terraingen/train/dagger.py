@@ -46,7 +46,7 @@ class TrainConfig:
     """Every number of a training run (the defaults are the shipped student's run)."""
 
     seed: int = 0
-    iterations: int = 1200
+    iterations: int = 1000
     num_envs: int = 64
     seq_len: int = 32
     burn_in: int = 8
@@ -63,7 +63,7 @@ class TrainConfig:
     recon_weight: float = 0.2
     beta_start: float = 1.0
     beta_end: float = 0.0
-    beta_decay: float = 0.4
+    beta_decay: float = 0.3
     #: Random training terrains (``ConfinedNavVecEnv``'s ``terrains=``), master seed = ``seed``.
     terrains: dict = field(default_factory=lambda: dict(grid=(10, 6), tile_size=1.0, levels=10))
     eval_every: int = 200

@@ -8,7 +8,7 @@ reconstructs privileged information (here: the teacher's spherical ray scan, 128
 belief state as an auxiliary loss; an MLP head outputs the 6D command.
 
 Inputs are normalised inside the network (fixed per-term shifts and scales from the terms' physical
-ranges, :func:`proprio_normaliser`) and the command is produced in
+ranges, :func:`proprio_normaliser`; the last command, terms 13-18, is masked out) and the command is produced in
 normalised units and mapped to the robot's ranges by fixed buffers, so the exported ONNX file is
 self-contained. :meth:`Student.step` is the exported graph, under terraingen's ONNX contract
 (README "ONNX policies"): inputs ``voxels`` [1, 1, 32, 32, 32], ``proprio`` [1, 19], ``h_in``
@@ -148,6 +148,13 @@ class Student(nn.Module):
         shift, scale = proprio_normaliser(low, high)
         self.register_buffer("obs_shift", shift)
         self.register_buffer("obs_scale", scale)
+        # the student does not read its last command (proprio terms 13-18): with it, behaviour
+        # cloning learns to repeat the previous command (the teacher's commands are smooth),
+        # and at test time the student's own errors feed back into it (it drifted sideways at
+        # full vy and fell off the terrain)
+        mask = torch.ones(PROPRIO)
+        mask[13:] = 0.0
+        self.register_buffer("obs_mask", mask)
 
     def normalise_action(self, a: torch.Tensor) -> torch.Tensor:
         """A command in robot units -> the head's units ([-1, 1] within the limits)."""
@@ -159,7 +166,7 @@ class Student(nn.Module):
 
     def _inputs(self, voxels, proprio):
         z = self.encoder(voxels)
-        return torch.cat([z, (proprio - self.obs_shift) / self.obs_scale], dim=-1)
+        return torch.cat([z, (proprio - self.obs_shift) / self.obs_scale * self.obs_mask], dim=-1)
 
     def forward(self, voxels, proprio, first, h):
         """Sequences: voxels [B, T, X, Y, Z], proprio [B, T, 19], first [B, T] (1.0 where an
