@@ -13,9 +13,9 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use terraingen::eval::env::{Buffers, EnvConfig, ObsKind, Source, TrainingConfig, VecEnv};
+use terraingen::eval::env::{Arena, Buffers, EnvConfig, ObsKind, Source, TrainingConfig, VecEnv};
 use terraingen::eval::{Command, Robot, World};
-use terraingen::TileLibrary;
+use terraingen::{find_sites, Generator, TileLibrary};
 
 const ENVS: usize = 64;
 
@@ -85,8 +85,33 @@ fn robot_rate(library: &TileLibrary, steps: usize) -> f64 {
     t.elapsed().as_secs_f64() / (steps * ENVS) as f64
 }
 
+/// Milliseconds (one thread) of the parts of a training reset, over `n` terrains of the
+/// default training config: WFC generation, site search, the rapier world (with its solid
+/// index), and the whole draw as the env makes it.
+fn reset_parts(library: &TileLibrary, n: u64) -> [f64; 3] {
+    let tc = TrainingConfig::default();
+    let config = tc.config();
+    let generator = Generator::new(library, &config).expect("generator");
+    let (mut g, mut s, mut w) = (0.0, 0.0, 0.0);
+    for seed in 0..n {
+        let t = Instant::now();
+        let terrain = generator.generate(seed).expect("terrain");
+        g += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        black_box(find_sites(&terrain, &config.sites).expect("sites"));
+        s += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        black_box(Arena::of(terrain).expect("world"));
+        w += t.elapsed().as_secs_f64();
+    }
+    [g, s, w].map(|x| x * 1e3 / n as f64)
+}
+
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    // a plain argument keeps only the rows whose name contains it (`-- --quick rays`)
+    let only: Vec<&String> = args.iter().filter(|a| !a.starts_with('-')).collect();
     let steps = if quick { 100 } else { 600 };
     let library = TileLibrary::default();
     let threads = rayon::current_num_threads();
@@ -95,12 +120,19 @@ fn main() {
         .build()
         .expect("pool");
     let bare = robot_rate(&library, steps);
+    let parts = one.install(|| reset_parts(&library, if quick { 8 } else { 32 }));
     println!(
         "VecEnv, {ENVS} envs on random 6 × 4 training terrains, {steps} batched steps; \
          load average {}",
         std::fs::read_to_string("/proc/loadavg")
             .unwrap_or_default()
             .trim()
+    );
+    println!();
+    println!(
+        "a training reset's parts, one thread: WFC generation {:.1} ms, site search {:.1} ms, \
+         rapier world {:.1} ms",
+        parts[0], parts[1], parts[2]
     );
     println!();
     println!(
@@ -120,6 +152,9 @@ fn main() {
             vec![ObsKind::Voxels, ObsKind::Proprio],
         ),
     ] {
+        if !only.is_empty() && !only.iter().any(|o| name.contains(o.as_str())) {
+            continue;
+        }
         for t in [1, threads] {
             let (per, resets) = if t == 1 {
                 one.install(|| env_rate(&library, observe.clone(), steps))
