@@ -14,6 +14,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use terraingen::eval::env::{Arena, Buffers, EnvConfig, ObsKind, Source, TrainingConfig, VecEnv};
+use terraingen::eval::observe::rays::{self, RayConfig};
 use terraingen::eval::{Command, Robot, World};
 use terraingen::{find_sites, Generator, TileLibrary};
 
@@ -107,6 +108,47 @@ fn reset_parts(library: &TileLibrary, n: u64) -> [f64; 3] {
     [g, s, w].map(|x| x * 1e3 / n as f64)
 }
 
+/// Microseconds (one thread) of one 128-ray scan from each of the 64 robots' first states,
+/// through rapier's query pipeline ([`World::ray_rapier`], the old path) and through the
+/// world's ray scene ([`World::ray`], what the observation uses).
+fn scan_rates(library: &TileLibrary, reps: usize) -> [f64; 2] {
+    let source = Source::Training(TrainingConfig {
+        seed: 1,
+        ..TrainingConfig::default()
+    });
+    let mut env = VecEnv::new(library, EnvConfig::default(), source, ENVS).expect("env");
+    let mut buf = Buffers::new(&env);
+    env.reset(None, &mut buf.outputs()).expect("reset");
+    let worlds: Vec<World> = (0..ENVS)
+        .map(|i| World::new(env.terrain(i).expect("terrain")).expect("world"))
+        .collect();
+    let states: Vec<_> = (0..ENVS)
+        .map(|i| env.episode(i).expect("episode").state().clone())
+        .collect();
+    let cfg = RayConfig::default();
+    let mut out = Vec::new();
+    let t = Instant::now();
+    for _ in 0..reps {
+        for (w, s) in worlds.iter().zip(&states) {
+            let heading = glam::Quat::from_rotation_z(s.yaw);
+            for i in 0..cfg.count {
+                let d = heading * rays::direction(i, cfg.count);
+                black_box(w.ray_rapier(s.position, d, cfg.max_range));
+            }
+        }
+    }
+    let rapier = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    for _ in 0..reps {
+        for (w, s) in worlds.iter().zip(&states) {
+            rays::write(w, s, &cfg, &mut out);
+            black_box(&out);
+        }
+    }
+    let scene = t.elapsed().as_secs_f64();
+    [rapier, scene].map(|x| x * 1e6 / (reps * ENVS) as f64)
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let quick = args.iter().any(|a| a == "--quick");
@@ -119,8 +161,13 @@ fn main() {
         .num_threads(1)
         .build()
         .expect("pool");
+        let s = scan_rates(&library, 400);
+        println!("{s:?}");
+        return;
+    }
     let bare = robot_rate(&library, steps);
     let parts = one.install(|| reset_parts(&library, if quick { 8 } else { 32 }));
+    let scans = one.install(|| scan_rates(&library, if quick { 10 } else { 50 }));
     println!(
         "VecEnv, {ENVS} envs on random 6 × 4 training terrains, {steps} batched steps; \
          load average {}",
@@ -133,6 +180,15 @@ fn main() {
         "a training reset's parts, one thread: WFC generation {:.1} ms, site search {:.1} ms, \
          rapier world {:.1} ms",
         parts[0], parts[1], parts[2]
+    );
+    println!(
+        "one 128-ray scan, one thread: rapier query pipeline {:.1} µs ({:.2} bare robot steps), \
+         ray scene {:.1} µs ({:.2}); ratio {:.2}",
+        scans[0],
+        scans[0] / (bare * 1e6),
+        scans[1],
+        scans[1] / (bare * 1e6),
+        scans[0] / scans[1]
     );
     println!();
     println!(

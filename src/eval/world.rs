@@ -132,7 +132,7 @@ impl<'t> World<'t> {
     /// overhang) within `max` metres (below `max`); a start inside a solid gives 0. The same
     /// first hit as [`World::ray_rapier`], through the world's [`RayScene`].
     pub fn ray(&self, origin: Vec3, dir: Vec3, max: f32) -> Option<f32> {
-        self.scene.cast(&self.colliders, &Ray::new(origin, dir), max)
+        self.scene.cast(&Ray::new(origin, dir), max)
     }
 
     /// [`World::ray`] by rapier's query pipeline over every collider (the reference the
@@ -151,7 +151,7 @@ enum Target {
     /// (`planes[start..end]`).
     Planes { start: usize, end: usize },
     /// Parry's ray cast of the collider's shape at its pose.
-    Shape(ColliderHandle),
+    Shape(SharedShape, Pose),
 }
 
 /// The colliders of a world arranged for ray casts (module docs): a BVH over their AABBs,
@@ -169,7 +169,7 @@ impl RayScene {
         let mut targets = Vec::with_capacity(colliders.len());
         let mut planes = Vec::new();
         let mut aabbs = Vec::with_capacity(colliders.len());
-        for (handle, c) in colliders.iter() {
+        for (_, c) in colliders.iter() {
             aabbs.push(c.compute_aabb());
             let hull = c.shape().as_convex_polyhedron();
             targets.push(match hull {
@@ -179,7 +179,8 @@ impl RayScene {
                     let adj = hull.vertices_adj_to_face();
                     for f in hull.faces() {
                         let n = c.position().rotation * f.normal;
-                        let p = c.position() * points[adj[f.first_vertex_or_edge as usize] as usize];
+                        let p =
+                            c.position() * points[adj[f.first_vertex_or_edge as usize] as usize];
                         planes.push((n, n.dot(p)));
                     }
                     Target::Planes {
@@ -187,7 +188,7 @@ impl RayScene {
                         end: planes.len(),
                     }
                 }
-                None => Target::Shape(handle),
+                None => Target::Shape(c.shared_shape().clone(), *c.position()),
             });
         }
         RayScene {
@@ -198,14 +199,11 @@ impl RayScene {
     }
 
     /// The first hit of `ray` (unit direction) below `max`, solid (0 from inside a solid).
-    pub fn cast(&self, colliders: &ColliderSet, ray: &Ray, max: f32) -> Option<f32> {
+    pub fn cast(&self, ray: &Ray, max: f32) -> Option<f32> {
         let hit = self.bvh.cast_ray(ray, max, |leaf, best| {
             match self.targets.get(leaf as usize)? {
                 Target::Planes { start, end } => clip(&self.planes[*start..*end], ray, best),
-                Target::Shape(h) => {
-                    let c = colliders.get(*h)?;
-                    c.shape().cast_ray(c.position(), ray, best, true)
-                }
+                Target::Shape(shape, pose) => shape.cast_ray(pose, ray, best, true),
             }
         });
         hit.map(|(_, t)| t).filter(|&t| t < max)
@@ -371,7 +369,12 @@ mod tests {
         let ray = Ray::new(o, d);
         let (o, d) = (o.as_dvec3(), d.as_dvec3());
         let mut best: Option<f32> = None;
-        for (c, t) in world.colliders.iter().map(|(_, c)| c).zip(&world.scene.targets) {
+        for (c, t) in world
+            .colliders
+            .iter()
+            .map(|(_, c)| c)
+            .zip(&world.scene.targets)
+        {
             let t = match t {
                 Target::Planes { start, end } => {
                     let (mut enter, mut exit) = (0.0f64, max as f64);
@@ -390,7 +393,7 @@ mod tests {
                     }
                     (enter <= exit).then_some(enter as f32)
                 }
-                Target::Shape(_) => c.shape().cast_ray(c.position(), &ray, max, true),
+                Target::Shape(..) => c.shape().cast_ray(c.position(), &ray, max, true),
             };
             if let Some(t) = t.filter(|&t| t < max) {
                 best = Some(best.map_or(t, |b| b.min(t)));
@@ -442,7 +445,9 @@ mod tests {
                     a.inside += usize::from(r == 0.0);
                     assert_eq!(r == 0.0, f == 0.0, "from {o} along {d}: {f} vs {r}");
                 }
-                _ => panic!("ray from {o} along {d} (max {max}): scene {fast:?}, rapier {reference:?}"),
+                _ => panic!(
+                    "ray from {o} along {d} (max {max}): scene {fast:?}, rapier {reference:?}"
+                ),
             }
             a.rays += 1;
         }
@@ -487,7 +492,10 @@ mod tests {
                 add(compare(&course.terrain, k as u64, 1500));
             }
         }
-        assert!(total.inside > 500, "too few starts inside solids: {total:?}");
+        assert!(
+            total.inside > 500,
+            "too few starts inside solids: {total:?}"
+        );
         eprintln!("{total:?}");
     }
 }

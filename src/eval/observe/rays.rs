@@ -15,6 +15,8 @@
 //! collider, solid: a start inside a solid gives 0), capped at `max_range`; no hit within
 //! `max_range` gives `max_range` (default 3.0 m). Values are in `[0, max_range]`, in ray order.
 
+use std::cell::RefCell;
+
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
@@ -68,14 +70,91 @@ pub fn direction(i: usize, n: usize) -> Vec3 {
     Vec3::new(r * cos, r * sin, z)
 }
 
+thread_local! {
+    /// The last direction set this thread computed ([`direction`] for `0..n`), reused while
+    /// scans keep the same count.
+    static DIRECTIONS: RefCell<Vec<Vec3>> = const { RefCell::new(Vec::new()) };
+}
+
 /// Writes the ray scan of a robot in `state` into `out` (cleared first).
 pub fn write(world: &World, state: &RobotState, cfg: &RayConfig, out: &mut Vec<f32>) {
     out.clear();
     let heading = Quat::from_rotation_z(state.yaw);
     let max = cfg.max_range;
-    for i in 0..cfg.count {
-        let d = heading * direction(i, cfg.count);
-        let t = world.ray(state.position, d, max).unwrap_or(max);
-        out.push(t.clamp(0.0, max));
+    DIRECTIONS.with_borrow_mut(|dirs| {
+        if dirs.len() != cfg.count {
+            *dirs = (0..cfg.count).map(|i| direction(i, cfg.count)).collect();
+        }
+        out.extend(dirs.iter().map(|&d| {
+            let t = world.ray(state.position, heading * d, max).unwrap_or(max);
+            t.clamp(0.0, max)
+        }));
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{generate, Config, TileLibrary};
+    use rand::{Rng, SeedableRng};
+
+    /// A scan is, ray for ray, the world's first hit along [`direction`] turned by the
+    /// heading (bit for bit: the cached directions are the same values), capped at the range,
+    /// and within 1e-3 m of rapier's query pipeline; changing the count between scans on one
+    /// thread changes the directions with it.
+    #[test]
+    fn scans_follow_the_directions_whatever_the_count() {
+        let library = TileLibrary::default();
+        let config = Config {
+            grid: (6, 4),
+            overhangs: Some(crate::overhangs::OverhangConfig::default()),
+            ..Config::default()
+        };
+        let terrain = generate(&library, &config, 2).unwrap();
+        let world = World::new(&terrain).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let ext = terrain.extent();
+        let mut out = Vec::new();
+        let mut hits = 0;
+        for (k, count) in [128, 7, 128, 33, 128].into_iter().enumerate() {
+            let cfg = RayConfig {
+                count,
+                max_range: 2.0 + k as f32 * 0.5,
+            };
+            for _ in 0..20 {
+                let state = RobotState {
+                    position: Vec3::new(
+                        rng.random_range(0.0..ext.x),
+                        rng.random_range(0.0..ext.y),
+                        rng.random_range(0.0..1.5),
+                    ),
+                    yaw: rng.random_range(-3.2..3.2),
+                    roll: 0.0,
+                    pitch: 0.0,
+                    velocity: Vec3::ZERO,
+                    angular_velocity: Vec3::ZERO,
+                    body_height: 0.52,
+                    ground: 0.0,
+                    planar_velocity: glam::Vec2::ZERO,
+                    yaw_rate: 0.0,
+                    height_setpoint: 0.52,
+                    command: crate::eval::robot::Command::default(),
+                    time: 0.0,
+                };
+                write(&world, &state, &cfg, &mut out);
+                assert_eq!(out.len(), count);
+                let heading = Quat::from_rotation_z(state.yaw);
+                for (i, &v) in out.iter().enumerate() {
+                    let d = heading * direction(i, count);
+                    let max = cfg.max_range;
+                    let want = world.ray(state.position, d, max).unwrap_or(max);
+                    assert_eq!(v.to_bits(), want.clamp(0.0, max).to_bits());
+                    let old = world.ray_rapier(state.position, d, max).unwrap_or(max);
+                    assert!((v - old).abs() <= 1e-3, "ray {i}: {v} vs rapier {old}");
+                    hits += usize::from(v < max);
+                }
+            }
+        }
+        assert!(hits > 1000, "{hits} hits");
     }
 }
