@@ -161,10 +161,6 @@ fn main() {
         .num_threads(1)
         .build()
         .expect("pool");
-        let s = scan_rates(&library, 400);
-        println!("{s:?}");
-        return;
-    }
     let bare = robot_rate(&library, steps);
     let parts = one.install(|| reset_parts(&library, if quick { 8 } else { 32 }));
     let scans = one.install(|| scan_rates(&library, if quick { 10 } else { 50 }));
