@@ -365,3 +365,85 @@ fn hostile_input_is_refused_with_typed_errors() {
     assert!(c.vx <= hi[0] * 1.1 + 1e-6 && c.vy >= lo[1] * 1.1 - 1e-6);
     assert_eq!(c.height, env.config().eval.robot.height_range.1);
 }
+
+/// The (terrain seed, start, goal, trial seed) of every episode each of `n` training envs
+/// starts in `steps` steps (10-step episodes), with `k` episodes per terrain.
+fn training_episodes(k: usize, n: usize, steps: usize) -> Vec<Vec<(u64, [f32; 4], u64)>> {
+    let mut eval = EvalConfig::default();
+    eval.episode.time_limit = 0.2;
+    let cfg = EnvConfig {
+        eval,
+        ..EnvConfig::default()
+    };
+    let source = Source::Training(TrainingConfig {
+        seed: 21,
+        grid: (4, 3),
+        levels: 3,
+        episodes_per_terrain: k,
+        ..TrainingConfig::default()
+    });
+    let mut env = VecEnv::new(library(), cfg, source, n).unwrap();
+    let mut buf = Buffers::new(&env);
+    env.reset(None, &mut buf.outputs()).unwrap();
+    let record = |env: &VecEnv, i: usize| {
+        let t = env.episode(i).unwrap().trial();
+        let key = [t.start.x, t.start.y, t.goal.x, t.goal.y];
+        (env.terrain(i).unwrap().seed, key, t.seed)
+    };
+    let mut seen: Vec<Vec<_>> = (0..n).map(|i| vec![record(&env, i)]).collect();
+    for s in 0..steps {
+        let w = (s as f32 * 0.3).sin();
+        let a = [0.8, 0.2 * w, w, 0.0, 0.0, 0.45].repeat(n);
+        env.step(&a, &mut buf.outputs()).unwrap();
+        for (i, seen) in seen.iter_mut().enumerate() {
+            if buf.outcome[i] != RUNNING {
+                seen.push(record(&env, i));
+            }
+        }
+    }
+    seen
+}
+
+/// With `episodes_per_terrain` K = 3, a terrain serves 3 episodes in a row, the first of each
+/// block is the K = 1 episode of the block's number (same terrain, start, goal and trial
+/// seed), the later ones walk the same terrain with their own trial seeds (and other sites
+/// where the draw found some), blocks get new terrains, and all of it is the same on one and
+/// two threads; K = 0 is refused.
+#[test]
+fn a_terrain_serves_episodes_per_terrain_episodes_in_a_row() {
+    let on = |threads, k| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| training_episodes(k, 2, 70))
+    };
+    let (k1, k3) = (on(2, 1), on(1, 3));
+    assert_eq!(k3, on(2, 3), "episodes differ between 1 and 2 threads");
+    let mut moved = 0;
+    for (one, three) in k1.iter().zip(&k3) {
+        assert!(three.len() >= 6, "{} episodes", three.len());
+        for (j, e) in three.iter().enumerate() {
+            let first = &three[j - j % 3];
+            assert_eq!(e.0, first.0, "episode {j}: the block's terrain");
+            if j % 3 == 0 {
+                if let Some(b) = one.get(j / 3) {
+                    assert_eq!(e, b, "episode {j}: K = 1's episode {}", j / 3);
+                }
+                if j >= 3 {
+                    assert_ne!(e.0, three[j - 3].0, "episode {j}: a new terrain");
+                }
+            } else {
+                assert_ne!(e.2, first.2, "episode {j}: its own trial seed");
+                moved += usize::from(e.1 != first.1);
+            }
+        }
+    }
+    assert!(moved > 0, "no later episode walked between other sites");
+    let bad = Source::Training(TrainingConfig {
+        episodes_per_terrain: 0,
+        ..TrainingConfig::default()
+    });
+    let e = VecEnv::new(library(), EnvConfig::default(), bad, 1).unwrap_err();
+    assert!(e.to_string().contains("episodes_per_terrain"), "{e}");
+}

@@ -18,6 +18,18 @@
 //!   ([`crate::sites`]), as the Procedural course kind does, with the trial seed
 //!   `derive(child, [a, TRIAL])`.
 //!
+//!   With [`TrainingConfig::episodes_per_terrain`] `K` above 1 (default 1: the above), a
+//!   terrain serves `K` episodes in a row: episode `j` of env `i` is episode `r = j mod K` of
+//!   block `b = j div K`, whose child seed is `derive(seed, [TRAIN, i, b])` (so block `b`'s
+//!   terrain, level and first episode are exactly episode `b`'s with `K = 1`). Episode `r > 0`
+//!   of a block walks the same terrain from a spawn site to a goal site drawn uniformly (each
+//!   of the [`crate::sites::SiteConfig::count`] sites of either list) from
+//!   `stream(child, [PAIR, r])` with the trial seed `derive(child, [a, TRIAL, r])`: the first
+//!   of at most [`ATTEMPTS`] draws that is far enough apart and where the robot stands, else
+//!   the first spawn and goal again. The terrain is kept between a block's episodes (a slot
+//!   keeps its [`Block`]), so a reset costs a terrain generation and site search once per `K`
+//!   episodes; the episodes are the same whether or not it was kept.
+//!
 //! The terrains are owned together with the rapier [`World`] that borrows them (a
 //! [`self_cell`]), shared read-only between the envs that walk the same flat course.
 
@@ -77,6 +89,10 @@ const TRAIN: u64 = 0x5452_4149;
 const LEVEL: u64 = 0x4c45_564c;
 /// Seed tag of a training episode's trial seed.
 const TRIAL: u64 = 0x5452_4c53;
+/// Seed tag of the spawn and goal draw of a reused terrain's later episodes.
+const PAIR: u64 = 0x5041_4952;
+/// Most episodes one training terrain may serve ([`TrainingConfig::episodes_per_terrain`]).
+pub const MAX_EPISODES_PER_TERRAIN: usize = 1 << 20;
 /// Terrains tried per training episode before the reset fails.
 pub const ATTEMPTS: u64 = 16;
 /// Largest training grid side, tiles.
@@ -96,8 +112,12 @@ pub struct TrainingConfig {
     pub tile_size: f64,
     /// Number of difficulty levels ([`crate::levels`]; 1: the full ranges only).
     pub levels: usize,
-    /// The level every episode uses; `None`: drawn per episode, uniform in `0..levels`.
+    /// The level every episode uses; `None`: drawn per terrain, uniform in `0..levels`.
     pub level: Option<usize>,
+    /// Episodes in a row on one terrain (from 1 to [`MAX_EPISODES_PER_TERRAIN`]; default 1: a
+    /// new terrain every episode); the later ones walk between other spawn and goal sites
+    /// (module docs).
+    pub episodes_per_terrain: usize,
 }
 
 impl Default for TrainingConfig {
@@ -108,6 +128,7 @@ impl Default for TrainingConfig {
             tile_size: 1.0,
             levels: 1,
             level: None,
+            episodes_per_terrain: 1,
         }
     }
 }
@@ -128,6 +149,13 @@ impl TrainingConfig {
                 "terrains.levels",
                 self.levels,
                 &format!("from 1 to {MAX_LEVELS}"),
+            ));
+        }
+        if !(1..=MAX_EPISODES_PER_TERRAIN).contains(&self.episodes_per_terrain) {
+            return Err(Error::config(
+                "terrains.episodes_per_terrain",
+                self.episodes_per_terrain,
+                &format!("from 1 to {MAX_EPISODES_PER_TERRAIN}"),
             ));
         }
         if let Some(l) = self.level {
@@ -213,6 +241,21 @@ pub struct Drawn {
     pub index: usize,
     /// The difficulty level (training) or 0.
     pub level: usize,
+    /// The training terrain with its sites, for the later episodes of its block.
+    pub block: Option<Block>,
+}
+
+/// A training terrain and its sites, kept for the later episodes of its block (module docs).
+#[derive(Debug, Clone)]
+pub struct Block {
+    seed: u64,
+    env: usize,
+    block: u64,
+    attempt: u64,
+    level: usize,
+    arena: Arc<Arena>,
+    spawns: Arc<[Vec2]>,
+    goals: Arc<[Vec2]>,
 }
 
 /// A [`Source`] ready to draw episodes: built base courses or prepared generators.
@@ -275,17 +318,19 @@ impl<'a> Prepared<'a> {
     }
 
     /// Episode `episode` of env `env` of `num_envs` with the master seed `seed` (module
-    /// docs); `stands` says whether the robot stands at a trial's start (training attempts
-    /// that fail it are skipped).
-    pub(crate) fn draw(
+    /// docs), started by `start` (training attempts where it fails, because the robot cannot
+    /// stand at the start, are skipped). `prev`: the block the env walked last, reused when
+    /// it is this episode's.
+    pub(crate) fn draw<E>(
         &self,
         env: usize,
         episode: u64,
         num_envs: usize,
         seed: u64,
         cfg: &EpisodeConfig,
-        stands: &dyn Fn(&World, &Trial) -> bool,
-    ) -> Result<Drawn> {
+        prev: Option<&Block>,
+        start: &dyn Fn(&World, &Trial) -> Result<E>,
+    ) -> Result<(Drawn, E)> {
         match self {
             Prepared::Courses { builder, bases } => {
                 let g = u128::from(episode) * num_envs as u128 + env as u128;
@@ -307,65 +352,145 @@ impl<'a> Prepared<'a> {
                         Arc::new(Arena::of(course.terrain)?)
                     }
                 };
-                Ok(Drawn {
+                let e = start(arena.world(), &trial)?;
+                let drawn = Drawn {
                     arena,
                     trial,
                     course: Some(c),
                     index: t,
                     level: 0,
-                })
+                    block: None,
+                };
+                Ok((drawn, e))
             }
             Prepared::Training { cfg: tc, levels } => {
-                let child = derive(seed, &[TRAIN, env as u64, episode]);
-                let level = tc
-                    .level
-                    .unwrap_or_else(|| stream(child, &[LEVEL]).random_range(0..levels.len()));
-                let (generator, config) = &levels[level];
-                let mut last = None;
-                for a in 0..ATTEMPTS {
-                    let attempt = || -> Result<Option<(Arena, Trial)>> {
-                        let terrain = generator.generate(derive(child, &[a]))?;
-                        let sites = crate::sites::find_sites(&terrain, &config.sites)?;
-                        let (Some(s), Some(g)) = (sites.spawns.first(), sites.goals.first()) else {
-                            return Ok(None);
-                        };
-                        let trial = Trial {
-                            start: Vec2::new(s.x, s.y),
-                            goal: Vec2::new(g.x, g.y),
-                            seed: derive(child, &[a, TRIAL]),
-                        };
-                        let far = (tc.grid.0 as f64 * tc.tile_size / 2.0) as f32;
-                        if trial.start.distance(trial.goal) < far {
-                            return Ok(None);
-                        }
-                        let arena = Arena::of(terrain)?;
-                        Ok(stands(arena.world(), &trial).then_some((arena, trial)))
+                let k = tc.episodes_per_terrain.max(1) as u64;
+                let (block, r) = (episode / k, episode % k);
+                let child = derive(seed, &[TRAIN, env as u64, block]);
+                let far = (tc.grid.0 as f64 * tc.tile_size / 2.0) as f32;
+                let kept = prev.filter(|b| b.seed == seed && b.env == env && b.block == block);
+                let (b, first) = match kept {
+                    Some(b) => (b.clone(), None),
+                    None => {
+                        let (b, trial, e) =
+                            self.search(tc, levels, env, episode, block, seed, far, start)?;
+                        (b, Some((trial, e)))
+                    }
+                };
+                let done = |trial: Trial, e: E, b: Block| {
+                    let drawn = Drawn {
+                        arena: b.arena.clone(),
+                        trial,
+                        course: None,
+                        index: b.attempt as usize,
+                        level: b.level,
+                        block: Some(b),
                     };
-                    match attempt() {
-                        Ok(Some((arena, trial))) => {
-                            return Ok(Drawn {
-                                arena: Arc::new(arena),
-                                trial,
-                                course: None,
-                                index: a as usize,
-                                level,
-                            })
-                        }
-                        Ok(None) => {}
-                        Err(e) => last = Some(e),
+                    Ok((drawn, e))
+                };
+                if r == 0 {
+                    if let Some((trial, e)) = first {
+                        return done(trial, e, b);
                     }
                 }
-                Err(last.unwrap_or_else(|| {
-                    Error::config(
-                        "terrains.seed",
-                        seed,
-                        &format!(
-                            "a seed whose terrains have spawn and goal sites (env {env}, episode {episode}: none in {ATTEMPTS} attempts)"
-                        ),
-                    )
-                }))
+                // a later episode of the block: another spawn and goal on the same terrain
+                let seed_r = derive(child, &[b.attempt, TRIAL, r]);
+                let world = b.arena.world();
+                let mut rng = stream(child, &[PAIR, r]);
+                for _ in 0..ATTEMPTS {
+                    let s = b.spawns[rng.random_range(0..b.spawns.len())];
+                    let g = b.goals[rng.random_range(0..b.goals.len())];
+                    if s.distance(g) < far {
+                        continue;
+                    }
+                    let trial = Trial {
+                        start: s,
+                        goal: g,
+                        seed: seed_r,
+                    };
+                    if let Ok(e) = start(world, &trial) {
+                        return done(trial, e, b);
+                    }
+                }
+                let trial = Trial {
+                    start: b.spawns[0],
+                    goal: b.goals[0],
+                    seed: seed_r,
+                };
+                let e = start(world, &trial)?;
+                done(trial, e, b)
             }
         }
+    }
+
+    /// The terrain of training block `block` of env `env` (module docs): the first attempt
+    /// whose terrain has sites far enough apart where `start` succeeds, with that first
+    /// episode's trial and start.
+    #[allow(clippy::too_many_arguments)]
+    fn search<E>(
+        &self,
+        tc: &TrainingConfig,
+        levels: &[(Generator<'a>, Config)],
+        env: usize,
+        episode: u64,
+        block: u64,
+        seed: u64,
+        far: f32,
+        start: &dyn Fn(&World, &Trial) -> Result<E>,
+    ) -> Result<(Block, Trial, E)> {
+        let child = derive(seed, &[TRAIN, env as u64, block]);
+        let level = tc
+            .level
+            .unwrap_or_else(|| stream(child, &[LEVEL]).random_range(0..levels.len()));
+        let (generator, config) = &levels[level];
+        let mut last = None;
+        for a in 0..ATTEMPTS {
+            let attempt = || -> Result<Option<(Block, Trial, E)>> {
+                let terrain = generator.generate(derive(child, &[a]))?;
+                let sites = crate::sites::find_sites(&terrain, &config.sites)?;
+                let (Some(s), Some(g)) = (sites.spawns.first(), sites.goals.first()) else {
+                    return Ok(None);
+                };
+                let trial = Trial {
+                    start: Vec2::new(s.x, s.y),
+                    goal: Vec2::new(g.x, g.y),
+                    seed: derive(child, &[a, TRIAL]),
+                };
+                if trial.start.distance(trial.goal) < far {
+                    return Ok(None);
+                }
+                let arena = Arena::of(terrain)?;
+                let Ok(e) = start(arena.world(), &trial) else {
+                    return Ok(None);
+                };
+                let flat = |v: &[glam::Vec3]| v.iter().map(|p| p.truncate()).collect();
+                let b = Block {
+                    seed,
+                    env,
+                    block,
+                    attempt: a,
+                    level,
+                    arena: Arc::new(arena),
+                    spawns: flat(&sites.spawns),
+                    goals: flat(&sites.goals),
+                };
+                Ok(Some((b, trial, e)))
+            };
+            match attempt() {
+                Ok(Some(found)) => return Ok(found),
+                Ok(None) => {}
+                Err(e) => last = Some(e),
+            }
+        }
+        Err(last.unwrap_or_else(|| {
+            Error::config(
+                "terrains.seed",
+                seed,
+                &format!(
+                    "a seed whose terrains have spawn and goal sites (env {env}, episode {episode}: none in {ATTEMPTS} attempts)"
+                ),
+            )
+        }))
     }
 
     /// Number of courses (0 for training terrains).

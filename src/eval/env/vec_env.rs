@@ -29,7 +29,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::reward::{RewardConfig, TERMS};
-use super::source::{Arena, Drawn, Prepared, Source};
+use super::source::{Arena, Block, Drawn, Prepared, Source};
 use crate::eval::episode::{Episode, EpisodeResult, Outcome, Trial};
 use crate::eval::observe::{rays, Needs, Observation};
 use crate::eval::policy::builtin::Teacher;
@@ -291,6 +291,8 @@ struct Slot {
     course: Option<usize>,
     index: usize,
     level: usize,
+    /// The training terrain kept for the rest of its block.
+    block: Option<Block>,
     teacher: Option<Teacher>,
     last: Option<EpisodeResult>,
     scratch: Vec<f32>,
@@ -330,25 +332,23 @@ static NO_OBSERVATION: Observation = Observation {
 };
 
 impl Shared<'_, '_> {
-    /// Starts env `env`'s next episode (number `started`).
-    fn draw(&self, env: usize, started: u64) -> Result<(Drawn, Episode)> {
+    /// Starts env `env`'s next episode (number `started`); `prev`: the training block the
+    /// env walked last.
+    fn draw(&self, env: usize, started: u64, prev: Option<&Block>) -> Result<(Drawn, Episode)> {
         let e = &self.cfg.eval;
-        let start =
-            |w: &World, t: &Trial| Episode::start(w, &e.robot, &e.observations, &e.episode, t);
-        let drawn = self.prepared.draw(
+        self.prepared.draw(
             env,
             started,
             self.num_envs,
             self.seed,
             &e.episode,
-            &|w, t| start(w, t).is_ok(),
-        )?;
-        let episode = start(drawn.arena.world(), &drawn.trial)?;
-        Ok((drawn, episode))
+            prev,
+            &|w: &World, t: &Trial| Episode::start(w, &e.robot, &e.observations, &e.episode, t),
+        )
     }
 
-    fn new_slot(&self, env: usize, started: u64) -> Result<Slot> {
-        let (d, episode) = self.draw(env, started)?;
+    fn new_slot(&self, env: usize, started: u64, prev: Option<&Block>) -> Result<Slot> {
+        let (d, episode) = self.draw(env, started, prev)?;
         Ok(Slot {
             arena: d.arena,
             episode,
@@ -356,6 +356,7 @@ impl Shared<'_, '_> {
             course: d.course,
             index: d.index,
             level: d.level,
+            block: d.block,
             teacher: None,
             last: None,
             scratch: Vec::new(),
@@ -445,13 +446,14 @@ impl Slot {
 
     /// Finishes the current episode (keeping its result) and starts the next.
     fn restart(&mut self, sh: &Shared, env: usize) -> Result<()> {
-        let (d, episode) = sh.draw(env, self.started)?;
+        let (d, episode) = sh.draw(env, self.started, self.block.as_ref())?;
         let old = std::mem::replace(&mut self.episode, episode);
         self.last = Some(old.finish(self.arena.world()));
         self.arena = d.arena;
         self.course = d.course;
         self.index = d.index;
         self.level = d.level;
+        self.block = d.block;
         self.started += 1;
         self.teacher = None;
         Ok(())
@@ -588,15 +590,18 @@ impl<'a> VecEnv<'a> {
             needs: needs_of(&self.cfg),
             lens: lens_of(&self.cfg),
         };
-        let starts: Vec<u64> = if restart {
-            vec![0; self.num_envs]
+        let starts: Vec<(u64, Option<Block>)> = if restart {
+            vec![(0, None); self.num_envs]
         } else {
-            self.slots.iter().map(|s| s.started).collect()
+            self.slots
+                .iter()
+                .map(|s| (s.started, s.block.clone()))
+                .collect()
         };
         let slots = starts
             .par_iter()
             .enumerate()
-            .map(|(i, &k)| sh.new_slot(i, k))
+            .map(|(i, (k, b))| sh.new_slot(i, *k, b.as_ref()))
             .collect::<Vec<Result<Slot>>>();
         let mut new = Vec::with_capacity(self.num_envs);
         for s in slots {
