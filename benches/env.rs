@@ -21,13 +21,19 @@ use terraingen::{find_sites, Generator, TileLibrary};
 const ENVS: usize = 64;
 
 /// Seconds per env step of `steps` batched steps of a fresh env observing `observe`.
-fn env_rate(library: &TileLibrary, observe: Vec<ObsKind>, steps: usize) -> (f64, usize) {
+fn env_rate(
+    library: &TileLibrary,
+    observe: Vec<ObsKind>,
+    episodes_per_terrain: usize,
+    steps: usize,
+) -> (f64, usize) {
     let cfg = EnvConfig {
         observe,
         ..EnvConfig::default()
     };
     let source = Source::Training(TrainingConfig {
         seed: 1,
+        episodes_per_terrain,
         ..TrainingConfig::default()
     });
     let mut env = VecEnv::new(library, cfg, source, ENVS).expect("env");
@@ -196,12 +202,18 @@ fn main() {
         1.0 / bare,
         bare * 1e6
     );
-    for (name, observe) in [
-        ("proprio", vec![ObsKind::Proprio]),
-        ("proprio + rays", vec![ObsKind::Proprio, ObsKind::Rays]),
+    for (name, observe, k) in [
+        ("proprio", vec![ObsKind::Proprio], 1),
+        ("proprio + rays", vec![ObsKind::Proprio, ObsKind::Rays], 1),
+        (
+            "proprio + rays, 8 episodes per terrain",
+            vec![ObsKind::Proprio, ObsKind::Rays],
+            8,
+        ),
         (
             "noisy voxels 32³ + proprio",
             vec![ObsKind::Voxels, ObsKind::Proprio],
+            1,
         ),
     ] {
         if !only.is_empty() && !only.iter().any(|o| name.contains(o.as_str())) {
@@ -209,9 +221,9 @@ fn main() {
         }
         for t in [1, threads] {
             let (per, resets) = if t == 1 {
-                one.install(|| env_rate(&library, observe.clone(), steps))
+                one.install(|| env_rate(&library, observe.clone(), k, steps))
             } else {
-                env_rate(&library, observe.clone(), steps)
+                env_rate(&library, observe.clone(), k, steps)
             };
             println!(
                 "| {name} | {t} | {:.0} | {:.1} | {:.2} | {resets} |",
