@@ -114,10 +114,11 @@ fn reset_parts(library: &TileLibrary, n: u64) -> [f64; 3] {
     [g, s, w].map(|x| x * 1e3 / n as f64)
 }
 
-/// Microseconds (one thread) of one 128-ray scan from each of the 64 robots' first states,
-/// through rapier's query pipeline ([`World::ray_rapier`], the old path) and through the
-/// world's ray scene ([`World::ray`], what the observation uses).
-fn scan_rates(library: &TileLibrary, reps: usize) -> [f64; 2] {
+/// Microseconds (one thread) of one 128-ray scan from each of the 64 robots' first states:
+/// ray by ray through rapier's query pipeline ([`World::ray_rapier`], the old path), ray by
+/// ray through the world's ray scene ([`World::ray`]), and as one scan ([`rays::write`],
+/// what the observation uses: [`World::scan`]).
+fn scan_rates(library: &TileLibrary, reps: usize) -> [f64; 3] {
     let source = Source::Training(TrainingConfig {
         seed: 1,
         ..TrainingConfig::default()
@@ -147,12 +148,23 @@ fn scan_rates(library: &TileLibrary, reps: usize) -> [f64; 2] {
     let t = Instant::now();
     for _ in 0..reps {
         for (w, s) in worlds.iter().zip(&states) {
+            let heading = glam::Quat::from_rotation_z(s.yaw);
+            for i in 0..cfg.count {
+                let d = heading * rays::direction(i, cfg.count);
+                black_box(w.ray(s.position, d, cfg.max_range));
+            }
+        }
+    }
+    let bvh = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    for _ in 0..reps {
+        for (w, s) in worlds.iter().zip(&states) {
             rays::write(w, s, &cfg, &mut out);
             black_box(&out);
         }
     }
     let scene = t.elapsed().as_secs_f64();
-    [rapier, scene].map(|x| x * 1e6 / (reps * ENVS) as f64)
+    [rapier, bvh, scene].map(|x| x * 1e6 / (reps * ENVS) as f64)
 }
 
 fn main() {
@@ -185,12 +197,15 @@ fn main() {
     );
     println!(
         "one 128-ray scan, one thread: rapier query pipeline {:.1} µs ({:.2} bare robot steps), \
-         ray scene {:.1} µs ({:.2}); ratio {:.2}",
+         ray scene ray by ray {:.1} µs ({:.2}), ray scene scan {:.1} µs ({:.2}); \
+         rapier / scan {:.2}",
         scans[0],
         scans[0] / (bare * 1e6),
         scans[1],
         scans[1] / (bare * 1e6),
-        scans[0] / scans[1]
+        scans[2],
+        scans[2] / (bare * 1e6),
+        scans[0] / scans[2]
     );
     println!();
     println!(
