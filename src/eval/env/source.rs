@@ -321,6 +321,7 @@ impl<'a> Prepared<'a> {
     /// docs), started by `start` (training attempts where it fails, because the robot cannot
     /// stand at the start, are skipped). `prev`: the block the env walked last, reused when
     /// it is this episode's.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn draw<E>(
         &self,
         env: usize,
