@@ -4,7 +4,9 @@ random training terrains (6 x 4 tiles with overhangs), with proprio + rays and w
 (action conversion, copies of the observations, the ``info`` dict) against the native step
 alone (the Rust work, GIL released) measured in the same run.
 
-Run: ``python python/bench/bench_env.py [--steps N] [--envs N]``. Goals (2 cores): >= 50 000
+The last column is the wrapper's time per env step over that of the proprio-only env (about
+a bare robot step) in the same run. Run: ``python python/bench/bench_env.py [--steps N]
+[--envs N]``. Goals (2 cores): >= 50 000
 env steps/s with proprio + rays, >= 5 000 with voxels, Python overhead < 20 % at 64 envs.
 """
 
@@ -17,8 +19,9 @@ import numpy as np
 from terraingen.gym import ConfinedNavVecEnv
 
 
-def measure(observations, envs, steps):
-    env = ConfinedNavVecEnv(envs, terrains=dict(seed=1), observations=observations)
+def measure(observations, envs, steps, episodes_per_terrain=1):
+    terrains = dict(seed=1, episodes_per_terrain=episodes_per_terrain)
+    env = ConfinedNavVecEnv(envs, terrains=terrains, observations=observations)
     env.reset(seed=1)
     rng = np.random.default_rng(0)
     lo, hi = env.single_action_space.low, env.single_action_space.high
@@ -47,11 +50,19 @@ def main():
     args = p.parse_args()
     print(f"{args.envs} envs, {args.steps} batched steps, {os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}")
     print()
-    print("| observations | env steps/s | ms per batched step (wrapper) | ms native step | Python overhead |")
-    print("| --- | ---: | ---: | ---: | ---: |")
-    for name, obs in [("proprio + rays", ("proprio", "rays")), ("noisy voxels 32^3 + proprio", ("voxels", "proprio"))]:
-        rate, native, full = measure(obs, args.envs, args.steps)
-        print(f"| {name} | {rate:.0f} | {full * 1e3:.2f} | {native * 1e3:.2f} | {100 * (full - native) / full:.1f} % |")
+    print("| observations | env steps/s | ms per batched step (wrapper) | ms native step | Python overhead | x proprio env step |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: |")
+    rows = [
+        ("proprio", ("proprio",), 1),
+        ("proprio + rays", ("proprio", "rays"), 1),
+        ("proprio + rays, 8 episodes per terrain", ("proprio", "rays"), 8),
+        ("noisy voxels 32^3 + proprio", ("voxels", "proprio"), 1),
+    ]
+    base = None
+    for name, obs, k in rows:
+        rate, native, full = measure(obs, args.envs, args.steps, k)
+        base = base or full
+        print(f"| {name} | {rate:.0f} | {full * 1e3:.2f} | {native * 1e3:.2f} | {100 * (full - native) / full:.1f} % | {full / base:.2f} |")
 
 
 if __name__ == "__main__":
