@@ -116,8 +116,9 @@ fn reset_parts(library: &TileLibrary, n: u64) -> [f64; 3] {
 
 /// Microseconds (one thread) of one 128-ray scan from each of the 64 robots' first states:
 /// ray by ray through rapier's query pipeline ([`World::ray_rapier`], the old path), ray by
-/// ray through the world's ray scene ([`World::ray`]), and as one scan ([`rays::write`],
-/// what the observation uses: [`World::scan`]).
+/// ray through the world's ray scene ([`World::ray`]), and as the observation makes it
+/// ([`rays::write`]: the scene with cached directions); the fastest of `reps` interleaved
+/// rounds.
 fn scan_rates(library: &TileLibrary, reps: usize) -> [f64; 3] {
     let source = Source::Training(TrainingConfig {
         seed: 1,
@@ -134,37 +135,37 @@ fn scan_rates(library: &TileLibrary, reps: usize) -> [f64; 3] {
         .collect();
     let cfg = RayConfig::default();
     let mut out = Vec::new();
-    let t = Instant::now();
-    for _ in 0..reps {
-        for (w, s) in worlds.iter().zip(&states) {
-            let heading = glam::Quat::from_rotation_z(s.yaw);
-            for i in 0..cfg.count {
-                let d = heading * rays::direction(i, cfg.count);
+    let per_ray = |w: &World, s: &terraingen::eval::RobotState, rapier: bool| {
+        let heading = glam::Quat::from_rotation_z(s.yaw);
+        for i in 0..cfg.count {
+            let d = heading * rays::direction(i, cfg.count);
+            if rapier {
                 black_box(w.ray_rapier(s.position, d, cfg.max_range));
-            }
-        }
-    }
-    let rapier = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    for _ in 0..reps {
-        for (w, s) in worlds.iter().zip(&states) {
-            let heading = glam::Quat::from_rotation_z(s.yaw);
-            for i in 0..cfg.count {
-                let d = heading * rays::direction(i, cfg.count);
+            } else {
                 black_box(w.ray(s.position, d, cfg.max_range));
             }
         }
-    }
-    let bvh = t.elapsed().as_secs_f64();
-    let t = Instant::now();
+    };
+    // the three interleaved in short rounds, the fastest round of each kept (the machine is
+    // shared: the minimum is the least disturbed)
+    let mut best = [f64::INFINITY; 3];
     for _ in 0..reps {
-        for (w, s) in worlds.iter().zip(&states) {
-            rays::write(w, s, &cfg, &mut out);
-            black_box(&out);
+        for (k, b) in best.iter_mut().enumerate() {
+            let t = Instant::now();
+            for (w, s) in worlds.iter().zip(&states) {
+                match k {
+                    0 => per_ray(w, s, true),
+                    1 => per_ray(w, s, false),
+                    _ => {
+                        rays::write(w, s, &cfg, &mut out);
+                        black_box(&out);
+                    }
+                }
+            }
+            *b = b.min(t.elapsed().as_secs_f64());
         }
     }
-    let scene = t.elapsed().as_secs_f64();
-    [rapier, bvh, scene].map(|x| x * 1e6 / (reps * ENVS) as f64)
+    best.map(|x| x * 1e6 / ENVS as f64)
 }
 
 fn main() {
@@ -181,7 +182,7 @@ fn main() {
         .expect("pool");
     let bare = robot_rate(&library, steps);
     let parts = one.install(|| reset_parts(&library, if quick { 8 } else { 32 }));
-    let scans = one.install(|| scan_rates(&library, if quick { 10 } else { 50 }));
+    let scans = one.install(|| scan_rates(&library, if quick { 20 } else { 100 }));
     println!(
         "VecEnv, {ENVS} envs on random 6 × 4 training terrains, {steps} batched steps; \
          load average {}",
@@ -197,8 +198,8 @@ fn main() {
     );
     println!(
         "one 128-ray scan, one thread: rapier query pipeline {:.1} µs ({:.2} bare robot steps), \
-         ray scene ray by ray {:.1} µs ({:.2}), ray scene scan {:.1} µs ({:.2}); \
-         rapier / scan {:.2}",
+         ray scene {:.1} µs ({:.2}), rays::write {:.1} µs ({:.2}); \
+         rapier / rays::write {:.2}",
         scans[0],
         scans[0] / (bare * 1e6),
         scans[1],

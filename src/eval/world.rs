@@ -135,12 +135,6 @@ impl<'t> World<'t> {
         self.scene.cast(&Ray::new(origin, dir), max)
     }
 
-    /// [`RayScene::scan`]: the first hits from `origin` along each of `dirs` (unit vectors),
-    /// `max` where there is none below `max`; the same values as [`World::ray`] ray by ray.
-    pub fn scan(&self, origin: Vec3, dirs: &[Vec3], max: f32, out: &mut Vec<f32>) {
-        self.scene.scan(origin, dirs, max, out);
-    }
-
     /// [`World::ray`] by rapier's query pipeline over every collider (the reference the
     /// ray scene is tested against).
     pub fn ray_rapier(&self, origin: Vec3, dir: Vec3, max: f32) -> Option<f32> {
@@ -167,21 +161,6 @@ pub struct RayScene {
     bvh: Bvh,
     targets: Vec<Target>,
     planes: Vec<(Vec3, f32)>,
-    /// Each leaf's AABB as (min, max).
-    boxes: Vec<(Vec3, Vec3)>,
-}
-
-/// A leaf a scan may hit: its index, the least distance from the origin to its AABB, and the
-/// cone of directions from the origin that can reach its bounding sphere (`all`: the origin
-/// is in it).
-#[derive(Debug, Clone, Copy)]
-struct Candidate {
-    leaf: u32,
-    near: f32,
-    axis: Vec3,
-    cos: f32,
-    all: bool,
-    band: (usize, usize),
 }
 
 impl RayScene {
@@ -213,86 +192,19 @@ impl RayScene {
             });
         }
         RayScene {
-            boxes: aabbs.iter().map(|b| (b.mins, b.maxs)).collect(),
             bvh: Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs),
             targets,
             planes,
         }
     }
 
-    /// The exact first hit of `ray` on leaf `leaf` below `best`.
-    fn leaf_cast(&self, leaf: usize, ray: &Ray, best: f32) -> Option<f32> {
-        match self.targets.get(leaf)? {
-            Target::Planes { start, end } => clip(&self.planes[*start..*end], ray, best),
-            Target::Shape(shape, pose) => shape.cast_ray(pose, ray, best, true),
-        }
-    }
-
-    /// Writes into `out[i]` the first hit of the ray from `origin` along the unit vector
-    /// `dirs[i]` below `max`, or `max` (the same values as [`RayScene::cast`] ray by ray).
-    /// Each leaf is tested only against the rays that can reach its bounding sphere, nearest
-    /// leaves first; with `dirs` ordered by falling z (as the ray scan's are) the rays a leaf
-    /// is tested against are found as a band of indices.
-    pub fn scan(&self, origin: Vec3, dirs: &[Vec3], max: f32, out: &mut Vec<f32>) {
-        out.clear();
-        out.resize(dirs.len(), max);
-        let sorted = dirs.windows(2).all(|w| w[0].z >= w[1].z);
-        // widening of every cull, far above the rounding of the quantities culled with
-        const SLACK: f32 = 1e-3;
-        let mut cands: Vec<Candidate> = Vec::with_capacity(self.boxes.len());
-        for (k, &(lo, hi)) in self.boxes.iter().enumerate() {
-            let near = (origin.clamp(lo, hi) - origin).length();
-            if near >= max {
-                continue;
-            }
-            let v = (lo + hi) * 0.5 - origin;
-            let (dist, radius) = (v.length(), (hi - lo).length() * 0.5);
-            let mut c = Candidate {
-                leaf: k as u32,
-                near: (near - SLACK).max(0.0),
-                axis: Vec3::ZERO,
-                cos: -2.0,
-                all: true,
-                band: (0, dirs.len()),
-            };
-            if dist > radius + SLACK {
-                let sin = radius / dist;
-                let half = sin.asin() + SLACK;
-                c.all = false;
-                c.axis = v / dist;
-                c.cos = half.cos();
-                if sorted {
-                    let el = (c.axis.z.clamp(-1.0, 1.0)).asin();
-                    let zhi = (el + half).min(std::f32::consts::FRAC_PI_2).sin() + SLACK;
-                    let zlo = (el - half).max(-std::f32::consts::FRAC_PI_2).sin() - SLACK;
-                    c.band = (
-                        dirs.partition_point(|d| d.z > zhi),
-                        dirs.partition_point(|d| d.z >= zlo),
-                    );
-                }
-            }
-            cands.push(c);
-        }
-        cands.sort_by(|a, b| a.near.total_cmp(&b.near).then(a.leaf.cmp(&b.leaf)));
-        for c in &cands {
-            let (i0, i1) = c.band;
-            for (d, best) in dirs[i0..i1].iter().zip(&mut out[i0..i1]) {
-                if c.near >= *best || (!c.all && d.dot(c.axis) < c.cos) {
-                    continue;
-                }
-                if let Some(t) = self.leaf_cast(c.leaf as usize, &Ray::new(origin, *d), *best) {
-                    if t < *best {
-                        *best = t;
-                    }
-                }
-            }
-        }
-    }
-
     /// The first hit of `ray` (unit direction) below `max`, solid (0 from inside a solid).
     pub fn cast(&self, ray: &Ray, max: f32) -> Option<f32> {
         let hit = self.bvh.cast_ray(ray, max, |leaf, best| {
-            self.leaf_cast(leaf as usize, ray, best)
+            match self.targets.get(leaf as usize)? {
+                Target::Planes { start, end } => clip(&self.planes[*start..*end], ray, best),
+                Target::Shape(shape, pose) => shape.cast_ray(pose, ray, best, true),
+            }
         });
         hit.map(|(_, t)| t).filter(|&t| t < max)
     }
@@ -585,56 +497,5 @@ mod tests {
             "too few starts inside solids: {total:?}"
         );
         eprintln!("{total:?}");
-    }
-
-    /// A scan gives, bit for bit, the per-ray first hits (or the range), for directions
-    /// ordered by falling z (the ray scan's) and for unordered ones, from origins anywhere
-    /// (inside solids too) on random terrains with overhangs.
-    #[test]
-    fn scans_equal_casts_ray_by_ray() {
-        let library = TileLibrary::default();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
-        let (mut hits, mut inside) = (0, 0);
-        for seed in 0..3 {
-            let config = Config {
-                grid: (6, 4),
-                overhangs: Some(crate::overhangs::OverhangConfig::default()),
-                ..Config::default()
-            };
-            let terrain = generate(&library, &config, seed).unwrap();
-            let world = World::new(&terrain).unwrap();
-            let b = terrain.bounds();
-            let mut out = Vec::new();
-            for k in 0..300 {
-                let o = Vec3::new(
-                    rng.random_range(b.min.x..b.max.x),
-                    rng.random_range(b.min.y..b.max.y),
-                    rng.random_range(b.min.z..b.max.z + 1.0),
-                );
-                let yaw = Quat::from_rotation_z(rng.random_range(-3.2..3.2));
-                let mut dirs: Vec<Vec3> = (0..64)
-                    .map(|i| yaw * crate::eval::observe::rays::direction(i, 64))
-                    .collect();
-                if k % 2 == 1 {
-                    dirs.reverse();
-                }
-                let max = rng.random_range(0.5..4.0);
-                world.scan(o, &dirs, max, &mut out);
-                for (d, &t) in dirs.iter().zip(&out) {
-                    let want = world.ray(o, *d, max).unwrap_or(max);
-                    assert_eq!(
-                        t.to_bits(),
-                        want.to_bits(),
-                        "from {o} along {d}: {t} vs {want}"
-                    );
-                    hits += usize::from(t < max);
-                    inside += usize::from(t == 0.0);
-                }
-            }
-        }
-        assert!(
-            hits > 20_000 && inside > 1000,
-            "{hits} hits, {inside} inside"
-        );
     }
 }

@@ -73,7 +73,7 @@ pub fn direction(i: usize, n: usize) -> Vec3 {
 thread_local! {
     /// The last direction set this thread computed ([`direction`] for `0..n`), reused while
     /// scans keep the same count.
-    static DIRECTIONS: RefCell<(Vec<Vec3>, Vec<Vec3>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+    static DIRECTIONS: RefCell<Vec<Vec3>> = const { RefCell::new(Vec::new()) };
 }
 
 /// Writes the ray scan of a robot in `state` into `out` (cleared first).
@@ -81,17 +81,15 @@ pub fn write(world: &World, state: &RobotState, cfg: &RayConfig, out: &mut Vec<f
     out.clear();
     let heading = Quat::from_rotation_z(state.yaw);
     let max = cfg.max_range;
-    DIRECTIONS.with_borrow_mut(|(dirs, turned)| {
+    DIRECTIONS.with_borrow_mut(|dirs| {
         if dirs.len() != cfg.count {
             *dirs = (0..cfg.count).map(|i| direction(i, cfg.count)).collect();
         }
-        turned.clear();
-        turned.extend(dirs.iter().map(|&d| heading * d));
-        world.scan(state.position, turned, max, out);
+        out.extend(dirs.iter().map(|&d| {
+            let t = world.ray(state.position, heading * d, max).unwrap_or(max);
+            t.clamp(0.0, max)
+        }));
     });
-    for t in out.iter_mut() {
-        *t = t.clamp(0.0, max);
-    }
 }
 
 #[cfg(test)]
