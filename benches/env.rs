@@ -13,20 +13,27 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use terraingen::eval::env::{Buffers, EnvConfig, ObsKind, Source, TrainingConfig, VecEnv};
+use terraingen::eval::env::{Arena, Buffers, EnvConfig, ObsKind, Source, TrainingConfig, VecEnv};
+use terraingen::eval::observe::rays::{self, RayConfig};
 use terraingen::eval::{Command, Robot, World};
-use terraingen::TileLibrary;
+use terraingen::{find_sites, Generator, TileLibrary};
 
 const ENVS: usize = 64;
 
 /// Seconds per env step of `steps` batched steps of a fresh env observing `observe`.
-fn env_rate(library: &TileLibrary, observe: Vec<ObsKind>, steps: usize) -> (f64, usize) {
+fn env_rate(
+    library: &TileLibrary,
+    observe: Vec<ObsKind>,
+    episodes_per_terrain: usize,
+    steps: usize,
+) -> (f64, usize) {
     let cfg = EnvConfig {
         observe,
         ..EnvConfig::default()
     };
     let source = Source::Training(TrainingConfig {
         seed: 1,
+        episodes_per_terrain,
         ..TrainingConfig::default()
     });
     let mut env = VecEnv::new(library, cfg, source, ENVS).expect("env");
@@ -85,8 +92,87 @@ fn robot_rate(library: &TileLibrary, steps: usize) -> f64 {
     t.elapsed().as_secs_f64() / (steps * ENVS) as f64
 }
 
+/// Milliseconds (one thread) of the parts of a training reset, over `n` terrains of the
+/// default training config: WFC generation, site search, the rapier world (with its solid
+/// index), and the whole draw as the env makes it.
+fn reset_parts(library: &TileLibrary, n: u64) -> [f64; 3] {
+    let tc = TrainingConfig::default();
+    let config = tc.config();
+    let generator = Generator::new(library, &config).expect("generator");
+    let (mut g, mut s, mut w) = (0.0, 0.0, 0.0);
+    for seed in 0..n {
+        let t = Instant::now();
+        let terrain = generator.generate(seed).expect("terrain");
+        g += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        black_box(find_sites(&terrain, &config.sites).expect("sites"));
+        s += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        black_box(Arena::of(terrain).expect("world"));
+        w += t.elapsed().as_secs_f64();
+    }
+    [g, s, w].map(|x| x * 1e3 / n as f64)
+}
+
+/// Microseconds (one thread) of one 128-ray scan from each of the 64 robots' first states:
+/// ray by ray through rapier's query pipeline ([`World::ray_rapier`], the old path), ray by
+/// ray through the world's ray scene ([`World::ray`]), and as the observation makes it
+/// ([`rays::write`]: the scene with cached directions); the fastest of `reps` interleaved
+/// rounds.
+fn scan_rates(library: &TileLibrary, reps: usize) -> [f64; 3] {
+    let source = Source::Training(TrainingConfig {
+        seed: 1,
+        ..TrainingConfig::default()
+    });
+    let mut env = VecEnv::new(library, EnvConfig::default(), source, ENVS).expect("env");
+    let mut buf = Buffers::new(&env);
+    env.reset(None, &mut buf.outputs()).expect("reset");
+    let worlds: Vec<World> = (0..ENVS)
+        .map(|i| World::new(env.terrain(i).expect("terrain")).expect("world"))
+        .collect();
+    let states: Vec<_> = (0..ENVS)
+        .map(|i| env.episode(i).expect("episode").state().clone())
+        .collect();
+    let cfg = RayConfig::default();
+    let mut out = Vec::new();
+    let per_ray = |w: &World, s: &terraingen::eval::RobotState, rapier: bool| {
+        let heading = glam::Quat::from_rotation_z(s.yaw);
+        for i in 0..cfg.count {
+            let d = heading * rays::direction(i, cfg.count);
+            if rapier {
+                black_box(w.ray_rapier(s.position, d, cfg.max_range));
+            } else {
+                black_box(w.ray(s.position, d, cfg.max_range));
+            }
+        }
+    };
+    // the three interleaved in short rounds, the fastest round of each kept (the machine is
+    // shared: the minimum is the least disturbed)
+    let mut best = [f64::INFINITY; 3];
+    for _ in 0..reps {
+        for (k, b) in best.iter_mut().enumerate() {
+            let t = Instant::now();
+            for (w, s) in worlds.iter().zip(&states) {
+                match k {
+                    0 => per_ray(w, s, true),
+                    1 => per_ray(w, s, false),
+                    _ => {
+                        rays::write(w, s, &cfg, &mut out);
+                        black_box(&out);
+                    }
+                }
+            }
+            *b = b.min(t.elapsed().as_secs_f64());
+        }
+    }
+    best.map(|x| x * 1e6 / ENVS as f64)
+}
+
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    // a plain argument keeps only the rows whose name contains it (`-- --quick rays`)
+    let only: Vec<&String> = args.iter().filter(|a| !a.starts_with('-')).collect();
     let steps = if quick { 100 } else { 600 };
     let library = TileLibrary::default();
     let threads = rayon::current_num_threads();
@@ -95,12 +181,32 @@ fn main() {
         .build()
         .expect("pool");
     let bare = robot_rate(&library, steps);
+    let parts = one.install(|| reset_parts(&library, if quick { 8 } else { 32 }));
+    let scans = one.install(|| scan_rates(&library, if quick { 20 } else { 100 }));
     println!(
         "VecEnv, {ENVS} envs on random 6 × 4 training terrains, {steps} batched steps; \
          load average {}",
         std::fs::read_to_string("/proc/loadavg")
             .unwrap_or_default()
             .trim()
+    );
+    println!();
+    println!(
+        "a training reset's parts, one thread: WFC generation {:.1} ms, site search {:.1} ms, \
+         rapier world {:.1} ms",
+        parts[0], parts[1], parts[2]
+    );
+    println!(
+        "one 128-ray scan, one thread: rapier query pipeline {:.1} µs ({:.2} bare robot steps), \
+         ray scene {:.1} µs ({:.2}), rays::write {:.1} µs ({:.2}); \
+         rapier / rays::write {:.2}",
+        scans[0],
+        scans[0] / (bare * 1e6),
+        scans[1],
+        scans[1] / (bare * 1e6),
+        scans[2],
+        scans[2] / (bare * 1e6),
+        scans[0] / scans[2]
     );
     println!();
     println!(
@@ -112,19 +218,28 @@ fn main() {
         1.0 / bare,
         bare * 1e6
     );
-    for (name, observe) in [
-        ("proprio", vec![ObsKind::Proprio]),
-        ("proprio + rays", vec![ObsKind::Proprio, ObsKind::Rays]),
+    for (name, observe, k) in [
+        ("proprio", vec![ObsKind::Proprio], 1),
+        ("proprio + rays", vec![ObsKind::Proprio, ObsKind::Rays], 1),
+        (
+            "proprio + rays, 8 episodes per terrain",
+            vec![ObsKind::Proprio, ObsKind::Rays],
+            8,
+        ),
         (
             "noisy voxels 32³ + proprio",
             vec![ObsKind::Voxels, ObsKind::Proprio],
+            1,
         ),
     ] {
+        if !only.is_empty() && !only.iter().any(|o| name.contains(o.as_str())) {
+            continue;
+        }
         for t in [1, threads] {
             let (per, resets) = if t == 1 {
-                one.install(|| env_rate(&library, observe.clone(), steps))
+                one.install(|| env_rate(&library, observe.clone(), k, steps))
             } else {
-                env_rate(&library, observe.clone(), steps)
+                env_rate(&library, observe.clone(), k, steps)
             };
             println!(
                 "| {name} | {t} | {:.0} | {:.1} | {:.2} | {resets} |",
