@@ -708,3 +708,60 @@ fn proprio_terms() {
     assert!((out[10] - 0.0).abs() < 1e-5 && (out[11] - 1.0).abs() < 1e-5);
     assert_eq!(out[12], 0.0);
 }
+
+/// FNV-1a over the bytes of `values` (little-endian f32), for pinning grids.
+fn fnv(values: &[f32], mut h: u64) -> u64 {
+    for v in values {
+        for b in v.to_le_bytes() {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// The exact and the noisy grids (default noise: offset, jitter, occlusion, dropout, flips)
+/// of a generated terrain with overhangs, over several steps at many robot states, are the
+/// bytes they were before the speed work (hashes pinned from the implementation of commit
+/// 7b48805): a faster sampler or occlusion must not change a single cell.
+#[test]
+fn voxel_grids_are_pinned_to_their_bytes() {
+    use rand::Rng;
+    let library = crate::TileLibrary::default();
+    let config = crate::Config {
+        grid: (8, 8),
+        ..crate::Config::default()
+    };
+    let t = crate::generate(&library, &config, 5).unwrap();
+    assert!(!t.overhangs().is_empty());
+    let world = World::new(&t).unwrap();
+    let robot = RobotConfig::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let ext = t.extent();
+    let (mut exact_hash, mut noisy_hash) = (0xcbf2_9ce4_8422_2325u64, 0xcbf2_9ce4_8422_2325u64);
+    let (mut states, mut occupied) = (0, 0);
+    while states < 24 {
+        let p = Vec2::new(
+            rng.random_range(1.0..ext.x - 1.0),
+            rng.random_range(1.0..ext.y - 1.0),
+        );
+        let Ok(bot) = crate::eval::Robot::spawn(&robot, &world, p, rng.random_range(-3.1..3.1))
+        else {
+            continue;
+        };
+        let mut e = observer(NoiseConfig::none(), states);
+        let g = grid_of(&mut e, &world, &bot.state);
+        occupied += g.iter().filter(|&&v| v == 1.0).count();
+        exact_hash = fnv(&g, exact_hash);
+        let mut o = observer(NoiseConfig::default(), states);
+        for _ in 0..3 {
+            noisy_hash = fnv(&grid_of(&mut o, &world, &bot.state), noisy_hash);
+        }
+        states += 1;
+    }
+    assert!(occupied > 24 * 2000, "{occupied}");
+    assert_eq!(
+        (exact_hash, noisy_hash),
+        (6_154_235_656_983_494_696, 14_509_503_893_085_595_253),
+        "the voxel grids changed"
+    );
+}
