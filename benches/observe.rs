@@ -1,10 +1,16 @@
 //! Benchmark table: the cost of each observation, per call, on a generated 10 × 10 WFC terrain
 //! with overhangs, with the robot standing at several places and headings.
 //!
-//! Run with `cargo bench --bench observe` (add `-- --quick` for fewer iterations). Figures are
-//! medians of wall time on one core of this machine; the last column relates each row to a
-//! baseline measured in the same run — the same 32 × 32 × 32 grid made naively, one rapier
-//! `intersect_point` query per cell centre — so rows stay comparable on a noisy shared machine.
+//! Run with `cargo bench --bench observe` (add `-- --quick` for fewer rounds). Figures are
+//! medians of wall time on one core of this machine. The rows are measured *interleaved*:
+//! every round times each row once per robot state, so a change of the machine's load during
+//! the run moves all rows alike. Two baselines are measured in the same rounds and every row
+//! is given as a ratio to both: the robot model's step (walking at 0.8 m/s, the eval
+//! harness's unit of cost) and the same 32 × 32 × 32 grid made naively, one rapier
+//! `intersect_point` query per cell centre. The goals (noisy and exact 32³ grids ≤ 0.1 ms)
+//! are checked on an idle core; on a loaded machine compare the ratios.
+//!
+//! `-- --profile ROW` (a row's number in the table) runs only that row for 10 s, for `perf`.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -16,7 +22,7 @@ use rapier3d::prelude::QueryFilter;
 use terraingen::eval::observe::{
     noise, voxels, Needs, NoiseConfig, ObservationConfig, Observer, OccupancyGrid, Visibility,
 };
-use terraingen::eval::{Robot, RobotConfig, RobotState, World};
+use terraingen::eval::{Command, Robot, RobotConfig, RobotState, World};
 use terraingen::{generate, Config, TileLibrary};
 
 fn median(v: &mut [f64]) -> f64 {
@@ -24,21 +30,17 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-/// Median milliseconds of `f` over `rounds` rounds, one call per robot state each round.
-fn time(states: &[RobotState], rounds: usize, mut f: impl FnMut(&RobotState)) -> f64 {
-    let mut times = Vec::with_capacity(rounds * states.len());
-    for _ in 0..rounds {
-        for s in states {
-            let t = Instant::now();
-            f(s);
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-    }
-    median(&mut times)
-}
+/// One row: a name and the work of one call for one robot state (index into the states).
+type Row<'a> = (String, Box<dyn FnMut(usize) + 'a>);
 
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let profile: Option<usize> = args
+        .iter()
+        .position(|a| a == "--profile")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok());
     let rounds = if quick { 20 } else { 200 };
     let config = Config {
         grid: (10, 10),
@@ -51,7 +53,8 @@ fn main() {
     // robot states spread over the terrain (where the robot can stand), heading anywhere
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let ext = terrain.extent();
-    let mut states = Vec::new();
+    let mut states: Vec<RobotState> = Vec::new();
+    let mut bots: Vec<Robot> = Vec::new();
     while states.len() < 16 {
         let p = Vec2::new(
             rng.random_range(1.5..ext.x - 1.5),
@@ -59,7 +62,8 @@ fn main() {
         );
         let yaw = rng.random_range(-3.1..3.1);
         if let Ok(bot) = Robot::spawn(&robot, &world, p, yaw) {
-            states.push(bot.state);
+            states.push(bot.state.clone());
+            bots.push(bot);
         }
     }
     println!(
@@ -80,31 +84,63 @@ fn main() {
         height_scan,
         rays,
     };
-
-    // baseline: one rapier point query per cell centre
     let vcfg = exact_cfg.voxels.clone();
+    let half = robot.half_extents();
+    let sensor = (noisy_cfg.noise.sensor_point(half) - vcfg.origin) / vcfg.size;
+    let grids: Vec<OccupancyGrid> = states
+        .iter()
+        .map(|s| {
+            let mut g = OccupancyGrid::default();
+            voxels::sample(world.index(), s, &vcfg, Vec3::ZERO, &mut g);
+            g
+        })
+        .collect();
+    let occupied: usize = grids.iter().map(OccupancyGrid::count).sum::<usize>() / grids.len();
+
+    // the robot step baseline: 50 steps walking from each state (one step is too short to
+    // time alone), per step
+    const ROBOT_STEPS: usize = 50;
+    let walk = Command {
+        vx: 0.8,
+        height: 0.52,
+        ..Command::default()
+    };
     let queries = world.queries(QueryFilter::new());
     let mut naive = vec![0f32; 32 * 32 * 32];
-    let base = time(&states, rounds / 10 + 1, |s| {
-        let [nx, ny, nz] = vcfg.dims;
-        for ix in 0..nx {
-            for iy in 0..ny {
-                for iz in 0..nz {
-                    let p = s.from_yaw_frame(vcfg.cell_center(ix, iy, iz));
-                    naive[(ix * ny + iy) * nz + iz] =
-                        f32::from(u8::from(queries.intersect_point(p).next().is_some()));
+    let mut grid = OccupancyGrid::default();
+    let mut seen = OccupancyGrid::default();
+    let mut rows: Vec<Row> = Vec::new();
+    rows.push((
+        "baseline: robot model step".into(),
+        Box::new(|k| {
+            let mut bot = bots[k].clone();
+            for _ in 0..ROBOT_STEPS {
+                black_box(bot.step(&world, walk, 0.02));
+            }
+        }),
+    ));
+    // the naive baseline: one rapier point query per cell centre
+    rows.push((
+        "baseline: naive intersect_point".into(),
+        Box::new(|k| {
+            let s = &states[k];
+            let [nx, ny, nz] = vcfg.dims;
+            for ix in 0..nx {
+                for iy in 0..ny {
+                    for iz in 0..nz {
+                        let p = s.from_yaw_frame(vcfg.cell_center(ix, iy, iz));
+                        naive[(ix * ny + iy) * nz + iz] =
+                            f32::from(u8::from(queries.intersect_point(p).next().is_some()));
+                    }
                 }
             }
-        }
-        black_box(&naive);
-    });
-
-    let mut rows: Vec<(&str, f64)> = Vec::new();
-    let mut grid = OccupancyGrid::default();
+            black_box(&naive);
+        }),
+    ));
     rows.push((
-        "voxel grid, exact (bit set)",
-        time(&states, rounds, |s| {
-            voxels::sample(world.index(), s, &vcfg, Vec3::ZERO, &mut grid);
+        "voxel grid, exact (bit set)".into(),
+        Box::new(|k| {
+            voxels::sample(world.index(), &states[k], &vcfg, Vec3::ZERO, &mut grid);
             black_box(&grid);
         }),
     ));
@@ -129,53 +165,83 @@ fn main() {
         ("everything, full noise", &noisy_cfg, only(true, true, true)),
     ] {
         let mut obs = Observer::new(cfg, &robot, 9);
+        let (world, states) = (&world, &states);
         rows.push((
-            name,
-            time(&states, rounds, |s| {
-                black_box(obs.observe(&world, s, goal, 10.0, 20.0, needs));
+            name.into(),
+            Box::new(move |k| {
+                black_box(obs.observe(world, &states[k], goal, 10.0, 20.0, needs));
             }),
         ));
     }
     // occlusion alone, on the exact grid of each state
-    let half = robot.half_extents();
-    let sensor = (noisy_cfg.noise.sensor_point(half) - vcfg.origin) / vcfg.size;
-    let grids: Vec<OccupancyGrid> = states
-        .iter()
-        .map(|s| {
-            let mut g = OccupancyGrid::default();
-            voxels::sample(world.index(), s, &vcfg, Vec3::ZERO, &mut g);
-            g
-        })
-        .collect();
-    let mut seen = OccupancyGrid::default();
-    let mut k = 0;
     rows.push((
-        "occlusion only (DDA)",
-        time(&states, rounds, |_| {
-            noise::occlude(
-                &grids[k % grids.len()],
-                sensor,
-                Visibility::Faces,
-                &mut seen,
-            );
-            k += 1;
+        "occlusion only".into(),
+        Box::new(|k| {
+            noise::occlude(&grids[k], sensor, Visibility::Faces, &mut seen);
             black_box(&seen);
         }),
     ));
-    let occupied: usize = grids.iter().map(OccupancyGrid::count).sum::<usize>() / grids.len();
+
+    if let Some(r) = profile {
+        let (name, f) = &mut rows[r];
+        println!("profiling row {r}: {name}, 10 s");
+        let t = Instant::now();
+        let mut calls = 0usize;
+        while t.elapsed().as_secs_f64() < 10.0 {
+            for k in 0..states.len() {
+                f(k);
+            }
+            calls += states.len();
+        }
+        println!("{:.4} ms per call", 10e3 / calls as f64);
+        return;
+    }
+
+    // interleaved: each round times every row once per state; the naive baseline (about
+    // 40 times the others) every tenth round
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); rows.len()];
+    for round in 0..rounds {
+        for k in 0..states.len() {
+            for (r, (_, f)) in rows.iter_mut().enumerate() {
+                if r == 1 && round % 10 != 0 {
+                    continue;
+                }
+                let t = Instant::now();
+                f(k);
+                times[r].push(t.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+    }
+    let ms: Vec<f64> = times.iter_mut().map(|t| median(t)).collect();
+    let step = ms[0] / ROBOT_STEPS as f64;
+    let naive = ms[1];
 
     println!("mean occupied cells per exact grid: {occupied} of 32768");
+    println!(
+        "load: {}",
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
+    );
     println!();
     println!(
-        "| {:<32} | {:>9} | {:>10} |",
-        "observation", "median ms", "x baseline"
+        "| {:<3} | {:<32} | {:>9} | {:>12} | {:>10} |",
+        "row", "observation", "median ms", "robot steps", "x naive"
     );
-    println!("|{}|{}|{}|", "-".repeat(34), "-".repeat(11), "-".repeat(12));
     println!(
-        "| {:<32} | {:>9.4} | {:>10.3} |",
-        "baseline: naive intersect_point", base, 1.0
+        "|{}|{}|{}|{}|{}|",
+        "-".repeat(5),
+        "-".repeat(34),
+        "-".repeat(11),
+        "-".repeat(14),
+        "-".repeat(12)
     );
-    for (name, ms) in rows {
-        println!("| {name:<32} | {ms:>9.4} | {:>10.4} |", ms / base);
+    for (r, ((name, _), &t)) in rows.iter().zip(&ms).enumerate() {
+        let t = if r == 0 { step } else { t };
+        println!(
+            "| {r:<3} | {name:<32} | {t:>9.4} | {:>12.1} | {:>10.4} |",
+            t / step,
+            t / naive
+        );
     }
 }
