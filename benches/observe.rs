@@ -10,7 +10,8 @@
 //! `intersect_point` query per cell centre. The goals (noisy and exact 32³ grids ≤ 0.1 ms)
 //! are checked on an idle core; on a loaded machine compare the ratios.
 //!
-//! `-- --profile ROW` (a row's number in the table) runs only that row for 10 s, for `perf`.
+//! `-- --profile ROW` (a row's number in the table) runs only that row, 16 000 calls, for
+//! `perf stat` / `perf record` (cycles per call compare better than wall time under load).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -28,6 +29,13 @@ use terraingen::{generate, Config, TileLibrary};
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// CPU time this thread has run, ns (Linux `/proc/thread-self/schedstat`): unlike wall time
+/// it leaves out the time the thread waited for a core on a loaded machine.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
 }
 
 /// One row: a name and the work of one call for one robot state (index into the states).
@@ -184,16 +192,18 @@ fn main() {
 
     if let Some(r) = profile {
         let (name, f) = &mut rows[r];
-        println!("profiling row {r}: {name}, 10 s");
-        let t = Instant::now();
-        let mut calls = 0usize;
-        while t.elapsed().as_secs_f64() < 10.0 {
-            for k in 0..states.len() {
-                f(k);
-            }
-            calls += states.len();
+        let calls = 16 * 1000;
+        println!("profiling row {r}: {name}, {calls} calls");
+        let (t, cpu) = (Instant::now(), thread_cpu_ns());
+        for c in 0..calls {
+            f(c % states.len());
         }
-        println!("{:.4} ms per call", 10e3 / calls as f64);
+        let cpu = thread_cpu_ns().zip(cpu).map(|(b, a)| (b - a) as f64 * 1e-6);
+        println!(
+            "{:.4} ms per call (wall), {} ms per call (this thread's CPU time)",
+            t.elapsed().as_secs_f64() * 1e3 / calls as f64,
+            cpu.map_or("?".into(), |c| format!("{:.4}", c / calls as f64))
+        );
         return;
     }
 

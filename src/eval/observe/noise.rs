@@ -234,6 +234,26 @@ pub fn flip(grid: &mut OccupancyGrid, p: f32, rng: &mut ChaCha8Rng) {
 /// of cell by cell. The walk takes the same steps as the cell-by-cell DDA, so the result is
 /// the same to the bit.
 pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut OccupancyGrid) {
+    thread_local! {
+        /// The occupancy without the sensor's cell and the running ORs, reused between calls
+        /// on one thread so that a step allocates nothing.
+        static SCRATCH: std::cell::RefCell<(Vec<u64>, Vec<u64>)> = Default::default();
+    }
+    SCRATCH.with(|scratch| {
+        let (occ, reach) = &mut *scratch.borrow_mut();
+        occlude_with(grid, sensor, rule, out, occ, reach);
+    });
+}
+
+/// [`occlude`] with its scratch buffers.
+fn occlude_with(
+    grid: &OccupancyGrid,
+    sensor: Vec3,
+    rule: Visibility,
+    out: &mut OccupancyGrid,
+    occ: &mut Vec<u64>,
+    reach: &mut Vec<u64>,
+) {
     let [nx, ny, nz] = grid.dims();
     out.reset([nx, ny, nz]);
     let words = grid.words();
@@ -246,7 +266,8 @@ pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut O
     let inside = (0..3).all(|a| sc[a] >= 0 && sc[a] < n[a]);
     let stride = [(ny * words) as isize, words as isize];
     // what neighbours and segments see: the sensor's own cell is free
-    let mut occ = bits.to_vec();
+    occ.clear();
+    occ.extend_from_slice(bits);
     if inside {
         let w = (sc[0] as usize * ny + sc[1] as usize) * words + sc[2] as usize / 64;
         let m = 1u64 << (sc[2] % 64);
@@ -259,7 +280,9 @@ pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut O
     // reach[c]: the OR of the columns of the rectangle from the anchor (the sensor's column,
     // clamped into the grid) to column c, per word
     let anchor = [sc[0].clamp(0, n[0] - 1), sc[1].clamp(0, n[1] - 1)];
-    let mut reach = vec![0u64; occ.len()];
+    // every word is written below before it is read
+    reach.clear();
+    reach.resize(occ.len(), 0);
     let order = |a: i32, n: i32| (a..n).chain((0..a).rev());
     for ix in order(anchor[0], n[0]) {
         for iy in order(anchor[1], n[1]) {
@@ -281,8 +304,8 @@ pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut O
         }
     }
     let walk = Walk {
-        bits: &occ,
-        reach: &reach,
+        bits: occ,
+        reach,
         sensor,
         sc,
         n,
@@ -477,9 +500,7 @@ impl Walk<'_> {
             if self.reach[(end[0] as isize * ny + end[1] as isize) as usize] & z_mask(zl, zh) == 0 {
                 return true;
             }
-            return self.walk(end, aim, [ny, 1], |col, _, lo, hi| {
-                self.bits[col as usize] & z_mask(lo, hi) != 0
-            });
+            return self.walk_one(end, aim);
         }
         // the box test: the running OR at `end`'s column (clamped into the grid) over the z
         // range between the sensor's and `end`'s
@@ -491,6 +512,57 @@ impl Walk<'_> {
         self.walk(end, aim, [0, 0], |_, cur, lo, hi| {
             self.any(self.bits, cur[0], cur[1], lo, hi)
         })
+    }
+
+    /// [`Walk::walk`] for columns of one word with every visited cell in the grid: the same
+    /// DDA steps, with the cells entered in one column (the z steps there, after the x or y
+    /// step into it) tested as one mask when the walk leaves the column or ends.
+    #[inline]
+    fn walk_one(&self, end: [i32; 3], aim: Vec3) -> bool {
+        let sc = self.sc;
+        let Dda {
+            step,
+            mut left,
+            mut t_max,
+            t_delta,
+        } = Dda::new(self.sensor, sc, end, aim);
+        let mut steps = left[0] + left[1] + left[2];
+        let ny = self.n[1] as isize;
+        let mut col = sc[0] as isize * ny + sc[1] as isize;
+        let dcol = [step[0] as isize * ny, step[1] as isize];
+        let mut z = sc[2];
+        // the first cell entered in this column and whether any was (the sensor's own cell
+        // is not entered)
+        let (mut first, mut entered) = (z + step[2], false);
+        loop {
+            while steps > 1 && t_max[2] < t_max[0] && t_max[2] < t_max[1] {
+                z += step[2];
+                left[2] -= 1;
+                t_max[2] = if left[2] > 0 {
+                    t_max[2] + t_delta[2]
+                } else {
+                    f32::INFINITY
+                };
+                steps -= 1;
+                entered = true;
+            }
+            if entered && self.bits[col as usize] & z_mask(first.min(z), first.max(z)) != 0 {
+                return false;
+            }
+            if steps <= 1 {
+                return true;
+            }
+            let a = usize::from(t_max[0] > t_max[1]);
+            col += dcol[a];
+            left[a] -= 1;
+            t_max[a] = if left[a] > 0 {
+                t_max[a] + t_delta[a]
+            } else {
+                f32::INFINITY
+            };
+            steps -= 1;
+            (first, entered) = (z, true);
+        }
     }
 
     /// The walk of [`Walk::clear`]: the DDA's steps from the sensor's cell to `end`, asking

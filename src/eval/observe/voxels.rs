@@ -223,8 +223,17 @@ pub fn sample(
                 if b <= 0.0 || a >= top || a.is_nan() || b.is_nan() {
                     return;
                 }
-                let first = a.floor().max(0.0) as usize;
-                let last = (b.ceil() as usize).min(nz).saturating_sub(1);
+                // floor(a) clamped at 0 and ceil(b) clamped at nz without the libm calls: the
+                // saturating cast of a negative `a` is 0, of a non-negative one its floor;
+                // for 0 < b < top the cast truncates, and one more where b was not whole
+                let first = a as usize;
+                let last = if b >= top {
+                    nz
+                } else {
+                    let t = b as usize;
+                    (t + usize::from((t as f32) < b)).min(nz)
+                }
+                .saturating_sub(1);
                 if first <= last {
                     grid.fill(col, first, last);
                 }
