@@ -1,6 +1,21 @@
 //! One episode: a policy drives the robot from a start towards a goal until it reaches the
-//! goal, falls, or runs out of time; how it ended is classified (success, fall, blocked by a
-//! step, blocked by a ceiling, plain timeout) and the commands it sent are summarised.
+//! goal, falls, runs out of time, or is stuck (below); how it ended is classified (success,
+//! fall, blocked by a step, blocked by a ceiling, plain timeout) and the commands it sent are
+//! summarised.
+//!
+//! **Stuck.** An episode also ends, as a failure, before its time limit when the robot has
+//! been stuck at a block for [`EpisodeConfig::stuck_time`] seconds (off by default; made
+//! for 5): over that
+//! window it got less than [`STALL_DISTANCE`] nearer the goal, its trunk moved less than
+//! [`STUCK_SLIDE`] horizontally and [`STUCK_MOVE`] vertically, turned less than
+//! [`STUCK_TURN`] and changed its body height by less than [`STUCK_MOVE`], *and* the timeout
+//! classification at that step ([`Outcome`]) finds a block (a step or a ceiling, not a plain
+//! timeout). The outcome is that block, the time the step's, and [`EpisodeResult::stuck`]
+//! says it ended so. A robot that stands still in the open is no block and runs on; one
+//! that strafes, turns, crouches or rises is not stuck; one pressed at a slant against a face
+//! slides along it more slowly than 5 cm/s and is. Without this rule such episodes ran to
+//! the time limit with the same outcome: most failures of the default table are blocks
+//! reached in about 3 s, and the 27 s after them were most of the table's time.
 //!
 //! What varies between the episodes of one cell: a [`Trial`] holds the start and goal (shifted
 //! sideways by [`crate::eval::table::trial`]) and a seed, which seeds the sensor noise and the
@@ -42,6 +57,11 @@ pub struct EpisodeConfig {
     /// Each trial multiplies the robot's `max_speed` (both components) by a uniform factor
     /// in `1 ± this` (0.1: 0.9 to 1.1).
     pub speed_jitter: f32,
+    /// Seconds a robot stuck at a block may stay so before the episode ends as a failure
+    /// (module docs); 0 turns the rule off (every failure then runs to the time limit).
+    /// Default 0 (off) until the eval and teacher tests have been run with it on; 5 is the
+    /// value it was made for.
+    pub stuck_time: f32,
 }
 
 impl Default for EpisodeConfig {
@@ -54,6 +74,7 @@ impl Default for EpisodeConfig {
             start_yaw: 0.05,
             lag_jitter: 0.2,
             speed_jitter: 0.1,
+            stuck_time: 0.0,
         }
     }
 }
@@ -73,6 +94,13 @@ impl EpisodeConfig {
                     &format!("a number greater than 0 and at most {max}"),
                 ));
             }
+        }
+        if !(self.stuck_time.is_finite() && (0.0..=3600.0).contains(&self.stuck_time)) {
+            return Err(Error::config(
+                "episode.stuck_time",
+                self.stuck_time,
+                "seconds from 0 (off) to 3600",
+            ));
         }
         if !(self.start_jitter.is_finite() && self.start_jitter >= 0.0) {
             return Err(Error::config(
@@ -118,7 +146,29 @@ impl EpisodeConfig {
     pub fn window_steps(&self) -> usize {
         ((BLOCK_WINDOW * self.policy_rate).round() as usize).max(1)
     }
+
+    /// Steps a robot must be stuck before its episode ends (module docs); `None` when the
+    /// rule is off.
+    pub fn stuck_steps(&self) -> Option<usize> {
+        (self.stuck_time > 0.0)
+            .then(|| ((self.stuck_time * self.policy_rate).round() as usize).max(1))
+    }
 }
+
+/// Most the trunk may move horizontally over the stuck window and still count as stuck, m
+/// (a robot pressed against a face at a slant slides along it at a few cm/s; one moving on
+/// purpose, e.g. strafing to an opening, moves more).
+pub const STUCK_SLIDE: f32 = 0.25;
+
+/// Most the trunk may move vertically, and its body height change, over the stuck window and
+/// still count as stuck, m.
+pub const STUCK_MOVE: f32 = 0.05;
+
+/// Most the trunk may turn over the stuck window and still count as stuck, rad.
+pub const STUCK_TURN: f32 = 0.1;
+
+/// Steps after a stuck check that found no block before the next check.
+const STUCK_RECHECK: usize = 25;
 
 /// Seconds before a timeout in which a block is looked for ([`Outcome`]).
 pub const BLOCK_WINDOW: f32 = 2.0;
@@ -261,6 +311,10 @@ pub struct EpisodeResult {
     pub final_position: Vec3,
     /// The commands followed, averaged over the episode's steps.
     pub commands: CommandMeans,
+    /// Whether the episode ended before its time limit because the robot was stuck at a
+    /// block (module docs); the outcome is then that block.
+    #[serde(default)]
+    pub stuck: bool,
 }
 
 /// Factors on the robot's parameters for one trial (1 = as configured).
@@ -407,6 +461,10 @@ pub struct Episode {
     last_contact: Option<usize>,
     /// The distance to the goal by step.
     to_go: Vec<f32>,
+    /// The trunk's pose by step (position, yaw, body height) while the stuck rule is on.
+    poses: Vec<(Vec3, f32, f32)>,
+    /// The first step at which the stuck rule looks.
+    stuck_check: usize,
     sums: [f64; 6],
     ended: Option<Outcome>,
 }
@@ -437,6 +495,11 @@ impl Episode {
         let steps = cfg.max_steps();
         let mut to_go = Vec::with_capacity(steps + 1);
         to_go.push(trial.start.distance(trial.goal));
+        let stuck_steps = cfg.stuck_steps();
+        let mut poses = Vec::with_capacity(stuck_steps.map_or(0, |_| steps + 1));
+        if stuck_steps.is_some() {
+            poses.push((state.position, state.yaw, state.body_height));
+        }
         let result = EpisodeResult {
             outcome: Outcome::Timeout,
             time: cfg.time_limit,
@@ -445,6 +508,7 @@ impl Episode {
             blocked_steps: 0,
             final_position: state.position,
             commands: CommandMeans::default(),
+            stuck: false,
         };
         let mut episode = Episode {
             cfg: cfg.clone(),
@@ -460,6 +524,8 @@ impl Episode {
             last_blocked: None,
             last_contact: None,
             to_go,
+            poses,
+            stuck_check: stuck_steps.unwrap_or(usize::MAX),
             sums: [0.0; 6],
             ended: None,
         };
@@ -511,8 +577,9 @@ impl Episode {
     }
 
     /// Advances the robot one policy step following `command` (clamped to the robot's limits
-    /// by [`Robot::step`]). The step's outcome is set when it reaches the goal, falls, or
-    /// takes the last step of the time limit (then classified as in [`Outcome`]). After an
+    /// by [`Robot::step`]). The step's outcome is set when it reaches the goal, falls, leaves
+    /// the robot stuck at a block (module docs), or takes the last step of the time limit
+    /// (then classified as in [`Outcome`]). After an
     /// outcome the episode is over: a further step changes nothing and reports it again.
     pub fn step(&mut self, world: &World, command: Command) -> EpisodeStep {
         if let Some(outcome) = self.ended {
@@ -570,10 +637,46 @@ impl Episode {
             let outcome = self.classify(world);
             self.result.outcome = outcome;
             self.ended = Some(outcome);
+        } else if let Some(outcome) = self.stuck(world) {
+            self.result.outcome = outcome;
+            self.result.time = elapsed;
+            self.result.stuck = true;
+            self.ended = Some(outcome);
         }
         EpisodeStep {
             events: ev,
             outcome: self.ended,
+        }
+    }
+
+    /// The block the robot is stuck at after this step, if it is (module docs): records the
+    /// pose, and when the last [`EpisodeConfig::stuck_steps`] barely moved it, classifies as
+    /// at a timeout; a plain timeout there is no block, and the rule looks again
+    /// [`STUCK_RECHECK`] steps later.
+    fn stuck(&mut self, world: &World) -> Option<Outcome> {
+        let window = self.cfg.stuck_steps()?;
+        let s = &self.state;
+        let now = (s.position, s.yaw, s.body_height);
+        self.poses.push(now);
+        if self.step < self.stuck_check {
+            return None;
+        }
+        let (p, yaw, h) = self.poses[self.step - window];
+        let still = self.to_go[self.step - window] - self.to_go[self.step] < STALL_DISTANCE
+            && (now.0 - p).truncate().length() < STUCK_SLIDE
+            && (now.0.z - p.z).abs() < STUCK_MOVE
+            && wrap_angle(now.1 - yaw).abs() < STUCK_TURN
+            && (now.2 - h).abs() < STUCK_MOVE;
+        if !still {
+            return None;
+        }
+        match self.classify(world) {
+            Outcome::BlockedByStep => Some(Outcome::BlockedByStep),
+            Outcome::BlockedByCeiling => Some(Outcome::BlockedByCeiling),
+            _ => {
+                self.stuck_check = self.step + STUCK_RECHECK;
+                None
+            }
         }
     }
 
@@ -667,6 +770,12 @@ impl Episode {
     pub fn observer(&self) -> &Observer {
         &self.observer
     }
+}
+
+/// An angle in (−π, π].
+fn wrap_angle(a: f32) -> f32 {
+    let t = std::f32::consts::TAU;
+    a - t * ((a + std::f32::consts::PI) / t).floor()
 }
 
 /// How far ahead of the trunk's front [`ahead`] looks for a step, m.
@@ -868,5 +977,107 @@ mod tests {
         };
         assert_eq!(off.variation(7).jitter, RobotJitter::NONE);
         assert_eq!(off.variation(7).yaw, vs[7].yaw);
+    }
+
+    /// The stuck rule ends an episode blocked at a face ~5 s after it stopped there, with the
+    /// outcome, progress and final position the full episode has; a robot standing still in
+    /// the open is no block and runs to the time limit; with the rule off every failure
+    /// runs to the limit.
+    #[test]
+    fn stuck_episodes_end_early_with_the_outcome_of_the_full_episode() {
+        use crate::courses::{self, CourseKind, CourseParams, CourseSpec};
+        use crate::eval::policy::builtin::Builtin;
+        use crate::eval::policy::PolicySource;
+        struct Stand;
+        impl Policy for Stand {
+            fn needs(&self) -> Needs {
+                Needs::default()
+            }
+            fn act(&mut self, _: &Observation, ctx: &Context) -> Result<Command> {
+                Ok(Command {
+                    height: ctx.robot.high_height,
+                    ..Command::default()
+                })
+            }
+        }
+        let lib = crate::TileLibrary::default();
+        let robot = RobotConfig::default();
+        let obs = ObservationConfig::default();
+        let on = EpisodeConfig {
+            stuck_time: 5.0,
+            ..EpisodeConfig::default()
+        };
+        let off = EpisodeConfig::default();
+        assert_eq!(on.stuck_steps(), Some(250));
+        assert_eq!(off.stuck_steps(), None);
+        let run = |spec: CourseSpec, cfg: &EpisodeConfig, policy: &mut dyn Policy| {
+            let c = courses::build(&lib, &CourseParams::default(), &spec).unwrap();
+            let world = World::new(&c.terrain).unwrap();
+            let trial = Trial {
+                start: c.start.truncate(),
+                goal: c.goal.truncate(),
+                seed: 3,
+            };
+            run_episode(&world, &robot, &obs, cfg, &trial, policy).unwrap()
+        };
+        for (spec, policy, block) in [
+            (
+                CourseSpec::flat(CourseKind::Obstacle, 0.40),
+                Builtin::High,
+                Outcome::BlockedByStep,
+            ),
+            (
+                CourseSpec::flat(CourseKind::Overhanging, 0.40),
+                Builtin::High,
+                Outcome::BlockedByCeiling,
+            ),
+            (
+                CourseSpec::flat(CourseKind::Obstacle, 0.40),
+                Builtin::Teacher,
+                Outcome::BlockedByStep,
+            ),
+        ] {
+            let early = run(spec, &on, policy.instance().unwrap().as_mut());
+            let full = run(spec, &off, policy.instance().unwrap().as_mut());
+            let what = format!("{} {spec:?}", policy.name());
+            assert_eq!((early.outcome, full.outcome), (block, block), "{what}");
+            assert!(early.stuck && !full.stuck, "{what}: {early:?} {full:?}");
+            assert_eq!(full.time, on.time_limit, "{what}");
+            // the block is reached after about 3 s (the feature's face is 3 m ahead)
+            assert!(
+                early.time > on.stuck_time && early.time < 12.0,
+                "{what}: {}",
+                early.time
+            );
+            assert!((early.progress - full.progress).abs() < 0.01, "{what}");
+            // where it ended differs by the slide along the face in the rest of the 30 s
+            let moved = early.final_position.distance(full.final_position);
+            assert!(moved < 1.0, "{what}: {moved}");
+            assert!(
+                (early.final_position.x - full.final_position.x).abs() < 0.01,
+                "{what}"
+            );
+            assert!(
+                early.blocked_steps + early.trunk_contact_steps > 0 || policy == Builtin::Teacher
+            );
+        }
+        // standing in the open: no block ahead, so a plain timeout at the limit
+        let open = run(
+            CourseSpec::flat(CourseKind::Obstacle, 0.05),
+            &on,
+            &mut Stand,
+        );
+        assert_eq!(
+            (open.outcome, open.stuck, open.time),
+            (Outcome::Timeout, false, on.time_limit)
+        );
+        // the rule's setting is checked
+        for bad in [-1.0, f32::NAN, 4000.0] {
+            let cfg = EpisodeConfig {
+                stuck_time: bad,
+                ..on.clone()
+            };
+            assert!(cfg.validate().is_err(), "{bad}");
+        }
     }
 }
