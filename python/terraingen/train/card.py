@@ -92,6 +92,20 @@ def by_grid(rows: list) -> dict:
 PAPER = ("overhanging", "obstacle", "combined")
 
 
+def step_cost(cli: str, policy, tmp: Path) -> dict:
+    """Wall time per policy step in the harness on one thread (the obstacle grid, 2 trials):
+    the student (its noisy voxels, proprio and tract's forward pass included) and
+    ``builtin:high`` in the same run, and their ratio."""
+    out = {}
+    for name, p in (("student", policy), ("builtin:high", "builtin:high")):
+        r = run_eval(cli, [p], tmp / f"cost-{name.replace(':', '-')}",
+                     ("--trials", "2", "-j", "1", "--config", str(POLICIES / "ci_eval.ron")))
+        steps = sum(round(e["time"] * r["config"]["episode"]["policy_rate"]) for c in r["cells"] for e in c["episodes"])
+        out[name] = dict(steps=steps, wall_s=r["wall_s"], ms_per_step=round(1000 * r["wall_s"] / max(1, steps), 4))
+    out["ratio"] = round(out["student"]["ms_per_step"] / max(1e-9, out["builtin:high"]["ms_per_step"]), 1)
+    return out
+
+
 def goals(full_cells: list, student: str, robust: dict) -> dict:
     """Issue 12's goals, measured: the student within 5 points of the teacher on every cell of
     the paper's three grids and above both baselines wherever the teacher is; within 5 points
@@ -155,6 +169,7 @@ def make_card(policy: Path, training: Path, out: Path, cli=None, trials=None) ->
             robust[label] = dict(config=f"policies/{cfg}", wall_s=r["wall_s"], by_grid=by_grid(cells(r))[name],
                                  cells=cells(r))
         ci = run_eval(cli, [policy], tmp / "ci", ("--trials", "4", "--config", str(POLICIES / "ci_eval.ron")))
+        cost = step_cost(cli, policy, tmp)
     full_cells = cells(full)
     card = dict(
         name="terraingen student",
@@ -184,11 +199,88 @@ def make_card(policy: Path, training: Path, out: Path, cli=None, trials=None) ->
                   by_grid=by_grid(full_cells), cells=full_cells),
         robustness=robust,
         goals=goals(full_cells, name, robust),
+        step_cost=cost,
         ci_table=dict(command=f"terraingen eval --policy policies/{policy.name} --courses all --trials 4 --config policies/ci_eval.ron",
                       trials=4, cells=cells(ci)),
     )
     (out / "student.json").write_text(json.dumps(card, indent=1) + "\n")
+    (out / "README.md").write_text(readme(card))
     return card
+
+
+GRIDS = ("overhanging", "obstacle", "combined", "tilted_pitch", "tilted_roll", "narrow_opening", "procedural")
+
+
+def grid_table(by: dict, policies) -> str:
+    """A markdown table: mean success (%) per grid (rows) and policy (columns)."""
+    head = "| grid | " + " | ".join(f"`{p}`" for p in policies) + " |\n"
+    head += "| --- |" + " ---: |" * len(policies) + "\n"
+    rows = "".join(
+        f"| {g} | " + " | ".join(f"{100 * by[p].get(g, float('nan')):.0f}" for p in policies) + " |\n"
+        for g in (*GRIDS, "overall")
+    )
+    return head + rows
+
+
+def readme(card: dict) -> str:
+    """``policies/README.md``: what the files are, how to reproduce them, the tables."""
+    t, e, g = card["training"], card["eval"], card["goals"]
+    student = [p for p in e["by_grid"] if not p.startswith("builtin:")][0]
+    policies = [*BASELINES, student]
+    robust = {k: v["by_grid"]["overall"] for k, v in card["robustness"].items()}
+    off = g["paper_cells_off_teacher_by_more_than_5_points"]
+    below = g["paper_cells_not_above_both_baselines_where_the_teacher_is"]
+    return f"""# The shipped student policy
+
+Written by `python -m terraingen.train.card` (do not edit by hand; rerun it).
+
+- `student.onnx`: the high-level student (ONNX, opset 18; README "ONNX policies"): noisy
+  32 x 32 x 32 voxels + proprio -> the 6D command, GRU state `h_in`/`h_out`
+  {card["inputs"]["h_in"]}; {card["architecture"]["parameters"]:,} parameters.
+- `student.json`: its model card: architecture, inputs, training config and summary, every
+  table below cell by cell with 95 % Wilson intervals, the goals as measured.
+- `training.json`, `train_log.csv`: the training run's summary and per-iteration log.
+- `eval/`: the full table's `results.md`, `results.csv` and `heatmap.png`.
+- `ci_eval.ron`, `robust_noise_x2.ron`, `robust_dropout20.ron`: the eval configs of the CI
+  table (`tests/student.rs`) and of the robustness tables.
+
+## Reproduce
+
+```sh
+pip install ".[train]"                 # torch, onnx, onnxscript, tqdm; gymnasium
+cargo build --release                  # the terraingen CLI, for the tables
+python -m terraingen.train --out out/train --table policies/
+```
+
+Training: {t["method"]}; {t["config"]["iterations"]} iterations, {t["env_steps"]:,} env steps,
+{t["wall_s"] / 60:.0f} min wall on {t["machine"]} (shared with other work), seed
+{t["config"]["seed"]}, git revision `{t["git_revision"]}`, torch {t["torch"]}. Terrains: random
+WFC terrains with overhangs ({t["config"]["terrains"]}), never the benchmark courses.
+Held-out procedural set during training (master seed {t["config"]["eval_seed"]}, one episode
+per env): last student success {100 * t["heldout_evals"][-1]["success"]:.0f} %, teacher
+{100 * t["heldout_teacher"]["success"]:.0f} %.
+
+## Full table
+
+`{e["command"]}` ({e["trials"]} trials per cell, seed {e["seed"]}; {e["wall_s"]:.0f} s): mean
+success rate per grid, %, per policy (every cell with its interval: `eval/results.md`).
+
+{grid_table(e["by_grid"], policies)}
+![heatmap](eval/heatmap.png)
+
+## Goals (issue 12), as measured
+
+- Paper's three grids ({g["paper_cells"]} cells): the student is within 5 points of the teacher
+  on {g["paper_cells"] - len(off)} of them; where the teacher beats both baselines, the student
+  does not on {len(below)} cells.
+- Procedural set: student {100 * g["procedural_student"]:.0f} %, teacher
+  {100 * g["procedural_teacher"]:.0f} %.
+- Overall: student {100 * g["overall_student"]:.0f} %, teacher {100 * g["overall_teacher"]:.0f} %.
+- Harness step cost, one thread: student {card["step_cost"]["student"]["ms_per_step"]} ms
+  (noisy voxels and tract included), `builtin:high` {card["step_cost"]["builtin:high"]["ms_per_step"]} ms.
+- Robustness (student alone, same trials): overall {", ".join(f"{k} {100 * v:.0f} %" for k, v in robust.items())}
+  (points lost: {g["robustness_loss_points"]}).
+"""
 
 
 def main(argv=None) -> int:
