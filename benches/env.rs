@@ -55,10 +55,9 @@ fn env_rate(
     (per, resets)
 }
 
-/// Seconds per bare robot step: the 64 robots of the env's first episodes (their terrains,
-/// starts and jittered parameters) stepped by `Robot::step` alone, on one thread, with the
-/// commands [`env_rate`] sends.
-fn robot_rate(library: &TileLibrary, steps: usize) -> f64 {
+/// The env of [`ENVS`] training terrains (seed 1) after its first reset: the robots and
+/// terrains the baselines and scans are measured on.
+fn first_episodes(library: &TileLibrary) -> VecEnv<'_> {
     let source = Source::Training(TrainingConfig {
         seed: 1,
         ..TrainingConfig::default()
@@ -66,9 +65,22 @@ fn robot_rate(library: &TileLibrary, steps: usize) -> f64 {
     let mut env = VecEnv::new(library, EnvConfig::default(), source, ENVS).expect("env");
     let mut buf = Buffers::new(&env);
     env.reset(None, &mut buf.outputs()).expect("reset");
-    let worlds: Vec<World> = (0..ENVS)
+    env
+}
+
+/// A rapier world for each env's current terrain.
+fn worlds<'a>(env: &'a VecEnv<'_>) -> Vec<World<'a>> {
+    (0..ENVS)
         .map(|i| World::new(env.terrain(i).expect("terrain")).expect("world"))
-        .collect();
+        .collect()
+}
+
+/// Seconds per bare robot step: the 64 robots of the env's first episodes (their terrains,
+/// starts and jittered parameters) stepped by `Robot::step` alone, on one thread, with the
+/// commands [`env_rate`] sends.
+fn robot_rate(library: &TileLibrary, steps: usize) -> f64 {
+    let env = first_episodes(library);
+    let worlds = worlds(&env);
     let episodes: Vec<_> = (0..ENVS)
         .map(|i| env.episode(i).expect("episode"))
         .collect();
@@ -120,16 +132,8 @@ fn reset_parts(library: &TileLibrary, n: u64) -> [f64; 3] {
 /// ([`rays::write`]: the scene with cached directions); the fastest of `reps` interleaved
 /// rounds.
 fn scan_rates(library: &TileLibrary, reps: usize) -> [f64; 3] {
-    let source = Source::Training(TrainingConfig {
-        seed: 1,
-        ..TrainingConfig::default()
-    });
-    let mut env = VecEnv::new(library, EnvConfig::default(), source, ENVS).expect("env");
-    let mut buf = Buffers::new(&env);
-    env.reset(None, &mut buf.outputs()).expect("reset");
-    let worlds: Vec<World> = (0..ENVS)
-        .map(|i| World::new(env.terrain(i).expect("terrain")).expect("world"))
-        .collect();
+    let env = first_episodes(library);
+    let worlds = worlds(&env);
     let states: Vec<_> = (0..ENVS)
         .map(|i| env.episode(i).expect("episode").state().clone())
         .collect();
