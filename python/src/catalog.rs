@@ -12,7 +12,7 @@ use terraingen::batch::{merge_manifests, terrain_seed, Batch, BatchSpec, Shard};
 use terraingen::courses::{
     Background, Course, CourseBuilder, CourseKind, CourseParams, CourseSpec,
 };
-use terraingen::export::bundle::ExportOptions;
+use terraingen::export::bundle::{Artifact, ExportOptions};
 
 use crate::errors::{config_error, to_py, IntoPyResult};
 use crate::inputs::{self, ConfigSource, Overrides};
@@ -173,6 +173,28 @@ fn courses<'py>(
     Ok(out)
 }
 
+/// The files a writer of many terrains writes (`formats`, None: [`inputs::DEFAULT_FORMATS`])
+/// and the export options of its keyword arguments (MJCF names off, as the CLI's default).
+fn export_inputs(
+    py: Python<'_>,
+    formats: Option<&Bound<'_, PyAny>>,
+    resolution: f32,
+    voxel_size: f32,
+    y_up: bool,
+) -> PyResult<(Vec<Artifact>, ExportOptions)> {
+    let artifacts = match formats {
+        Some(f) if !f.is_none() => inputs::artifacts(f)?,
+        _ => inputs::artifacts(&PyString::new(py, inputs::DEFAULT_FORMATS).into_any())?,
+    };
+    let options = ExportOptions {
+        resolution,
+        voxel_size,
+        y_up,
+        ..ExportOptions::default()
+    };
+    Ok((artifacts, options))
+}
+
 /// Builds and writes every course of `which` (as `courses()`) into the folder `out`, with
 /// its `manifest.json`, all or nothing: exactly what `terraingen course --all [--kind K]
 /// [--formats F] [--background B] [--seed N] [--params FILE] [--tiles DIR] --out OUT`
@@ -200,16 +222,7 @@ fn write_courses<'py>(
     };
     let background: Background = parse_named(background)?;
     let params = course_params(params.as_ref())?;
-    let artifacts = match formats {
-        Some(f) if !f.is_none() => inputs::artifacts(f)?,
-        _ => inputs::artifacts(&PyString::new(py, inputs::DEFAULT_FORMATS).into_any())?,
-    };
-    let options = ExportOptions {
-        resolution,
-        voxel_size,
-        y_up,
-        ..ExportOptions::default()
-    };
+    let (artifacts, options) = export_inputs(py, formats, resolution, voxel_size, y_up)?;
     // the export budgets depend only on the courses' extent, as the CLI checks them
     let extent = terraingen::Config {
         grid: params.grid,
@@ -310,16 +323,7 @@ fn batch<'py>(
         overhangs,
     }
     .apply(ConfigSource::from_py(config)?.load()?)?;
-    let artifacts = match formats {
-        Some(f) if !f.is_none() => inputs::artifacts(f)?,
-        _ => inputs::artifacts(&PyString::new(py, inputs::DEFAULT_FORMATS).into_any())?,
-    };
-    let options = ExportOptions {
-        resolution,
-        voxel_size,
-        y_up,
-        ..ExportOptions::default()
-    };
+    let (artifacts, options) = export_inputs(py, formats, resolution, voxel_size, y_up)?;
     options.validate(&artifacts, &config).py()?;
     let text = py
         .detach(|| -> terraingen::Result<String> {
