@@ -62,7 +62,7 @@ def run_eval(cli: str, policies, out: Path, extra=()) -> dict:
 
 
 def cells(results: dict, policy_name=None) -> list:
-    """Per cell: policy, kind, value (and second), success rate and interval, mean commands."""
+    """Per cell: policy, kind, value (and second), success rate and interval, feasibility."""
     rows = []
     names = results["policies"]
     for c in results["cells"]:
@@ -93,7 +93,8 @@ PAPER = ("overhanging", "obstacle", "combined")
 
 
 def step_cost(cli: str, policy, tmp: Path) -> dict:
-    """Wall time per policy step in the harness on one thread (the obstacle grid, 2 trials):
+    """Wall time per policy step in the harness on one thread (the CI table's cells,
+    ``ci_eval.ron``, 2 trials):
     the student (its noisy voxels, proprio and tract's forward pass included) and
     ``builtin:high`` in the same run, and their ratio."""
     out = {}

@@ -242,7 +242,6 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
         except ImportError:
             bar = None
     evals = []
-    episodes_total = 0
     bufs = dict(
         vox=np.zeros((T, n, VOXEL_BYTES), np.uint8), proprio=np.zeros((T, n, PROPRIO), np.float32),
         first=np.zeros((T, n), np.float32), teacher=np.zeros((T, n, 6), np.float32),
@@ -273,7 +272,6 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
                 ended_n += int(first.sum())
                 success_n += int(info["success"].sum())
         env_steps += n * T
-        episodes_total += ended_n
         replay.add(bufs["vox"], bufs["proprio"], bufs["first"], bufs["teacher"], bufs["rays"], h0)
         student.train()
         la = lr_ = 0.0
