@@ -150,6 +150,29 @@ def test_the_train_command_refuses_bad_arguments(tmp_path):
         assert done.returncode == 2
         assert what in done.stderr
     assert not any(tmp_path.iterdir()), "nothing written"
+    missing = tmp_path / "no-such-terraingen"
+    done = subprocess.run([sys.executable, "-m", "terraingen.train", "--out", str(tmp_path / "o"),
+                           "--table", str(tmp_path / "card"), "--cli", str(missing)],
+                          capture_output=True, text=True)
+    assert done.returncode == 2
+    assert str(missing) in done.stderr, done.stderr
+    assert not any(tmp_path.iterdir()), "refused before training: nothing written"
+
+
+def test_an_interrupted_write_leaves_the_previous_file(tmp_path):
+    path = tmp_path / "student.pt"
+    path.write_text("previous")
+
+    def fails(p):
+        p.write_text("half")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        dagger.atomic(path, fails)
+    assert path.read_text() == "previous"
+    assert [p.name for p in tmp_path.iterdir()] == ["student.pt"], "no temporary left"
+    dagger.atomic(path, lambda p: p.write_text("new"))
+    assert path.read_text() == "new"
 
 
 def test_the_export_example_runs(tmp_path):

@@ -31,14 +31,21 @@ import tempfile
 import time
 from pathlib import Path
 
+from .dagger import atomic
+
 REPO = Path(__file__).resolve().parents[3]
 POLICIES = REPO / "policies"
 BASELINES = ["builtin:high", "builtin:low", "builtin:teacher"]
 
 
 def find_cli(given=None) -> str:
-    """The terraingen binary (module docs for the search order)."""
-    for c in (given, os.environ.get("TERRAINGEN_CLI"), REPO / "target" / "release" / "terraingen"):
+    """The terraingen binary (module docs for the search order); a ``given`` path that is not
+    a file is an error, never replaced by another binary."""
+    if given is not None:
+        if Path(given).is_file():
+            return str(given)
+        raise FileNotFoundError(f"--cli {given}: no such file (the terraingen binary)")
+    for c in (os.environ.get("TERRAINGEN_CLI"), REPO / "target" / "release" / "terraingen"):
         if c and Path(c).is_file():
             return str(c)
     found = shutil.which("terraingen")
@@ -204,8 +211,8 @@ def make_card(policy: Path, training: Path, out: Path, cli=None, trials=None) ->
         ci_table=dict(command=f"terraingen eval --policy policies/{policy.name} --courses all --trials 4 --config policies/ci_eval.ron",
                       trials=4, cells=cells(ci)),
     )
-    (out / "student.json").write_text(json.dumps(card, indent=1) + "\n")
-    (out / "README.md").write_text(readme(card))
+    atomic(out / "student.json", lambda p: p.write_text(json.dumps(card, indent=1) + "\n"))
+    atomic(out / "README.md", lambda p: p.write_text(readme(card)))
     return card
 
 

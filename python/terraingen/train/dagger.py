@@ -182,6 +182,18 @@ def evaluate(student: Optional[Student], cfg: TrainConfig, use_teacher: bool = F
     return dict(episodes=n, success=float((outcome == 0).mean()), progress=float(progress.mean()), outcomes=counts)
 
 
+def atomic(path: Path, write) -> None:
+    """Calls ``write(tmp)`` on a temporary file beside ``path``, then renames it onto ``path``:
+    an interrupted run leaves the previous file (or none), never a truncated one."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def git_revision() -> str:
     """The repository's HEAD (with ``-dirty`` if the tree has changes), or "unknown"."""
     here = Path(__file__).resolve().parent
@@ -306,16 +318,17 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
                          iteration=it + 1, env_steps=env_steps, wall_s=row["wall_s"],
                          rng=rng.bit_generator.state, torch_rng=torch.get_rng_state(),
                          config=cfg.to_dict())
-            torch.save(state, out / "checkpoints" / f"it{it + 1:05d}.pt")
-            torch.save(state, ckpt)
+            atomic(out / "checkpoints" / f"it{it + 1:05d}.pt", lambda p: torch.save(state, p))
+            atomic(ckpt, lambda p: torch.save(state, p))
         if bar is not None:
             bar.set_postfix(loss=f"{la:.4f}", beta=f"{beta:.2f}", ev=row["eval_success"])
             bar.update(1)
     if bar is not None:
         bar.close()
     student.eval()
-    torch.save(dict(student=student.state_dict(), config=cfg.to_dict()), out / "student.pt")
-    export_onnx(student, out / "student.onnx")
+    weights = dict(student=student.state_dict(), config=cfg.to_dict())
+    atomic(out / "student.pt", lambda p: torch.save(weights, p))
+    atomic(out / "student.onnx", lambda p: export_onnx(student, p))
     teacher_eval = evaluate(None, cfg, use_teacher=True)
     summary = dict(
         config=cfg.to_dict(), env_steps=env_steps, wall_s=round(elapsed0 + time.time() - wall0, 1),
@@ -323,7 +336,7 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
         machine=f"{platform.machine()}, {os.cpu_count()} cores", evals=evals,
         heldout_teacher=teacher_eval, parameters=sum(p.numel() for p in student.parameters()),
     )
-    (out / "training.json").write_text(json.dumps(summary, indent=2) + "\n")
+    atomic(out / "training.json", lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"))
     return summary
 
 
