@@ -293,6 +293,35 @@ impl Error {
         }
     }
 
+    /// The same error with `prefix.` in front of the field it names ([`Error::Config`] and
+    /// [`Error::TooLarge`]; others unchanged): a nested config's error names its full path,
+    /// `terrains.overhangs.density` instead of `overhangs.density`.
+    pub(crate) fn under(self, prefix: &str) -> Error {
+        match self {
+            Error::Config {
+                field,
+                value,
+                expected,
+            } => Error::Config {
+                field: format!("{prefix}.{field}"),
+                value,
+                expected,
+            },
+            Error::TooLarge {
+                what,
+                value,
+                needed,
+                limit,
+            } => Error::TooLarge {
+                what: format!("{prefix}.{what}"),
+                value,
+                needed,
+                limit,
+            },
+            e => e,
+        }
+    }
+
     /// Shorthand for [`Error::Config`].
     /// Very large or small numbers are shown in exponent form (`1e-300`, not 300 digits).
     pub(crate) fn config(field: &str, value: impl std::fmt::Display, expected: &str) -> Error {

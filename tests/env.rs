@@ -447,3 +447,55 @@ fn a_terrain_serves_episodes_per_terrain_episodes_in_a_row() {
     let e = VecEnv::new(library(), EnvConfig::default(), bad, 1).unwrap_err();
     assert!(e.to_string().contains("episodes_per_terrain"), "{e}");
 }
+
+/// `terrains.overhangs` sets how the training terrains' overhangs are drawn: none at density
+/// 0, many at density 30 with every clearance in the configured range (one level: the full
+/// range); `Some(default)` gives the same episodes as `None`; a bad value names its full path.
+#[test]
+fn training_terrains_take_their_overhang_config() {
+    use terraingen::overhangs::OverhangConfig;
+    let run = |overhangs: Option<OverhangConfig>| {
+        let source = Source::Training(TrainingConfig {
+            seed: 5,
+            grid: (6, 4),
+            overhangs,
+            ..TrainingConfig::default()
+        });
+        let n = 4;
+        let mut env = VecEnv::new(library(), EnvConfig::default(), source, n).unwrap();
+        let mut buf = Buffers::new(&env);
+        env.reset(None, &mut buf.outputs()).unwrap();
+        (0..n)
+            .map(|i| {
+                let t = env.terrain(i).unwrap();
+                let c: Vec<f32> = t.overhangs().iter().map(|o| o.clearance).collect();
+                (t.seed, env.episode(i).unwrap().trial().start, c)
+            })
+            .collect::<Vec<_>>()
+    };
+    let none = run(Some(OverhangConfig {
+        density: 0.0,
+        ..OverhangConfig::default()
+    }));
+    assert!(none.iter().all(|(_, _, c)| c.is_empty()), "{none:?}");
+    let dense = run(Some(OverhangConfig {
+        density: 30.0,
+        clearance: (0.4, 0.5),
+        ..OverhangConfig::default()
+    }));
+    let count: usize = dense.iter().map(|(_, _, c)| c.len()).sum();
+    assert!(count >= 8, "only {count} overhangs on 4 dense terrains");
+    for c in dense.iter().flat_map(|(_, _, c)| c) {
+        assert!((0.4 - 1e-4..=0.5 + 1e-4).contains(c), "clearance {c}");
+    }
+    assert_eq!(run(Some(OverhangConfig::default())), run(None));
+    let bad = Source::Training(TrainingConfig {
+        overhangs: Some(OverhangConfig {
+            density: f64::NAN,
+            ..OverhangConfig::default()
+        }),
+        ..TrainingConfig::default()
+    });
+    let e = VecEnv::new(library(), EnvConfig::default(), bad, 1).unwrap_err();
+    assert!(e.to_string().contains("terrains.overhangs.density"), "{e}");
+}

@@ -13,11 +13,15 @@ then takes ``updates`` gradient steps on ``batch`` sequences from it, by truncat
 backpropagation through time from the recurrent state stored at the sequence's start (the
 first ``burn_in`` steps only warm the state up), with the loss
 
-    action MSE (commands normalised to [-1, 1] over the robot's limits)
+    action MSE (commands normalised to [-1, 1] over the robot's limits, each dimension weighted
+    by ``action_weights``)
       + recon_weight * ray reconstruction MSE (distances / 3 m).
 
+The training terrains have denser and lower overhangs than the generator's default (see
+``TrainConfig.terrains``), so that crouching and tilting are common in the teacher's commands.
 Every ``eval_every`` iterations the student is scored greedily (beta = 0, no teacher) on a
-held-out procedural set (a master seed that training never uses), one episode per env.
+held-out procedural set (a master seed that training never uses, and the generator's default
+overhangs: the benchmark procedural set's distribution), one episode per env.
 """
 
 from __future__ import annotations
@@ -64,8 +68,22 @@ class TrainConfig:
     beta_start: float = 1.0
     beta_end: float = 0.0
     beta_decay: float = 0.3
+    #: Weight of each command dimension (vx, vy, yaw rate, roll, pitch, body height) in the
+    #: action loss: the posture dimensions matter most where they are used and are used on
+    #: few steps, so they count twice.
+    action_weights: tuple = (1.0, 1.0, 1.0, 2.0, 2.0, 2.0)
     #: Random training terrains (``ConfinedNavVecEnv``'s ``terrains=``), master seed = ``seed``.
-    terrains: dict = field(default_factory=lambda: dict(grid=(10, 6), tile_size=1.0, levels=10))
+    #: Overhangs ten times as dense as the generator's default and lower (clearance 0.3 to
+    #: 0.65 m at the top level): with the default ones (about one per 10 x 6 m terrain, most
+    #: higher than the standing robot) the teacher crouches on under 1 % of steps and the
+    #: student never learns to; with these, on about 13 %.
+    terrains: dict = field(default_factory=lambda: dict(
+        grid=(10, 6), tile_size=1.0, levels=10,
+        overhangs=dict(density=20.0, clearance=(0.3, 0.65)),
+    ))
+    #: Terrains of the held-out procedural set: the generator's default overhangs, the
+    #: distribution of the benchmark's procedural set, not the training one.
+    eval_terrains: dict = field(default_factory=lambda: dict(grid=(10, 6), tile_size=1.0, levels=10))
     eval_every: int = 200
     eval_envs: int = 32
     #: Master seed of the held-out procedural set (training terrains use ``seed``).
@@ -80,7 +98,8 @@ class TrainConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["student"] = self.student.to_dict()
-        d["terrains"] = {k: list(v) if isinstance(v, tuple) else v for k, v in self.terrains.items()}
+        for key in ("terrains", "eval_terrains"):
+            d[key] = json.loads(json.dumps(getattr(self, key)))
         return d
 
 
@@ -89,7 +108,8 @@ def smoke_config() -> TrainConfig:
     return TrainConfig(
         iterations=6, num_envs=4, seq_len=12, burn_in=2, batch=4, updates=1, replay=64,
         eval_every=3, eval_envs=2, checkpoint_every=3, student=SMOKE,
-        terrains=dict(grid=(4, 3), tile_size=1.0, levels=3),
+        terrains=dict(grid=(4, 3), tile_size=1.0, levels=3, overhangs=dict(density=20.0)),
+        eval_terrains=dict(grid=(4, 3), tile_size=1.0, levels=3),
     )
 
 
@@ -138,8 +158,8 @@ class Replay:
         )
 
 
-def _env(cfg: TrainConfig, n: int, seed: int, privileged: bool) -> ConfinedNavVecEnv:
-    terrains = dict(cfg.terrains, seed=seed)
+def _env(terrains: dict, n: int, seed: int, privileged: bool) -> ConfinedNavVecEnv:
+    terrains = dict(terrains, seed=seed)
     return ConfinedNavVecEnv(
         n, terrains=terrains, observations=("voxels", "proprio"), privileged=privileged,
         seed=seed, copy=False,
@@ -155,7 +175,7 @@ def evaluate(student: Optional[Student], cfg: TrainConfig, use_teacher: bool = F
     """One episode per env on the held-out procedural set, greedy: the student (or, with
     ``use_teacher``, the built-in teacher through the same env). Returns the outcome counts,
     the success rate and the mean progress."""
-    env = _env(cfg, cfg.eval_envs, cfg.eval_seed, privileged=use_teacher)
+    env = _env(cfg.eval_terrains, cfg.eval_envs, cfg.eval_seed, privileged=use_teacher)
     obs, info = env.reset(seed=cfg.eval_seed)
     n = env.num_envs
     done = np.zeros(n, bool)
@@ -214,10 +234,11 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    env = _env(cfg, cfg.num_envs, cfg.seed, privileged=True)
+    env = _env(cfg.terrains, cfg.num_envs, cfg.seed, privileged=True)
     lo, hi = env.single_action_space.low, env.single_action_space.high
     student = Student(cfg.student, lo, hi)
     opt = torch.optim.Adam(student.parameters(), lr=cfg.lr)
+    weights = torch.tensor(cfg.action_weights, dtype=torch.float32)
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda i: (cfg.lr_end / cfg.lr) ** min(1.0, i / max(1, cfg.iterations))
     )
@@ -291,7 +312,8 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
             vox, prop, fst, teach, rays, hs = replay.sample(rng, cfg.batch, cfg.dropout_aug)
             cmd, recon, _ = student(vox, prop, fst, hs)
             k = cfg.burn_in
-            loss_a = ((cmd[:, k:] - student.normalise_action(teach[:, k:])) ** 2).mean()
+            err = (cmd[:, k:] - student.normalise_action(teach[:, k:])) ** 2
+            loss_a = (err * weights).sum(-1).mean() / weights.sum()
             loss_r = ((recon[:, k:] - rays[:, k:] / RAY_RANGE) ** 2).mean()
             loss = loss_a + cfg.recon_weight * loss_r
             opt.zero_grad()

@@ -118,6 +118,12 @@ pub struct TrainingConfig {
     /// new terrain every episode); the later ones walk between other spawn and goal sites
     /// (module docs).
     pub episodes_per_terrain: usize,
+    /// How overhangs are drawn at full difficulty; `None` (the default): the generator's
+    /// default [`OverhangConfig`], as the Procedural course kind. Training terrains may ask for
+    /// denser or lower overhangs than the benchmark's, so that crouching and tilting under them
+    /// is common in training.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub overhangs: Option<OverhangConfig>,
 }
 
 impl Default for TrainingConfig {
@@ -129,6 +135,7 @@ impl Default for TrainingConfig {
             levels: 1,
             level: None,
             episodes_per_terrain: 1,
+            overhangs: None,
         }
     }
 }
@@ -158,6 +165,15 @@ impl TrainingConfig {
                 &format!("from 1 to {MAX_EPISODES_PER_TERRAIN}"),
             ));
         }
+        if let Some(o) = &self.overhangs {
+            let extent = Vec2::new(
+                (self.grid.0 as f64 * self.tile_size) as f32,
+                (self.grid.1 as f64 * self.tile_size) as f32,
+            );
+            o.validate()
+                .and_then(|()| o.check_size(extent).map(|_| ()))
+                .map_err(|e| e.under("terrains"))?;
+        }
         if let Some(l) = self.level {
             if l >= self.levels {
                 return Err(Error::config(
@@ -171,13 +187,14 @@ impl TrainingConfig {
     }
 
     /// The generation config at full difficulty: that of the Procedural course kind (the
-    /// flat spawn tile at the west middle, default overhangs) on this grid.
+    /// flat spawn tile at the west middle) on this grid, with [`TrainingConfig::overhangs`]
+    /// (default overhangs when `None`).
     pub fn config(&self) -> Config {
         Config {
             grid: self.grid,
             tile_size: self.tile_size,
             spawn: Some(crate::courses::FLAT_TILE.to_string()),
-            overhangs: Some(OverhangConfig::default()),
+            overhangs: Some(self.overhangs.clone().unwrap_or_default()),
             ..Config::default()
         }
     }
