@@ -4,7 +4,8 @@ tiles of 8 m, 12 800 m^2) generated and compiled, for the same area (80 x 40 til
 
     python python/bench/bench_mujoco_load.py [--repeat 3]
 
-Needs mujoco and the terraingen package; the mjlab row needs mjlab, installed as lightly as
+Then mj_step's rate with 50 free boxes dropped on each model (the merged file against the
+unmerged `--mjcf-names` one, and mjlab's). Needs mujoco and the terraingen package; the mjlab row needs mjlab, installed as lightly as
 it goes: `pip install --no-deps mjlab scipy` (its terrain generator needs only mujoco, numpy
 and scipy; its package __init__ imports its whole RL stack, which this script skips by loading
 mjlab's modules without it, and torch, whose `torch.jit.script` mjlab's math module calls at
@@ -67,12 +68,34 @@ def timed(f, repeat):
     return statistics.median(times), out
 
 
+def step_rate(spec, steps):
+    """mj_step calls per second of `spec` with 50 free 0.2 m boxes dropped from 3 m above the
+    highest geom on a 10 x 5 grid over the geoms' extent (they fall, land and settle)."""
+    m = spec.compile()
+    lo = (m.geom_pos - m.geom_rbound[:, None]).min(axis=0)
+    hi = (m.geom_pos + m.geom_rbound[:, None]).max(axis=0)
+    for i in range(50):
+        fx, fy = (i % 10 + 0.5) / 10, (i // 10 + 0.5) / 5
+        body = spec.worldbody.add_body(pos=[lo[0] + fx * (hi[0] - lo[0]),
+                                            lo[1] + fy * (hi[1] - lo[1]), hi[2] + 3.0])
+        body.add_freejoint()
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1, 0.1, 0.1])
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    t = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(m, d)
+    return steps / (time.perf_counter() - t)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--steps", type=int, default=2000, help="mj_step calls per stepping row")
     args = ap.parse_args()
     rows = []
+    rates = []  # (label, mj_step/s)
     mj, why = mjlab_rough()
     if mj:
         gen, cfg = mj
@@ -85,6 +108,9 @@ def main():
         t, m = timed(mjlab_model, args.repeat)
         area = cfg.size[0] * cfg.size[1] * cfg.num_rows * cfg.num_cols
         rows.append(("mjlab ROUGH_TERRAINS_CFG: generate + compile", t, m.ngeom, area))
+        spec = mujoco.MjSpec()
+        gen(cfg).compile(spec)
+        rates.append(("mjlab ROUGH_TERRAINS_CFG", step_rate(spec, args.steps)))
     t_gen, terrain = timed(lambda: terraingen.generate(seed=args.seed, grid=(80, 40),
                                                        tile_size=2.0), args.repeat)
     area = 160.0 * 80.0
@@ -97,6 +123,7 @@ def main():
             rows.append((f"terraingen MJCF {label}: from_xml_path", t, m.ngeom, area))
             rows.append((f"  + generate ({t_gen:.2f} s) + write ({t_write:.2f} s)",
                          t + t_gen + t_write, m.ngeom, area))
+            rates.append((f"terraingen MJCF {label}", step_rate(mujoco.MjSpec.from_file(path), args.steps)))
     t, m = timed(lambda: to_model(terrain), args.repeat)
     rows.append(("terraingen.mujoco.to_model (MjSpec, no file)", t, m.ngeom, area))
     base = rows[0][1] if mj else None
@@ -106,6 +133,14 @@ def main():
     for label, t, n, a in rows:
         ratio = f"{t / base:.2f}" if base else "n/a"
         print(f"| {label:<62} | {t:6.2f} | {n:6d} | {a:6.0f} | {ratio:>7} |")
+    print()
+    print(f"mj_step with 50 free boxes dropped on the terrain ({args.steps} steps; the merged file "
+          "against --mjcf-names, today's geometry before merging, in the same run)")
+    print(f"| {'model':<62} | {'steps/s':>8} | {'÷ names':>7} |")
+    print(f"| {'-' * 62} | {'-' * 8} | {'-' * 7} |")
+    ref = dict(rates).get("terraingen MJCF --mjcf-names (one named geom per solid)")
+    for label, r in rates:
+        print(f"| {label:<62} | {r:8.0f} | {r / ref:7.2f} |")
     if why:
         print(f"(no mjlab row: {why})")
 
