@@ -28,7 +28,7 @@ fn python() -> &'static str {
     static FOUND: OnceLock<Result<(), String>> = OnceLock::new();
     let found = FOUND.get_or_init(|| {
         match Command::new("python3")
-            .args(["-c", "import numpy, PIL, trimesh, mujoco, pxr"])
+            .args(["-c", "import numpy, PIL, trimesh, rtree, mujoco, pxr"])
             .output()
         {
             Ok(o) if o.status.success() => Ok(()),
@@ -44,7 +44,7 @@ fn python() -> &'static str {
     });
     if let Err(why) = found {
         panic!(
-            "the consumer checks need python3 with numpy, pillow, trimesh, mujoco and usd-core \
+            "the consumer checks need python3 with numpy, pillow, trimesh, rtree, mujoco and usd-core \
              ({why}); install them with `pip install -r tests/consumers/requirements.txt`"
         );
     }
@@ -165,6 +165,31 @@ fn numpy_and_pillow_read_the_rasters_as_documented() {
     check(
         "check_rasters",
         json!({"meta": path("terrain.json"), "dir": f.dir.display().to_string(), "cells": cells}),
+    );
+}
+
+/// The union mesh and its signed distance field (cargo feature `union`; not in `--formats all`),
+/// written by the CLI beside the voxels, checked by trimesh (closed volume, distances, inside
+/// tests) and numpy (the layout of the metadata).
+#[cfg(feature = "union")]
+#[test]
+#[ignore = "needs Python consumers: pip install -r tests/consumers/requirements.txt, then cargo test --release --features union --test consumers -- --ignored"]
+fn trimesh_finds_the_union_closed_and_the_sdf_its_signed_distance() {
+    let f = fixture();
+    let dir = f.dir.join("union");
+    let o = Command::new(env!("CARGO_BIN_EXE_terraingen"))
+        .args(["--seed", &SEED.to_string()])
+        .args(["--grid", &format!("{}x{}", GRID.0, GRID.1)])
+        .args(["--formats", "union,sdf,voxels,meta", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b = f.terrain.bounds();
+    check(
+        "check_union",
+        json!({"meta": dir.join("terrain.json").display().to_string(),
+               "dir": dir.display().to_string(), "bounds": [b.min, b.max], "samples": 2000}),
     );
 }
 
