@@ -102,17 +102,19 @@ pub fn solids<'py>(
                 }
             }
             Shape::AxisBox { min, max } => {
-                let (min, max) = match written {
-                    Written::Box(b) => (&b.min, &b.max),
-                    _ => (min, max),
+                let corners: Vec<(Vec3, Vec3)> = match written {
+                    Written::Boxes(merged) => merged.iter().map(|b| (b.min, b.max)).collect(),
+                    _ => vec![(*min, *max)],
                 };
-                boxes.index.push(index);
-                boxes.tag.push(tag_number(solid.tag));
-                // as the MJCF exporter computes them: in f64, rounded once to f32
-                let (a, b) = (min.as_dvec3(), max.as_dvec3());
-                boxes.center.extend(((a + b) * 0.5).as_vec3().to_array());
-                boxes.half.extend(((b - a) * 0.5).as_vec3().to_array());
-                boxes.quat.extend([1.0, 0.0, 0.0, 0.0]);
+                for (min, max) in corners {
+                    boxes.index.push(index);
+                    boxes.tag.push(tag_number(solid.tag));
+                    // as the MJCF exporter computes them: in f64, rounded once to f32
+                    let (a, b) = (min.as_dvec3(), max.as_dvec3());
+                    boxes.center.extend(((a + b) * 0.5).as_vec3().to_array());
+                    boxes.half.extend(((b - a) * 0.5).as_vec3().to_array());
+                    boxes.quat.extend([1.0, 0.0, 0.0, 0.0]);
+                }
             }
             Shape::Cuboid {
                 center,

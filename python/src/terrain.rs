@@ -419,8 +419,10 @@ impl PyTerrain {
     ///   row is the +y edge): the MJCF file's `elevation` is `numpy.flipud(heights)`.
     ///
     /// With `merged`, the ground's axis-aligned boxes come merged as the default MJCF file
-    /// writes them (boxes of equal height sharing a whole side face, across tiles; the union
-    /// is unchanged): each merged box is one row, whose `index` is its first source solid.
+    /// writes them (stacked across tiles: a box may reach under higher neighbours on the same
+    /// bottom, so merged boxes can overlap inside the ground; the union and every surface are
+    /// unchanged): each merged box is one row, whose `index` is its first source solid
+    /// (several rows may share one).
     #[pyo3(signature = (merged = false))]
     fn solids<'py>(&self, py: Python<'py>, merged: bool) -> PyResult<Bound<'py, PyDict>> {
         crate::solids::solids(py, &self.terrain, merged)

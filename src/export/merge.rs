@@ -1,15 +1,27 @@
 //! Fewer, larger boxes for the exporters whose consumers pay per geometry (MJCF): the
-//! terrain's axis-aligned ground boxes merged, across tiles, into larger boxes covering
-//! exactly the same volume.
+//! terrain's axis-aligned ground boxes merged, across tiles, into larger boxes whose union is
+//! exactly the union of their sources.
 //!
-//! Two boxes merge when they have the same tag, the same bottom and top heights (bit for bit),
-//! and share a whole side face: first along x (boxes with the same y extent that touch end to
-//! end become strips), then along y (strips with the same x extent that touch side by side).
-//! Solids never overlap and neighbours share bit-identical faces, so the merged boxes are
-//! disjoint and their union is exactly the union of their sources: every surface point, ray
-//! hit and contact is unchanged, and the internal faces between sources are gone. The merge is
-//! not a minimal cover (that is NP-hard for rectilinear regions in general), but on our
-//! terrains it removes most ground boxes (see [`BoxMerge`]'s counts in the README).
+//! Ground boxes are merged by *stacking*: all of them stand on the same bottom (the ground's
+//! `ground_bottom`; boxes with another bottom form their own group), so a box of top `t` may
+//! reach under any neighbour that is at least as high without changing the union or any
+//! surface. Per group, the boxes' x and y edges cut the plane into a grid of cells, each inside
+//! one box or outside all; tops are taken in increasing order and, for each, the cells of that
+//! top are covered greedily by rectangles of cells whose top is at least as high (from the
+//! first uncovered cell in scan order, grown along y then x, or x then y, whichever covers more
+//! cells of that top). A merged box is such a rectangle from the bottom up to the top: inside
+//! the union of its group (every cell of it lies in a box at least as high, on the same
+//! bottom), and together they cover every cell at its own top. Merged boxes may overlap, but
+//! only inside the union: every surface point, ray hit from outside and contact is unchanged,
+//! and the faces between sources are gone. A group whose cell grid would exceed
+//! [`MAX_STACK_CELLS`] is merged as overhang boxes are.
+//!
+//! Overhang boxes (and such large groups) merge only when they have the same tag, the same
+//! bottom and top heights (bit for bit), and share a whole side face: first along x (boxes
+//! with the same y extent that touch end to end become strips), then along y (strips with the
+//! same x extent that touch side by side); these merged boxes are disjoint. Neither merge is a
+//! minimal cover (that is NP-hard for rectilinear regions in general); see [`BoxMerge`]'s
+//! counts in the README.
 //!
 //! Ramp corners, two triangular prisms that split a tile along its diagonal, are written as one
 //! heightfield cell with the same surface ([`Written::Field`]): MuJoCo's `mj_ray` falls
@@ -20,7 +32,12 @@ use glam::Vec3;
 
 use crate::solid::{Heightfield, Shape, Solid, Tag};
 
-/// A box of the merge: its corners and the solids it covers.
+/// Most cells of one group's stacking grid (distinct x edges × distinct y edges of its boxes):
+/// 16 million cells take about 150 MB while the merge runs; larger groups are merged into
+/// strips instead (module docs).
+pub const MAX_STACK_CELLS: usize = 16 << 20;
+
+/// A box of the merge: its corners and the solids whose top it covers.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MergedBox {
     /// Tag of every source.
@@ -29,17 +46,18 @@ pub struct MergedBox {
     pub min: Vec3,
     /// Maximum corner.
     pub max: Vec3,
-    /// Indices of the solids it covers, ascending; the first is where it is written.
+    /// Indices of the solids whose top face it covers (wholly or in part; they have its
+    /// bottom and top), ascending; the first is where it is written.
     pub sources: Vec<usize>,
 }
 
 /// The merged axis-aligned boxes of a list of solids.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoxMerge {
+    /// Ordered by first source.
     boxes: Vec<MergedBox>,
-    /// For every solid: `Some(b)` if it is the first source of merged box `b`, `None`
-    /// otherwise (not an axis box, or covered by a box written at an earlier solid).
-    first: Vec<Option<usize>>,
+    /// For every solid: the range of `boxes` whose first source it is (empty if none).
+    first: Vec<std::ops::Range<usize>>,
     merged: Vec<bool>,
     /// Ramp corners: solid `k` → the heightfield cell written for it and solid `k + 1`.
     fields: std::collections::BTreeMap<usize, Heightfield>,
@@ -50,18 +68,18 @@ pub struct BoxMerge {
 pub enum Written<'a> {
     /// The solid itself.
     Solid,
-    /// A merged box (the solid is its first source).
-    Box(&'a MergedBox),
+    /// Merged boxes (the solid is the first source of each; at least one).
+    Boxes(&'a [MergedBox]),
     /// One heightfield cell for this prism and the next (a ramp corner).
     Field(&'a Heightfield),
-    /// Nothing: covered by what an earlier solid's place holds.
+    /// Nothing: covered by what other solids' places hold.
     Nothing,
 }
 
 impl BoxMerge {
-    /// Merges the [`Shape::AxisBox`] solids of `solids`.
+    /// Merges the [`Shape::AxisBox`] solids of `solids` (module docs).
     pub fn new(solids: &[Solid]) -> BoxMerge {
-        let mut strips: Vec<MergedBox> = solids
+        let axis: Vec<MergedBox> = solids
             .iter()
             .enumerate()
             .filter_map(|(k, s)| match s.shape {
@@ -74,18 +92,35 @@ impl BoxMerge {
                 _ => None,
             })
             .collect();
-        // along x: same tag, z range and y range, touching end to end
-        strips = merge_runs(strips, Axis::X);
-        // along y: same tag, z range and x range, touching side by side
-        let mut boxes = merge_runs(strips, Axis::Y);
+        let (ground, overhangs): (Vec<_>, Vec<_>) =
+            axis.into_iter().partition(|b| b.tag == Tag::Ground);
+        // ground boxes by bottom (bit for bit, in order of first appearance)
+        let mut groups: Vec<(u32, Vec<MergedBox>)> = Vec::new();
+        for b in ground {
+            let bottom = b.min.z.to_bits();
+            match groups.iter_mut().find(|(z, _)| *z == bottom) {
+                Some((_, g)) => g.push(b),
+                None => groups.push((bottom, vec![b])),
+            }
+        }
+        let mut boxes: Vec<MergedBox> = groups.into_iter().flat_map(|(_, g)| stack(g)).collect();
+        boxes.extend(strips(overhangs));
         for b in &mut boxes {
             b.sources.sort_unstable();
+            b.sources.dedup();
         }
+        // stable: boxes of one first source keep the order they were made in
         boxes.sort_by_key(|b| b.sources[0]);
-        let mut first = vec![None; solids.len()];
+        let mut first = vec![0..0; solids.len()];
         let mut merged = vec![false; solids.len()];
         for (i, b) in boxes.iter().enumerate() {
-            first[b.sources[0]] = Some(i);
+            let r = &mut first[b.sources[0]];
+            // sorted by first source: this solid's boxes are contiguous
+            *r = if r.start == r.end {
+                i..i + 1
+            } else {
+                r.start..i + 1
+            };
             for &k in &b.sources {
                 merged[k] = true;
             }
@@ -114,16 +149,16 @@ impl BoxMerge {
         &self.boxes
     }
 
-    /// Number of geoms a writer emits: one per solid, less the solids covered by a box
-    /// written at an earlier one and the second prisms of ramp corners.
+    /// Number of geoms a writer emits: the merged boxes, a heightfield cell per ramp corner,
+    /// and every other solid that is not an axis box.
     pub fn geom_count(&self) -> usize {
-        self.first.len()
-            - self
-                .boxes
-                .iter()
-                .map(|b| b.sources.len() - 1)
-                .sum::<usize>()
-            - self.fields.len()
+        (0..self.first.len())
+            .map(|k| match self.at(k) {
+                Written::Solid | Written::Field(_) => 1,
+                Written::Boxes(b) => b.len(),
+                Written::Nothing => 0,
+            })
+            .sum()
     }
 
     /// What to write at solid `k`.
@@ -137,8 +172,100 @@ impl BoxMerge {
         if !self.merged.get(k).copied().unwrap_or(false) {
             return Written::Solid;
         }
-        self.first[k].map_or(Written::Nothing, |b| Written::Box(&self.boxes[b]))
+        match self.first.get(k) {
+            Some(r) if !r.is_empty() => Written::Boxes(&self.boxes[r.clone()]),
+            _ => Written::Nothing,
+        }
     }
+}
+
+/// No box in this cell of a stacking grid.
+const EMPTY: u32 = u32::MAX;
+
+/// Merges boxes of one tag and one bottom by stacking (module docs); each input box has one
+/// source.
+fn stack(boxes: Vec<MergedBox>) -> Vec<MergedBox> {
+    // +0.0 turns -0.0 into 0.0: one edge, not two a zero width apart
+    let xs = distinct(boxes.iter().flat_map(|b| [b.min.x + 0.0, b.max.x + 0.0]));
+    let ys = distinct(boxes.iter().flat_map(|b| [b.min.y + 0.0, b.max.y + 0.0]));
+    let (nx, ny) = (xs.len().saturating_sub(1), ys.len().saturating_sub(1));
+    if boxes.len() < 2 || nx.saturating_mul(ny) > MAX_STACK_CELLS {
+        return strips(boxes);
+    }
+    let tops = distinct(boxes.iter().map(|b| b.max.z + 0.0));
+    let at = |v: &[f32], x: f32| v.partition_point(|e| e.total_cmp(&(x + 0.0)).is_lt());
+    let mut level = vec![EMPTY; nx * ny];
+    let mut owner = vec![0u32; nx * ny];
+    for (bi, b) in boxes.iter().enumerate() {
+        let l = at(&tops, b.max.z) as u32;
+        for i in at(&xs, b.min.x)..at(&xs, b.max.x) {
+            for j in at(&ys, b.min.y)..at(&ys, b.max.y) {
+                level[i * ny + j] = l;
+                owner[i * ny + j] = bi as u32;
+            }
+        }
+    }
+    let mut order: Vec<u32> = (0..(nx * ny) as u32)
+        .filter(|&c| level[c as usize] != EMPTY)
+        .collect();
+    order.sort_by_key(|&c| (level[c as usize], c));
+    let (tag, bottom) = (boxes[0].tag, boxes[0].min.z);
+    let mut covered = vec![false; nx * ny];
+    let mut out = Vec::new();
+    for c in order {
+        let c = c as usize;
+        if covered[c] {
+            continue;
+        }
+        let l = level[c];
+        let (i, j) = (c / ny, c % ny);
+        let ok = |i: usize, j: usize| level[i * ny + j] != EMPTY && level[i * ny + j] >= l;
+        let grow = |y_first: bool| {
+            let (mut i1, mut j1) = (i, j);
+            for pass in [y_first, !y_first] {
+                if pass {
+                    while j1 + 1 < ny && (i..=i1).all(|a| ok(a, j1 + 1)) {
+                        j1 += 1;
+                    }
+                } else {
+                    while i1 + 1 < nx && (j..=j1).all(|b| ok(i1 + 1, b)) {
+                        i1 += 1;
+                    }
+                }
+            }
+            let gain = (i..=i1)
+                .flat_map(|a| (j..=j1).map(move |b| a * ny + b))
+                .filter(|&d| level[d] == l && !covered[d])
+                .count();
+            (gain, i1, j1)
+        };
+        let (ga, ia, ja) = grow(true);
+        let (gb, ib, jb) = grow(false);
+        let (i1, j1) = if gb > ga { (ib, jb) } else { (ia, ja) };
+        let mut sources = Vec::new();
+        for a in i..=i1 {
+            for b in j..=j1 {
+                let d = a * ny + b;
+                if level[d] == l {
+                    covered[d] = true;
+                    sources.extend_from_slice(&boxes[owner[d] as usize].sources);
+                }
+            }
+        }
+        out.push(MergedBox {
+            tag,
+            min: Vec3::new(xs[i], ys[j], bottom),
+            max: Vec3::new(xs[i1 + 1], ys[j1 + 1], tops[l as usize]),
+            sources,
+        });
+    }
+    out
+}
+
+/// Merges boxes that share whole side faces and agree on tag and heights, along x then y
+/// (module docs); the results are disjoint.
+fn strips(boxes: Vec<MergedBox>) -> Vec<MergedBox> {
+    merge_runs(merge_runs(boxes, Axis::X), Axis::Y)
 }
 
 /// Two consecutive prisms that are the two triangles of a ramp corner (same tag and bottom,
@@ -260,12 +387,21 @@ mod tests {
     use super::*;
     use crate::{generate, Config, TileLibrary};
 
-    fn volume(min: Vec3, max: Vec3) -> f64 {
-        (max.as_dvec3() - min.as_dvec3()).element_product()
+    fn footprint_overlap(a: (Vec3, Vec3), b: (Vec3, Vec3)) -> f64 {
+        let lo = a.0.max(b.0).truncate().as_dvec2();
+        let hi = a.1.min(b.1).truncate().as_dvec2();
+        (hi - lo).max(glam::DVec2::ZERO).element_product()
+    }
+
+    fn axis_box(s: &Solid) -> Option<(Vec3, Vec3)> {
+        match s.shape {
+            Shape::AxisBox { min, max } => Some((min, max)),
+            _ => None,
+        }
     }
 
     #[test]
-    fn merged_boxes_cover_exactly_their_sources_and_are_disjoint() {
+    fn merged_boxes_stay_inside_the_ground_and_cover_every_top() {
         let library = TileLibrary::default();
         for seed in [1, 2, 3] {
             let config = Config {
@@ -275,44 +411,89 @@ mod tests {
             let terrain = generate(&library, &config, seed).unwrap();
             let solids = terrain.solids();
             let merge = BoxMerge::new(solids);
-            let axis = solids
-                .iter()
-                .filter(|s| matches!(s.shape, Shape::AxisBox { .. }))
-                .count();
-            assert!(
-                merge.boxes().len() < axis,
-                "{} of {axis}",
-                merge.boxes().len()
-            );
-            let mut seen = vec![0u32; solids.len()];
-            for b in merge.boxes() {
-                let mut sum = 0.0;
-                for &k in &b.sources {
-                    seen[k] += 1;
-                    let Shape::AxisBox { min, max } = solids[k].shape else {
-                        panic!("solid {k} is not an axis box");
-                    };
-                    assert_eq!(solids[k].tag, b.tag);
-                    assert!(min.cmpge(b.min).all() && max.cmple(b.max).all());
-                    assert_eq!((min.z, max.z), (b.min.z, b.max.z));
-                    sum += volume(min, max);
-                }
-                // sources inside it, disjoint (solids never overlap): equal volume means
-                // they fill it
-                let v = volume(b.min, b.max);
-                assert!((sum - v).abs() <= 1e-9 * v.max(1.0), "{sum} vs {v}");
-            }
-            for (k, s) in solids.iter().enumerate() {
-                let axis_box = matches!(s.shape, Shape::AxisBox { .. });
-                assert_eq!(seen[k], u32::from(axis_box), "solid {k}");
-                if axis_box {
-                    assert!(matches!(merge.at(k), Written::Box(_) | Written::Nothing));
-                }
-            }
-            // merged boxes are disjoint: no two overlap with positive volume
             let boxes = merge.boxes();
-            for (i, p) in boxes.iter().enumerate() {
-                for q in &boxes[i + 1..] {
+            let axis: Vec<(usize, Vec3, Vec3)> = solids
+                .iter()
+                .enumerate()
+                .filter_map(|(k, s)| axis_box(s).map(|(a, b)| (k, a, b)))
+                .collect();
+            // stacking beats merging whole faces
+            let ground: Vec<MergedBox> = axis
+                .iter()
+                .filter(|(k, ..)| solids[*k].tag == Tag::Ground)
+                .map(|&(k, min, max)| MergedBox {
+                    tag: Tag::Ground,
+                    min,
+                    max,
+                    sources: vec![k],
+                })
+                .collect();
+            let merged_ground = boxes.iter().filter(|b| b.tag == Tag::Ground).count();
+            let stripped = strips(ground).len();
+            assert!(
+                merged_ground < stripped,
+                "{merged_ground} vs {stripped} strips"
+            );
+            for b in boxes {
+                // its sources: axis boxes of its tag, bottom and top, whose footprint it meets
+                for &k in &b.sources {
+                    let (min, max) = axis_box(&solids[k]).expect("an axis box");
+                    assert_eq!(solids[k].tag, b.tag);
+                    assert_eq!(
+                        (min.z.to_bits(), max.z.to_bits()),
+                        (b.min.z.to_bits(), b.max.z.to_bits())
+                    );
+                    assert!(footprint_overlap((min, max), (b.min, b.max)) > 0.0);
+                }
+                // inside the ground: its footprint is covered by boxes of its tag and bottom at
+                // least as high (disjoint solids: the overlaps add up to its area)
+                let inside: f64 = axis
+                    .iter()
+                    .filter(|(k, min, max)| {
+                        solids[*k].tag == b.tag
+                            && min.z.to_bits() == b.min.z.to_bits()
+                            && max.z >= b.max.z
+                    })
+                    .map(|&(_, min, max)| footprint_overlap((min, max), (b.min, b.max)))
+                    .sum();
+                let area = footprint_overlap((b.min, b.max), (b.min, b.max));
+                assert!(
+                    (inside - area).abs() <= 1e-6 * area.max(1.0),
+                    "{b:?}: {inside} of {area}"
+                );
+            }
+            // every axis solid's top is covered at its own height, and nothing is higher
+            for &(k, min, max) in &axis {
+                for (u, v) in [(0.1, 0.1), (0.5, 0.5), (0.9, 0.2), (0.3, 0.9), (0.99, 0.99)] {
+                    let p = min.truncate() + (max - min).truncate() * glam::Vec2::new(u, v);
+                    let top = boxes
+                        .iter()
+                        .filter(|b| {
+                            b.min.truncate().cmple(p).all() && b.max.truncate().cmpge(p).all()
+                        })
+                        .filter(|b| b.tag == solids[k].tag && b.min.z.to_bits() == min.z.to_bits())
+                        .map(|b| b.max.z)
+                        .fold(f32::NEG_INFINITY, f32::max);
+                    assert_eq!(top, max.z, "solid {k} at {p}");
+                }
+            }
+            // each box is written once, at its first source
+            let mut written = 0;
+            for (k, s) in solids.iter().enumerate() {
+                match merge.at(k) {
+                    Written::Boxes(bs) => {
+                        assert!(bs.iter().all(|b| b.sources[0] == k));
+                        written += bs.len();
+                    }
+                    Written::Solid => assert!(axis_box(s).is_none(), "solid {k}"),
+                    _ => {}
+                }
+            }
+            assert_eq!(written, boxes.len());
+            // overhang boxes are merged by whole faces only: disjoint
+            let over: Vec<_> = boxes.iter().filter(|b| b.tag == Tag::Overhang).collect();
+            for (i, p) in over.iter().enumerate() {
+                for q in &over[i + 1..] {
                     let lo = p.min.max(q.min);
                     let hi = p.max.min(q.max);
                     assert!(!(lo.cmplt(hi).all()), "{p:?} overlaps {q:?}");
@@ -322,34 +503,48 @@ mod tests {
     }
 
     #[test]
-    fn boxes_merge_only_when_they_share_a_whole_face() {
-        let ground = |min: [f32; 3], max: [f32; 3]| Solid {
-            tag: Tag::Ground,
+    fn ground_boxes_stack_under_higher_neighbours_and_overhangs_merge_by_whole_faces() {
+        let solid = |tag, min: [f32; 3], max: [f32; 3]| Solid {
+            tag,
             shape: Shape::AxisBox {
                 min: Vec3::from(min),
                 max: Vec3::from(max),
             },
         };
+        let ground = |min, max| solid(Tag::Ground, min, max);
+        let over = |min, max| solid(Tag::Overhang, min, max);
         let solids = vec![
             ground([0.0, 0.0, -1.0], [1.0, 1.0, 0.0]),
-            ground([1.0, 0.0, -1.0], [2.0, 1.0, 0.0]), // merges with 0 along x
-            ground([0.0, 1.0, -1.0], [2.0, 2.0, 0.0]), // then with the strip along y
-            ground([2.0, 0.0, -1.0], [3.0, 1.0, 0.5]), // other top: alone
-            ground([0.0, 2.0, -1.0], [1.0, 3.0, 0.0]), // half a face only: alone
+            ground([1.0, 0.0, -1.0], [2.0, 1.0, 0.5]), // a step up: 0 reaches under it
+            ground([2.0, 0.0, -1.0], [3.0, 1.0, 0.0]), // so 0 and 2 are one box
+            ground([3.0, 0.0, -1.0], [4.0, 1.0, -0.5]), // lower: nothing reaches under it
+            ground([4.0, 0.0, -2.0], [5.0, 1.0, 0.0]), // another bottom: alone
+            over([0.0, 0.0, 1.0], [1.0, 1.0, 1.2]),
+            over([1.0, 0.0, 1.0], [2.0, 1.0, 1.2]), // a whole face: merges with 5
+            over([0.0, 1.0, 1.0], [1.0, 3.0, 1.2]), // half a face: alone
         ];
         let merge = BoxMerge::new(&solids);
-        let boxes = merge.boxes();
-        assert_eq!(boxes.len(), 3);
-        assert_eq!(boxes[0].sources, vec![0, 1, 2]);
+        let got: Vec<_> = merge
+            .boxes()
+            .iter()
+            .map(|b| (b.min.to_array(), b.max.to_array(), b.sources.clone()))
+            .collect();
         assert_eq!(
-            (boxes[0].min, boxes[0].max),
-            (Vec3::new(0.0, 0.0, -1.0), Vec3::new(2.0, 2.0, 0.0))
+            got,
+            vec![
+                ([0.0, 0.0, -1.0], [3.0, 1.0, 0.0], vec![0, 2]),
+                ([1.0, 0.0, -1.0], [2.0, 1.0, 0.5], vec![1]),
+                ([3.0, 0.0, -1.0], [4.0, 1.0, -0.5], vec![3]),
+                ([4.0, 0.0, -2.0], [5.0, 1.0, 0.0], vec![4]),
+                ([0.0, 0.0, 1.0], [2.0, 1.0, 1.2], vec![5, 6]),
+                ([0.0, 1.0, 1.0], [1.0, 3.0, 1.2], vec![7]),
+            ]
         );
-        assert_eq!(boxes[1].sources, vec![3]);
-        assert_eq!(boxes[2].sources, vec![4]);
-        assert_eq!(merge.at(0), Written::Box(&boxes[0]));
-        assert_eq!(merge.at(1), Written::Nothing);
-        assert_eq!(merge.at(4), Written::Box(&boxes[2]));
+        let b = merge.boxes();
+        assert_eq!(merge.at(0), Written::Boxes(&b[0..1]));
+        assert_eq!(merge.at(2), Written::Nothing);
+        assert_eq!(merge.at(6), Written::Nothing);
+        assert_eq!(merge.geom_count(), 6);
     }
 
     #[test]

@@ -102,7 +102,11 @@ pub fn write_mjcf(
         let name = names.then_some(k);
         match merge.as_ref().map_or(Written::Solid, |m| m.at(k)) {
             Written::Solid => solid_xml(&mut out, &mut bodies, k, name, solid)?,
-            Written::Box(b) => box_xml(&mut bodies, b.tag, b.min, b.max).map_err(fmt_error)?,
+            Written::Boxes(boxes) => {
+                for b in boxes {
+                    box_xml(&mut bodies, b.tag, b.min, b.max).map_err(fmt_error)?;
+                }
+            }
             Written::Field(f) => {
                 let cell = Solid {
                     tag: solid.tag,
