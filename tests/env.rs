@@ -455,6 +455,7 @@ fn a_terrain_serves_episodes_per_terrain_episodes_in_a_row() {
 fn training_terrains_take_their_overhang_config() {
     use terraingen::overhangs::OverhangConfig;
     let run = |overhangs: Option<OverhangConfig>| {
+        let overhangs = overhangs.map(Box::new);
         let source = Source::Training(TrainingConfig {
             seed: 5,
             grid: (6, 4),
@@ -490,10 +491,10 @@ fn training_terrains_take_their_overhang_config() {
     }
     assert_eq!(run(Some(OverhangConfig::default())), run(None));
     let bad = Source::Training(TrainingConfig {
-        overhangs: Some(OverhangConfig {
+        overhangs: Some(Box::new(OverhangConfig {
             density: f64::NAN,
             ..OverhangConfig::default()
-        }),
+        })),
         ..TrainingConfig::default()
     });
     let e = VecEnv::new(library(), EnvConfig::default(), bad, 1).unwrap_err();

@@ -123,7 +123,7 @@ pub struct TrainingConfig {
     /// denser or lower overhangs than the benchmark's, so that crouching and tilting under them
     /// is common in training.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub overhangs: Option<OverhangConfig>,
+    pub overhangs: Option<Box<OverhangConfig>>,
 }
 
 impl Default for TrainingConfig {
@@ -194,7 +194,7 @@ impl TrainingConfig {
             grid: self.grid,
             tile_size: self.tile_size,
             spawn: Some(crate::courses::FLAT_TILE.to_string()),
-            overhangs: Some(self.overhangs.clone().unwrap_or_default()),
+            overhangs: Some(self.overhangs.as_deref().cloned().unwrap_or_default()),
             ..Config::default()
         }
     }
