@@ -4,6 +4,7 @@
 //! those the MJCF exporter writes (box centres and half extents computed as it does, prism
 //! meshes welded and cleaned as it does), so a simulator built from them is the MJCF file's.
 
+use glam::Vec3;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyValueError;
