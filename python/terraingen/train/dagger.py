@@ -70,17 +70,18 @@ class TrainConfig:
     beta_decay: float = 0.3
     #: Weight of each command dimension (vx, vy, yaw rate, roll, pitch, body height) in the
     #: action loss: the posture dimensions matter most where they are used and are used on
-    #: few steps, so roll and pitch count twice and body height four times.
-    action_weights: tuple = (1.0, 1.0, 1.0, 2.0, 2.0, 4.0)
+    #: few steps, so they count twice.
+    action_weights: tuple = (1.0, 1.0, 1.0, 2.0, 2.0, 2.0)
     #: Random training terrains (``ConfinedNavVecEnv``'s ``terrains=``), master seed = ``seed``.
-    #: Corridors 3 m wide with overhangs ten times as dense as the generator's default and
-    #: lower (clearance 0.3 to 0.5 m at the top level): with the default ones (about one per
-    #: 10 x 6 m terrain, most higher than the standing robot) the teacher walks around them
-    #: and crouches (body height below 0.45 m) on under 1 % of steps, and a student trained
-    #: there never learns to; on these, on about 25 %.
+    #: Overhangs ten times as dense as the generator's default and lower (clearance 0.3 to
+    #: 0.65 m at the top level): with the default ones (about one per 10 x 6 m terrain, most
+    #: higher than the standing robot) the teacher walks around them and crouches (body height
+    #: below 0.45 m) on under 1 % of steps, and a student trained there never learns to; on
+    #: these, on about 13 %. (3 m corridors with clearance 0.3 to 0.5 m and body height weighted
+    #: four times, tried too, did no better on the paper's grids and worse on the procedural set.)
     terrains: dict = field(default_factory=lambda: dict(
-        grid=(10, 3), tile_size=1.0, levels=2,
-        overhangs=dict(density=20.0, clearance=(0.3, 0.5)),
+        grid=(10, 6), tile_size=1.0, levels=10,
+        overhangs=dict(density=20.0, clearance=(0.3, 0.65)),
     ))
     #: Terrains of the held-out procedural set: the generator's default overhangs, the
     #: distribution of the benchmark's procedural set, not the training one.
