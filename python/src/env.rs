@@ -356,7 +356,8 @@ impl PyVecEnv {
     }
 
     /// The last finished episode of each env as a dict (`outcome`, `time`, `progress`,
-    /// `trunk_contact_steps`, `blocked_steps`, `final_position`, `commands`), or None.
+    /// `trunk_contact_steps`, `blocked_steps`, `stuck` (ended early by the stuck rule),
+    /// `final_position`, `commands`), or None.
     fn last_results<'py>(&self, py: Python<'py>) -> PyResult<Vec<Option<Bound<'py, PyDict>>>> {
         (0..self.env.num_envs())
             .map(|i| {
@@ -370,6 +371,7 @@ impl PyVecEnv {
                         d.set_item("progress", r.progress)?;
                         d.set_item("trunk_contact_steps", r.trunk_contact_steps)?;
                         d.set_item("blocked_steps", r.blocked_steps)?;
+                        d.set_item("stuck", r.stuck)?;
                         d.set_item("final_position", r.final_position.to_array().to_vec())?;
                         d.set_item("commands", r.commands.to_array().to_vec())?;
                         Ok(d)

@@ -236,7 +236,7 @@ class ConfinedNavVecEnv(VectorEnv):
 
     def last_results(self) -> list:
         """Each env's last finished episode (eval's result: outcome, time, progress, contact
-        counts, final position, mean commands) as a dict, or None."""
+        counts, whether the stuck rule ended it, final position, mean commands) as a dict, or None."""
         return self._env.last_results()
 
     def close_extras(self, **kwargs):

@@ -121,3 +121,34 @@ def test_an_eval_cell_replayed_through_the_env_gives_evals_outcomes(cli, tmp_pat
         for c in range(courses):
             want = [(e["outcome"], e["time"]) for e in cells[(c, p)][:trials]]
             assert [(o, pytest.approx(t, abs=1e-6)) for o, t in got[c][:trials]] == want, (c, p)
+
+
+def test_a_robot_stuck_at_a_block_ends_its_episode_early_and_says_so():
+    # walking straight into a 0.45 m obstacle (taller than any step) with the stuck rule at
+    # 2 s: the episode ends blocked long before its 30 s limit, its result says stuck
+    env = ConfinedNavVecEnv(
+        1, courses=[dict(kind="obstacle", value=0.45, background="flat", seed=0)],
+        observations=("proprio",), config=dict(eval=dict(episode=dict(stuck_time=2.0))),
+    )
+    env.reset(seed=0)
+    forward = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.5]], dtype=np.float32)
+    for step in range(3000):
+        _, _, term, trunc, info = env.step(forward)
+        if term[0] or trunc[0]:
+            break
+    result = env.last_results()[0]
+    assert result is not None and result["stuck"] is True, result
+    assert result["outcome"] == "blocked_by_step", result
+    assert result["time"] < 15.0, result
+    # without the rule the same walk runs to the time limit
+    env = ConfinedNavVecEnv(
+        1, courses=[dict(kind="obstacle", value=0.45, background="flat", seed=0)],
+        observations=("proprio",), config=dict(eval=dict(episode=dict(stuck_time=0.0, time_limit=12.0))),
+    )
+    env.reset(seed=0)
+    for step in range(3000):
+        _, _, term, trunc, info = env.step(forward)
+        if term[0] or trunc[0]:
+            break
+    result = env.last_results()[0]
+    assert result["stuck"] is False and result["time"] >= 12.0 - 1e-3, result
