@@ -286,3 +286,141 @@ pub(crate) fn prism_plane(footprint: &[Vec2], top: &[f32]) -> Vec3 {
     let b = (e1.x * d2 - e2.x * d1) / det;
     Vec3::new(a, b, top[0] - a * p0.x - b * p0.y)
 }
+
+impl SolidIndex<'_> {
+    /// [`SolidIndex::range_under`] that stops early once the range grows wider than `limit`:
+    /// the exact `(low, high)` (bit for bit the same) while `high − low <= limit`; otherwise
+    /// the range of the pieces clipped until it first exceeded `limit` (so still
+    /// `high − low > limit`, but a sub-range of the exact one). `None` if no ground lies
+    /// under `poly`. The site search's flatness test only needs to know which side of its
+    /// limit the range falls, and rough ground exceeds it within the first few triangles.
+    pub fn range_under_within(&self, poly: &[Vec2], limit: f32) -> Option<(f32, f32)> {
+        // the same walk as range_under, over the same pieces in the same order, with a check
+        // after each piece
+        let (lo, hi) = bounds(poly);
+        let mut best: Option<(f32, f32)> = None;
+        let wide = |best: Option<(f32, f32)>| best.is_some_and(|(a, b)| b - a > limit);
+        let raise = |best: &mut Option<(f32, f32)>, z: f32| {
+            *best = Some(best.map_or((z, z), |(a, b)| (a.min(z), b.max(z))));
+        };
+        for (solid, bb) in self.ground_in(lo, hi) {
+            if bb.max.x <= lo.x || bb.min.x >= hi.x || bb.max.y <= lo.y || bb.min.y >= hi.y {
+                continue;
+            }
+            match &solid.shape {
+                Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
+                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
+                    if area(&clipped) > OVERLAP_AREA {
+                        raise(&mut best, bb.max.z);
+                    }
+                }
+                Shape::Prism { footprint, top, .. } => {
+                    let clipped = clip_convex(poly, footprint);
+                    if area(&clipped) > OVERLAP_AREA {
+                        let plane = prism_plane(footprint, top);
+                        for p in clipped {
+                            raise(&mut best, plane.x * p.x + plane.y * p.y + plane.z);
+                        }
+                    }
+                }
+                Shape::Heightfield(hf) => {
+                    let (min, nx, ny) = (hf.min(), hf.nx(), hf.ny());
+                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
+                    if area(&clipped) <= OVERLAP_AREA {
+                        continue;
+                    }
+                    let (clo, chi) = bounds(&clipped);
+                    let cell = hf.cell_size();
+                    let idx =
+                        |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
+                    let (i0, i1) = (
+                        idx(clo.x - min.x, cell.x, nx),
+                        idx(chi.x - min.x, cell.x, nx),
+                    );
+                    let (j0, j1) = (
+                        idx(clo.y - min.y, cell.y, ny),
+                        idx(chi.y - min.y, cell.y, ny),
+                    );
+                    for j in j0..=j1 {
+                        for i in i0..=i1 {
+                            for tri in hf.cell_triangles(i, j) {
+                                let fp = tri.map(|(a, b)| hf.point(a, b));
+                                let z = tri.map(|(a, b)| hf.height(a, b));
+                                if fp.iter().all(|&q| contains_convex(poly, q)) {
+                                    z.iter().for_each(|&h| raise(&mut best, h));
+                                } else {
+                                    let part = clip_convex(&clipped, &fp);
+                                    if area(&part) > SLIVER_AREA {
+                                        let pl = prism_plane(&fp, &z);
+                                        for q in part {
+                                            raise(&mut best, pl.x * q.x + pl.y * q.y + pl.z);
+                                        }
+                                    }
+                                }
+                                if wide(best) {
+                                    return best;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            if wide(best) {
+                return best;
+            }
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod range_within_tests {
+    //! [`SolidIndex::range_under_within`] against [`SolidIndex::range_under`].
+
+    use super::*;
+    use crate::config::Config;
+    use crate::tiles::TileLibrary;
+
+    #[test]
+    fn range_under_within_is_exact_inside_its_limit_and_wide_beyond_it() {
+        let library = TileLibrary::default();
+        let config = Config {
+            grid: (5, 4),
+            tile_size: 1.5,
+            spawn: None,
+            ..Config::default()
+        };
+        let (mut exact, mut cut) = (0, 0);
+        for seed in 0..6 {
+            let t = crate::generate::generate(&library, &config, seed).unwrap();
+            let index = SolidIndex::new(&t);
+            let ext = t.extent();
+            for k in 0..150 {
+                let p = Vec2::new(
+                    (k % 15) as f32 / 14.0 * ext.x,
+                    (k / 15) as f32 / 9.0 * ext.y,
+                );
+                let poly: Vec<Vec2> = (0..16)
+                    .map(|i| p + Vec2::from_angle(i as f32 * std::f32::consts::TAU / 16.0) * 0.5)
+                    .collect();
+                let full = index.range_under(&poly);
+                assert_eq!(index.range_under_within(&poly, f32::INFINITY), full);
+                for limit in [0.0, 0.02, 0.1] {
+                    let got = index.range_under_within(&poly, limit);
+                    match (full, got) {
+                        (Some((lo, hi)), Some((a, b))) if hi - lo <= limit => {
+                            assert_eq!((a, b), (lo, hi));
+                            exact += 1;
+                        }
+                        (Some((lo, hi)), Some((a, b))) => {
+                            assert!(b - a > limit && a >= lo && b <= hi, "{p} {limit}");
+                            cut += 1;
+                        }
+                        (f, g) => assert_eq!(f, g),
+                    }
+                }
+            }
+        }
+        assert!(exact > 0 && cut > 0, "exact {exact}, cut {cut}");
+    }
+}

@@ -149,8 +149,94 @@ pub fn find_sites(terrain: &Terrain, cfg: &SiteConfig) -> Result<Sites> {
     Ok(Sites { spawns, goals })
 }
 
+/// The first spawn and the first goal of [`find_sites`] (`spawns.first()`, `goals.first()`,
+/// the same points bit for bit), testing candidates lazily instead of all of them: the spawn
+/// is the first standing point of the spawn area's lattice in order of distance to the area's
+/// centre (ties: lattice order); the goal search scans the region's lattice columns from
+/// east to west until one has a standing point (the easternmost standing x), then takes the
+/// first standing point of the tile-wide strip west of it in order of distance to the
+/// strip's centre, widening the region (east 1, 2, 4, ... columns) exactly as
+/// [`find_sites`] does. `None` where [`find_sites`] has no point (also when `count` is 0).
+/// A training episode uses only these two points, at a fraction of the cost.
+///
+/// Fails as [`find_sites`] does.
+pub fn first_sites(terrain: &Terrain, cfg: &SiteConfig) -> Result<(Option<Vec3>, Option<Vec3>)> {
+    cfg.validate()?;
+    let ext = terrain.extent();
+    check_size(ext)?;
+    if cfg.count == 0 {
+        return Ok((None, None));
+    }
+    let s = terrain.grid.tile_size;
+    let w = terrain.grid.width;
+    let test = StandTest::new(terrain, cfg);
+    let on_ground = |p: Vec2| p.extend(test.index.floor(p).unwrap_or(terrain.bottom));
+    // the first of `points` (with their lattice indices) nearest `centre` that stands
+    let nearest =
+        |points: Vec<(usize, Vec2)>, centre: Vec2, known: &dyn Fn(usize) -> Option<bool>| {
+            let mut order: Vec<(f32, usize, Vec2)> = points
+                .into_iter()
+                .map(|(k, p)| (p.distance_squared(centre), k, p))
+                .collect();
+            order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            order
+                .into_iter()
+                .find(|&(_, k, p)| known(k).unwrap_or_else(|| test.stands(p)))
+                .map(|(_, _, p)| p)
+        };
+    let [lo, hi] = terrain.spawn;
+    let spawn = nearest(
+        lattice(lo, hi, cfg.radius as f32)
+            .into_iter()
+            .enumerate()
+            .collect(),
+        (lo + hi) * 0.5,
+        &|_| None,
+    );
+    let mut cols = 1;
+    let goal = loop {
+        let (rlo, rhi) = (Vec2::new((ext.x - cols as f32 * s).max(0.0), 0.0), ext);
+        let (xs, ys) = lattice_axes(rlo, rhi, cfg.radius as f32);
+        let at = |ix: usize, iy: usize| Vec2::new(xs[ix], ys[iy]);
+        // the easternmost column with a standing point, and the points tested in it
+        let mut tested: Vec<(usize, bool)> = Vec::new();
+        let east = (0..xs.len()).rev().find(|&ix| {
+            tested.clear();
+            (0..ys.len()).any(|iy| {
+                let ok = test.stands(at(ix, iy));
+                tested.push((iy * xs.len() + ix, ok));
+                ok
+            })
+        });
+        if let Some(ie) = east {
+            let east = xs[ie];
+            let strip: Vec<(usize, Vec2)> = (0..ys.len())
+                .flat_map(|iy| (0..xs.len()).map(move |ix| (iy, ix)))
+                .filter(|&(_, ix)| xs[ix] >= east - s)
+                .map(|(iy, ix)| (iy * xs.len() + ix, at(ix, iy)))
+                .collect();
+            let known = |k: usize| tested.iter().find(|t| t.0 == k).map(|t| t.1);
+            break nearest(strip, Vec2::new(east - s * 0.5, ext.y * 0.5), &known);
+        }
+        if cols >= w {
+            break None;
+        }
+        cols = (cols * 2).min(w);
+    };
+    Ok((spawn.map(on_ground), goal.map(on_ground)))
+}
+
 /// Lattice points of `[lo, hi]` whose disc of radius `r` stays inside it.
 fn lattice(lo: Vec2, hi: Vec2, r: f32) -> Vec<Vec2> {
+    let (xs, ys) = lattice_axes(lo, hi, r);
+    ys.iter()
+        .flat_map(|&y| xs.iter().map(move |&x| Vec2::new(x, y)))
+        .collect()
+}
+
+/// The x and the y coordinates of [`lattice`]`(lo, hi, r)` (its points are every pair, y
+/// major: point `iy · xs.len() + ix` is `(xs[ix], ys[iy])`).
+fn lattice_axes(lo: Vec2, hi: Vec2, r: f32) -> (Vec<f32>, Vec<f32>) {
     let axis = |a: f32, b: f32| -> Vec<f32> {
         let (a, b) = (a + r, b - r);
         if a > b {
@@ -161,10 +247,7 @@ fn lattice(lo: Vec2, hi: Vec2, r: f32) -> Vec<Vec2> {
         let start = (a + b) * 0.5 - (n - 1) as f32 * LATTICE * 0.5;
         (0..n).map(|k| start + k as f32 * LATTICE).collect()
     };
-    let (xs, ys) = (axis(lo.x, hi.x), axis(lo.y, hi.y));
-    ys.iter()
-        .flat_map(|&y| xs.iter().map(move |&x| Vec2::new(x, y)))
-        .collect()
+    (axis(lo.x, hi.x), axis(lo.y, hi.y))
 }
 
 /// The exact standing test.
@@ -206,10 +289,12 @@ impl<'a> StandTest<'a> {
         let poly: Vec<Vec2> = (0..16)
             .map(|k| p + Vec2::from_angle(k as f32 * std::f32::consts::TAU / 16.0) * out)
             .collect();
-        let Some((lo, hi)) = self.index.range_under(&poly) else {
+        // the flatness test only needs the range up to its limit: stop once it is exceeded
+        let limit = self.cfg.flatness as f32 + FLATNESS_SLACK;
+        let Some((lo, hi)) = self.index.range_under_within(&poly, limit) else {
             return false;
         };
-        if hi - lo > self.cfg.flatness as f32 + FLATNESS_SLACK {
+        if hi - lo > limit {
             return false;
         }
         let h = self.cfg.standing_clearance as f32;
@@ -267,4 +352,133 @@ fn pick(cands: &[Vec2], centre: Vec2, count: usize) -> Vec<Vec2> {
         next = k;
     }
     chosen
+}
+
+#[cfg(test)]
+mod tests {
+    //! [`first_sites`] against [`find_sites`] on generated terrains of every kind.
+
+    use super::*;
+    use crate::config::Config;
+    use crate::overhangs::OverhangConfig;
+    use crate::tiles::TileLibrary;
+
+    /// The terrain and site config of case `(seed, …)`: a WFC terrain of `grid` tiles of
+    /// `tile` metres (rough tiles included), a flat or a random spawn tile, overhangs of
+    /// `density` (none at 0), difficulty `level` of 4 (3: full), and the site config.
+    #[allow(clippy::too_many_arguments)]
+    fn case(
+        seed: u64,
+        grid: (usize, usize),
+        tile: f64,
+        flat_spawn: bool,
+        density: f64,
+        level: usize,
+        sites: SiteConfig,
+    ) -> Option<Terrain> {
+        let library = TileLibrary::default();
+        let top = Config {
+            grid,
+            tile_size: tile,
+            spawn: flat_spawn.then(|| crate::courses::FLAT_TILE.to_string()),
+            overhangs: (density > 0.0).then(|| OverhangConfig {
+                density,
+                ..OverhangConfig::default()
+            }),
+            sites,
+            ..Config::default()
+        };
+        let config = crate::levels::graded(&top, &library, level, 4);
+        // an unsatisfiable combination is no case
+        crate::generate::generate(&library, &config, seed).ok()
+    }
+
+    /// What [`first_sites`] must return: [`find_sites`]' first spawn and first goal.
+    fn expected(t: &Terrain, cfg: &SiteConfig) -> (Option<Vec3>, Option<Vec3>) {
+        let all = find_sites(t, cfg).unwrap();
+        (all.spawns.first().copied(), all.goals.first().copied())
+    }
+
+    #[test]
+    fn first_sites_are_find_sites_first_on_a_sweep_that_reaches_every_branch() {
+        // (spawn not at the area's centre, goal west of the east column, no spawn, no goal)
+        let mut seen = [0usize; 4];
+        for seed in 0..40u64 {
+            let sites = SiteConfig {
+                radius: [0.3, 0.5, 0.4, 0.6, 1.1][seed as usize % 5],
+                flatness: [0.02, 0.0, 0.08, 0.3][seed as usize % 4],
+                standing_clearance: [0.8, 0.0, 1.6][seed as usize % 3],
+                count: [8, 1, 3][seed as usize % 3],
+            };
+            let grid = (2 + seed as usize % 5, 2 + seed as usize % 3);
+            let tile = [1.0, 2.0, 1.5, 3.0][seed as usize % 4];
+            let density = [0.0, 0.3, 0.8][seed as usize % 3];
+            let Some(t) = case(
+                seed,
+                grid,
+                tile,
+                seed % 2 == 0,
+                density,
+                seed as usize % 4,
+                sites,
+            ) else {
+                continue;
+            };
+            let want = expected(&t, &sites);
+            assert_eq!(first_sites(&t, &sites).unwrap(), want, "case {seed}");
+            let [lo, hi] = t.spawn;
+            match want.0 {
+                Some(s) if s.truncate() != (lo + hi) * 0.5 => seen[0] += 1,
+                None => seen[2] += 1,
+                _ => {}
+            }
+            match want.1 {
+                Some(g) if g.x < t.extent().x - t.grid.tile_size => seen[1] += 1,
+                None => seen[3] += 1,
+                _ => {}
+            }
+        }
+        assert!(seen.iter().all(|&n| n > 0), "branches reached: {seen:?}");
+    }
+
+    #[test]
+    fn no_count_no_sites_and_bad_configs_fail_alike() {
+        let t = case(3, (3, 2), 1.0, true, 0.3, 3, SiteConfig::default()).unwrap();
+        let none = SiteConfig {
+            count: 0,
+            ..SiteConfig::default()
+        };
+        assert_eq!(first_sites(&t, &none).unwrap(), (None, None));
+        assert_eq!(expected(&t, &none), (None, None));
+        let bad = SiteConfig {
+            radius: -1.0,
+            ..SiteConfig::default()
+        };
+        assert_eq!(
+            first_sites(&t, &bad).unwrap_err().to_string(),
+            find_sites(&t, &bad).unwrap_err().to_string()
+        );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        #[test]
+        fn first_sites_are_find_sites_first(
+            seed in 0u64..1_000_000,
+            grid in (2usize..7, 2usize..5),
+            tile in 0.5f64..3.0,
+            flat_spawn in proptest::bool::ANY,
+            density in 0.0f64..1.0,
+            level in 0usize..4,
+            radius in 0.2f64..0.8,
+            flatness in 0.0f64..0.2,
+            standing_clearance in 0.0f64..1.8,
+            count in 0usize..10,
+        ) {
+            let sites = SiteConfig { radius, flatness, standing_clearance, count };
+            if let Some(t) = case(seed, grid, tile, flat_spawn, density, level, sites) {
+                proptest::prop_assert_eq!(first_sites(&t, &sites).unwrap(), expected(&t, &sites));
+            }
+        }
+    }
 }

@@ -28,7 +28,9 @@
 //!   of at most [`ATTEMPTS`] draws that is far enough apart and where the robot stands, else
 //!   the first spawn and goal again. The terrain is kept between a block's episodes (a slot
 //!   keeps its [`Block`]), so a reset costs a terrain generation and site search once per `K`
-//!   episodes; the episodes are the same whether or not it was kept.
+//!   episodes; the episodes are the same whether or not it was kept. With `K = 1` the search
+//!   is [`crate::sites::first_sites`], which finds the same first spawn and goal as
+//!   [`crate::sites::find_sites`] without testing every candidate.
 //!
 //! The terrains are owned together with the rapier [`World`] that borrows them (a
 //! [`self_cell`]), shared read-only between the envs that walk the same flat course.
@@ -246,6 +248,8 @@ pub struct Drawn {
 }
 
 /// A training terrain and its sites, kept for the later episodes of its block (module docs).
+/// With one episode per terrain the block has no later episodes, and its sites are only the
+/// first spawn and the first goal ([`crate::sites::first_sites`]).
 #[derive(Debug, Clone)]
 pub struct Block {
     seed: u64,
@@ -448,7 +452,16 @@ impl<'a> Prepared<'a> {
         for a in 0..ATTEMPTS {
             let attempt = || -> Result<Option<(Block, Trial, E)>> {
                 let terrain = generator.generate(derive(child, &[a]))?;
-                let sites = crate::sites::find_sites(&terrain, &config.sites)?;
+                let sites = if tc.episodes_per_terrain > 1 {
+                    crate::sites::find_sites(&terrain, &config.sites)?
+                } else {
+                    // one episode per terrain: only the first spawn and goal are walked
+                    let (s, g) = crate::sites::first_sites(&terrain, &config.sites)?;
+                    crate::sites::Sites {
+                        spawns: s.into_iter().collect(),
+                        goals: g.into_iter().collect(),
+                    }
+                };
                 let (Some(s), Some(g)) = (sites.spawns.first(), sites.goals.first()) else {
                     return Ok(None);
                 };
