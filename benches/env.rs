@@ -1,14 +1,18 @@
 //! Benchmark table: `eval::env::VecEnv` steps per second at 64 envs on random training
 //! terrains (6 × 4 tiles with overhangs, a new terrain per episode), with proprio + rays and
 //! with noisy 32³ voxels + proprio, against the bare robot step (`Robot::step` alone, one
-//! core) measured in the same run.
+//! core) measured in the same run, in rounds interleaved with the env's steps (so that both
+//! see the same machine load).
 //!
 //! Run with `cargo bench --bench env` (add `-- --quick` for fewer steps). Columns: env steps
 //! per second of wall time on a 1-thread pool and on the current rayon pool (all cores),
 //! microseconds of wall time per env step, that time × the threads over the bare robot step
-//! (the cost of one env step in robot steps: observation, reward, bookkeeping and resets
-//! included; on a loaded machine the threads share fewer cores, which inflates it), and the
-//! episodes that ended (and were reset, each with a new terrain) during the run.
+//! of the same rounds (the cost of one env step in robot steps: observation, reward,
+//! bookkeeping and resets included; on a loaded machine the threads share fewer cores, which
+//! inflates it), and the episodes that ended (and were reset, each with a new terrain) during
+//! the run. Above the table: a training reset's parts (WFC generation, the site search as
+//! `find_sites` and as `first_sites`, what the env uses with one episode per terrain, and the
+//! rapier world), each in milliseconds and in bare robot steps.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -16,17 +20,25 @@ use std::time::Instant;
 use terraingen::eval::env::{Arena, Buffers, EnvConfig, ObsKind, Source, TrainingConfig, VecEnv};
 use terraingen::eval::observe::rays::{self, RayConfig};
 use terraingen::eval::{Command, Robot, World};
+use terraingen::sites::first_sites;
 use terraingen::{find_sites, Generator, TileLibrary};
 
 const ENVS: usize = 64;
 
-/// Seconds per env step of `steps` batched steps of a fresh env observing `observe`.
+/// Batched steps per round of [`env_rate`] (each round followed by as many bare steps).
+const ROUND: usize = 50;
+
+/// Seconds per env step of `steps` batched steps of a fresh env observing `observe` (on
+/// `pool` if given), seconds per bare robot step of `bare`'s rounds interleaved with them,
+/// and the episodes that ended.
 fn env_rate(
     library: &TileLibrary,
     observe: Vec<ObsKind>,
     episodes_per_terrain: usize,
     steps: usize,
-) -> (f64, usize) {
+    pool: Option<&rayon::ThreadPool>,
+    bare: &mut Bare,
+) -> (f64, f64, usize) {
     let cfg = EnvConfig {
         observe,
         ..EnvConfig::default()
@@ -41,18 +53,36 @@ fn env_rate(
     env.reset(None, &mut buf.outputs()).expect("reset");
     let mut actions = vec![0.0f32; 6 * ENVS];
     let mut resets = 0;
-    let t = Instant::now();
-    for s in 0..steps {
-        for (i, a) in actions.chunks_mut(6).enumerate() {
-            let w = ((s + 7 * i) as f32 * 0.05).sin();
-            a.copy_from_slice(&[0.8, 0.1 * w, 0.5 * w, 0.0, 0.0, 0.45 + 0.05 * w]);
-        }
-        env.step(&actions, &mut buf.outputs()).expect("step");
-        resets += buf.outcome.iter().filter(|&&o| o >= 0).count();
-        black_box(&buf.reward);
+    let (mut t_env, mut t_bare) = (0.0, 0.0);
+    bare.restart();
+    for r in 0..steps.div_ceil(ROUND) {
+        let n = ROUND.min(steps - r * ROUND);
+        let mut round = || {
+            let t = Instant::now();
+            for s in r * ROUND..r * ROUND + n {
+                for (i, a) in actions.chunks_mut(6).enumerate() {
+                    a.copy_from_slice(&command(s, i).to_array());
+                }
+                env.step(&actions, &mut buf.outputs()).expect("step");
+                resets += buf.outcome.iter().filter(|&&o| o >= 0).count();
+                black_box(&buf.reward);
+            }
+            t.elapsed().as_secs_f64()
+        };
+        t_env += match pool {
+            Some(p) => p.install(round),
+            None => round(),
+        };
+        t_bare += bare.steps(r * ROUND, n);
     }
-    let per = t.elapsed().as_secs_f64() / (steps * ENVS) as f64;
-    (per, resets)
+    let n = (steps * ENVS) as f64;
+    (t_env / n, t_bare / n, resets)
+}
+
+/// The command env `i` gets at step `s` (the env rows and the bare robots alike).
+fn command(s: usize, i: usize) -> Command {
+    let w = ((s + 7 * i) as f32 * 0.05).sin();
+    Command::from_array([0.8, 0.1 * w, 0.5 * w, 0.0, 0.0, 0.45 + 0.05 * w])
 }
 
 /// The env of [`ENVS`] training terrains (seed 1) after its first reset: the robots and
@@ -75,55 +105,79 @@ fn worlds<'a>(env: &'a VecEnv<'_>) -> Vec<World<'a>> {
         .collect()
 }
 
-/// Seconds per bare robot step: the 64 robots of the env's first episodes (their terrains,
-/// starts and jittered parameters) stepped by `Robot::step` alone, on one thread, with the
-/// commands [`env_rate`] sends.
-fn robot_rate(library: &TileLibrary, steps: usize) -> f64 {
-    let env = first_episodes(library);
-    let worlds = worlds(&env);
-    let episodes: Vec<_> = (0..ENVS)
-        .map(|i| env.episode(i).expect("episode"))
-        .collect();
-    let mut bots: Vec<Robot> = episodes
-        .iter()
-        .zip(&worlds)
-        .map(|(e, w)| {
-            let mut bot = Robot::spawn(e.robot(), w, e.trial().start, 0.0).expect("spawn");
-            bot.state = e.state().clone();
-            bot
-        })
-        .collect();
-    let t = Instant::now();
-    for s in 0..steps {
-        for (i, (bot, w)) in bots.iter_mut().zip(&worlds).enumerate() {
-            let w_ = ((s + 7 * i) as f32 * 0.05).sin();
-            let c = Command::from_array([0.8, 0.1 * w_, 0.5 * w_, 0.0, 0.0, 0.45 + 0.05 * w_]);
-            black_box(bot.step(w, c, 0.02));
+/// The bare robot baseline: the 64 robots of the env's first episodes (their terrains,
+/// starts and jittered parameters), stepped by `Robot::step` alone on the calling thread with
+/// the commands the env rows send.
+struct Bare<'a> {
+    worlds: &'a [World<'a>],
+    first: Vec<Robot<'a>>,
+    bots: Vec<Robot<'a>>,
+}
+
+impl<'a> Bare<'a> {
+    fn new(env: &'a VecEnv<'_>, worlds: &'a [World<'a>]) -> Bare<'a> {
+        let first: Vec<Robot> = (0..ENVS)
+            .map(|i| {
+                let e = env.episode(i).expect("episode");
+                let mut bot =
+                    Robot::spawn(e.robot(), &worlds[i], e.trial().start, 0.0).expect("spawn");
+                bot.state = e.state().clone();
+                bot
+            })
+            .collect();
+        Bare {
+            worlds,
+            bots: first.clone(),
+            first,
         }
     }
-    t.elapsed().as_secs_f64() / (steps * ENVS) as f64
+
+    /// Back to the first states.
+    fn restart(&mut self) {
+        self.bots = self.first.clone();
+    }
+
+    /// Seconds of steps `from..from + n` of every robot.
+    fn steps(&mut self, from: usize, n: usize) -> f64 {
+        let t = Instant::now();
+        for s in from..from + n {
+            for (i, (bot, w)) in self.bots.iter_mut().zip(self.worlds).enumerate() {
+                black_box(bot.step(w, command(s, i), 0.02));
+            }
+        }
+        t.elapsed().as_secs_f64()
+    }
 }
 
 /// Milliseconds (one thread) of the parts of a training reset, over `n` terrains of the
-/// default training config: WFC generation, site search, the rapier world (with its solid
-/// index), and the whole draw as the env makes it.
-fn reset_parts(library: &TileLibrary, n: u64) -> [f64; 3] {
+/// default training config: WFC generation, the site search ([`find_sites`], all sites, and
+/// [`first_sites`], the first spawn and goal: what the env runs with one episode per
+/// terrain; each checked against the other), and the rapier world (with its solid index).
+fn reset_parts(library: &TileLibrary, n: u64) -> [f64; 4] {
     let tc = TrainingConfig::default();
     let config = tc.config();
     let generator = Generator::new(library, &config).expect("generator");
-    let (mut g, mut s, mut w) = (0.0, 0.0, 0.0);
+    let mut parts = [0.0; 4];
+    let mut time = |k: usize, t: Instant| parts[k] += t.elapsed().as_secs_f64();
     for seed in 0..n {
         let t = Instant::now();
         let terrain = generator.generate(seed).expect("terrain");
-        g += t.elapsed().as_secs_f64();
+        time(0, t);
         let t = Instant::now();
-        black_box(find_sites(&terrain, &config.sites).expect("sites"));
-        s += t.elapsed().as_secs_f64();
+        let all = black_box(find_sites(&terrain, &config.sites).expect("sites"));
+        time(1, t);
+        let t = Instant::now();
+        let first = black_box(first_sites(&terrain, &config.sites).expect("sites"));
+        time(2, t);
+        assert_eq!(
+            first,
+            (all.spawns.first().copied(), all.goals.first().copied())
+        );
         let t = Instant::now();
         black_box(Arena::of(terrain).expect("world"));
-        w += t.elapsed().as_secs_f64();
+        time(3, t);
     }
-    [g, s, w].map(|x| x * 1e3 / n as f64)
+    parts.map(|x| x * 1e3 / n as f64)
 }
 
 /// Microseconds (one thread) of one 128-ray scan from each of the 64 robots' first states:
@@ -184,7 +238,10 @@ fn main() {
         .num_threads(1)
         .build()
         .expect("pool");
-    let bare = robot_rate(&library, steps);
+    let env0 = first_episodes(&library);
+    let worlds = worlds(&env0);
+    let mut bare = Bare::new(&env0, &worlds);
+    let t_bare = bare.steps(0, steps) / (steps * ENVS) as f64;
     let parts = one.install(|| reset_parts(&library, if quick { 8 } else { 32 }));
     let scans = one.install(|| scan_rates(&library, if quick { 20 } else { 100 }));
     println!(
@@ -195,21 +252,31 @@ fn main() {
             .trim()
     );
     println!();
+    let steps_of = |ms: f64| ms * 1e-3 / t_bare;
     println!(
-        "a training reset's parts, one thread: WFC generation {:.1} ms, site search {:.1} ms, \
-         rapier world {:.1} ms",
-        parts[0], parts[1], parts[2]
+        "a training reset's parts, one thread: WFC generation {:.2} ms ({:.0} bare robot steps), \
+         site search: find_sites {:.2} ms ({:.0}), first_sites {:.2} ms ({:.0}); \
+         rapier world {:.2} ms ({:.0}); find_sites / first_sites {:.1}",
+        parts[0],
+        steps_of(parts[0]),
+        parts[1],
+        steps_of(parts[1]),
+        parts[2],
+        steps_of(parts[2]),
+        parts[3],
+        steps_of(parts[3]),
+        parts[1] / parts[2]
     );
     println!(
         "one 128-ray scan, one thread: rapier query pipeline {:.1} µs ({:.2} bare robot steps), \
          ray scene {:.1} µs ({:.2}), rays::write {:.1} µs ({:.2}); \
          rapier / rays::write {:.2}",
         scans[0],
-        scans[0] / (bare * 1e6),
+        scans[0] / (t_bare * 1e6),
         scans[1],
-        scans[1] / (bare * 1e6),
+        scans[1] / (t_bare * 1e6),
         scans[2],
-        scans[2] / (bare * 1e6),
+        scans[2] / (t_bare * 1e6),
         scans[0] / scans[2]
     );
     println!();
@@ -219,8 +286,8 @@ fn main() {
     println!("| --- | ---: | ---: | ---: | ---: | ---: |");
     println!(
         "| bare `Robot::step` | 1 | {:.0} | {:.1} | 1.00 | |",
-        1.0 / bare,
-        bare * 1e6
+        1.0 / t_bare,
+        t_bare * 1e6
     );
     for (name, observe, k) in [
         ("proprio", vec![ObsKind::Proprio], 1),
@@ -240,16 +307,14 @@ fn main() {
             continue;
         }
         for t in [1, threads] {
-            let (per, resets) = if t == 1 {
-                one.install(|| env_rate(&library, observe.clone(), k, steps))
-            } else {
-                env_rate(&library, observe.clone(), k, steps)
-            };
+            let pool = (t == 1).then_some(&one);
+            let (per, bare_per, resets) =
+                env_rate(&library, observe.clone(), k, steps, pool, &mut bare);
             println!(
                 "| {name} | {t} | {:.0} | {:.1} | {:.2} | {resets} |",
                 1.0 / per,
                 per * 1e6,
-                per * t as f64 / bare
+                per * t as f64 / bare_per
             );
         }
     }

@@ -447,3 +447,48 @@ fn a_terrain_serves_episodes_per_terrain_episodes_in_a_row() {
     let e = VecEnv::new(library(), EnvConfig::default(), bad, 1).unwrap_err();
     assert!(e.to_string().contains("episodes_per_terrain"), "{e}");
 }
+
+/// With one episode per terrain (the default) every training episode walks from the first
+/// spawn site to the first goal site of its terrain as `find_sites` lists them (the env
+/// searches with the lazy `first_sites`, which must agree), on every level.
+#[test]
+fn one_episode_per_terrain_walks_find_sites_first_spawn_to_first_goal() {
+    let mut eval = EvalConfig::default();
+    eval.episode.time_limit = 0.2;
+    let cfg = EnvConfig {
+        eval,
+        ..EnvConfig::default()
+    };
+    let tc = TrainingConfig {
+        seed: 33,
+        grid: (5, 3),
+        tile_size: 1.5,
+        levels: 4,
+        ..TrainingConfig::default()
+    };
+    let sites = tc.config().sites;
+    let n = 3;
+    let mut env = VecEnv::new(library(), cfg, Source::Training(tc), n).unwrap();
+    let mut buf = Buffers::new(&env);
+    env.reset(None, &mut buf.outputs()).unwrap();
+    let mut checked = 0;
+    let mut check = |env: &VecEnv, i: usize| {
+        let all = terraingen::find_sites(env.terrain(i).unwrap(), &sites).unwrap();
+        let t = env.episode(i).unwrap().trial();
+        assert_eq!(t.start, all.spawns[0].truncate(), "env {i}: start");
+        assert_eq!(t.goal, all.goals[0].truncate(), "env {i}: goal");
+        checked += 1;
+    };
+    (0..n).for_each(|i| check(&env, i));
+    for s in 0..60 {
+        let w = (s as f32 * 0.3).sin();
+        let a = [0.8, 0.2 * w, w, 0.0, 0.0, 0.45].repeat(n);
+        env.step(&a, &mut buf.outputs()).unwrap();
+        for i in 0..n {
+            if buf.outcome[i] != RUNNING {
+                check(&env, i);
+            }
+        }
+    }
+    assert!(checked >= 4 * n, "{checked} episodes checked");
+}
