@@ -290,7 +290,10 @@ def _from_recipe(recipe: str) -> Terrain:
 class VecEnv:
     """N environments of the evaluation harness stepped in Rust (``eval::env::VecEnv``); the
     engine under ``terraingen.gym.ConfinedNavVecEnv``. Outputs go into arrays allocated once
-    (``buffers()``), written in place by ``reset`` and ``step`` with the GIL released."""
+    (``buffers()``), written in place by ``reset`` and ``step`` with the GIL released.
+    ``training`` is the JSON of the training terrains' config (``seed``, ``grid``,
+    ``tile_size``, ``levels``, ``level``, ``episodes_per_terrain``: episodes in a row per
+    terrain, default 1)."""
 
     def __new__(
         cls,

@@ -27,7 +27,9 @@ on all cores, with the GIL released, writing into numpy buffers allocated once.
   ``terraingen eval --courses`` runs) or a list of course-spec dicts; env episodes are then
   eval's episodes (same trials, seeds and noise; ``seed`` is eval's ``--seed``), so an eval
   cell replays exactly. Otherwise random training terrains (``terrains=dict(seed=, grid=,
-  levels=, level=)``), a new one per episode.
+  tile_size=, levels=, level=, episodes_per_terrain=)``), a new one per episode, or with
+  ``episodes_per_terrain=K`` above 1 one per K episodes in a row (the later ones walk between
+  other spawn and goal sites of the same terrain; fewer resets, less terrain variety).
 - **Rewards**: ``rewards=dict(progress=, success=, fall=, block=, collision=, smoothness=)``
   (the crate's ``RewardConfig``; each term off at weight 0; see the README's "Training
   environment").
@@ -125,8 +127,10 @@ class ConfinedNavVecEnv(VectorEnv):
         num_envs: number of environments (1 to 4096).
         courses: None, "all", "paper", a kind name or list of kind names, or a list of
             course-spec dicts (``dict(kind="obstacle", value=0.2, background="flat", seed=0)``).
-        terrains: None or ``dict(seed=, grid=(w, h), tile_size=, levels=, level=)`` for random
-            training terrains (the default when ``courses`` is None).
+        terrains: None or ``dict(seed=, grid=(w, h), tile_size=, levels=, level=,
+            episodes_per_terrain=)`` for random training terrains (the default when
+            ``courses`` is None); ``episodes_per_terrain`` (default 1) is how many episodes in
+            a row one terrain serves.
         observations: which of ``OBSERVATIONS`` to return.
         noise: None (the default depth-sensor noise on the voxels), False / "none" (exact), or
             a dict of the noise model's fields (``offset``, ``jitter``, ``dropout``, ``flip``,
