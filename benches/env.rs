@@ -139,10 +139,21 @@ impl<'a> Bare<'a> {
 
     /// Seconds of steps `from..from + n` of every robot.
     fn steps(&mut self, from: usize, n: usize) -> f64 {
+        self.steps_scanning(from, n, None)
+    }
+
+    /// Seconds of steps `from..from + n` of every robot, each step followed by a scan of
+    /// `rays` from the robot's new state when given (as the env observes).
+    fn steps_scanning(&mut self, from: usize, n: usize, rays: Option<&RayConfig>) -> f64 {
+        let mut out = Vec::new();
         let t = Instant::now();
         for s in from..from + n {
             for (i, (bot, w)) in self.bots.iter_mut().zip(self.worlds).enumerate() {
                 black_box(bot.step(w, command(s, i), 0.02));
+                if let Some(cfg) = rays {
+                    rays::write(w, &bot.state, cfg, &mut out);
+                    black_box(&out);
+                }
             }
         }
         t.elapsed().as_secs_f64()
@@ -153,31 +164,73 @@ impl<'a> Bare<'a> {
 /// default training config: WFC generation, the site search ([`find_sites`], all sites, and
 /// [`first_sites`], the first spawn and goal: what the env runs with one episode per
 /// terrain; each checked against the other), and the rapier world (with its solid index).
+/// Each part's time per terrain is the fastest of [`REPS`] interleaved repetitions (the
+/// machine is shared: the minimum is the least disturbed).
 fn reset_parts(library: &TileLibrary, n: u64) -> [f64; 4] {
     let tc = TrainingConfig::default();
     let config = tc.config();
     let generator = Generator::new(library, &config).expect("generator");
     let mut parts = [0.0; 4];
-    let mut time = |k: usize, t: Instant| parts[k] += t.elapsed().as_secs_f64();
     for seed in 0..n {
-        let t = Instant::now();
-        let terrain = generator.generate(seed).expect("terrain");
-        time(0, t);
-        let t = Instant::now();
-        let all = black_box(find_sites(&terrain, &config.sites).expect("sites"));
-        time(1, t);
-        let t = Instant::now();
-        let first = black_box(first_sites(&terrain, &config.sites).expect("sites"));
-        time(2, t);
-        assert_eq!(
-            first,
-            (all.spawns.first().copied(), all.goals.first().copied())
-        );
-        let t = Instant::now();
-        black_box(Arena::of(terrain).expect("world"));
-        time(3, t);
+        let mut best = [f64::INFINITY; 4];
+        let mut time = |k: usize, t: Instant| best[k] = best[k].min(t.elapsed().as_secs_f64());
+        for _ in 0..REPS {
+            let t = Instant::now();
+            let terrain = generator.generate(seed).expect("terrain");
+            time(0, t);
+            let t = Instant::now();
+            let all = black_box(find_sites(&terrain, &config.sites).expect("sites"));
+            time(1, t);
+            let t = Instant::now();
+            let first = black_box(first_sites(&terrain, &config.sites).expect("sites"));
+            time(2, t);
+            assert_eq!(
+                first,
+                (all.spawns.first().copied(), all.goals.first().copied())
+            );
+            let t = Instant::now();
+            black_box(Arena::of(terrain).expect("world"));
+            time(3, t);
+        }
+        for (p, b) in parts.iter_mut().zip(best) {
+            *p += b;
+        }
     }
     parts.map(|x| x * 1e3 / n as f64)
+}
+
+/// Repetitions of each reset part per terrain in [`reset_parts`].
+const REPS: usize = 3;
+
+/// Milliseconds (one thread) of a whole reset as the env makes it (`VecEnv::reset` of
+/// [`ENVS`] envs observing proprio + rays, per env; each env starts its next episode), over
+/// `rounds` resets: with a new terrain per episode, and with 8 episodes per terrain (rounds
+/// 1 to 7 of each 8 keep the terrain: the episode start alone).
+fn whole_resets(library: &TileLibrary, rounds: usize) -> [f64; 2] {
+    [1, 8].map(|k| {
+        let cfg = EnvConfig {
+            observe: vec![ObsKind::Proprio, ObsKind::Rays],
+            ..EnvConfig::default()
+        };
+        let source = Source::Training(TrainingConfig {
+            seed: 1,
+            episodes_per_terrain: k,
+            ..TrainingConfig::default()
+        });
+        let mut env = VecEnv::new(library, cfg, source, ENVS).expect("env");
+        let mut buf = Buffers::new(&env);
+        env.reset(None, &mut buf.outputs()).expect("reset");
+        let (mut total, mut n) = (0.0, 0);
+        for r in 1..=rounds {
+            let t = Instant::now();
+            env.reset(None, &mut buf.outputs()).expect("reset");
+            if k == 1 || r % 8 != 0 {
+                total += t.elapsed().as_secs_f64();
+                n += 1;
+            }
+        }
+        total * 1e3 / (n * ENVS) as f64
+    })
 }
 
 /// Microseconds (one thread) of one 128-ray scan from each of the 64 robots' first states:
@@ -226,6 +279,40 @@ fn scan_rates(library: &TileLibrary, reps: usize) -> [f64; 3] {
     best.map(|x| x * 1e6 / ENVS as f64)
 }
 
+/// Bare robot steps per step of a bare robot followed by a [`rays::write`] scan (as the env
+/// steps and observes, over all 64 worlds in turn), in rounds of `steps` interleaved with
+/// rounds without the scan.
+fn step_and_scan(bare: &mut Bare, steps: usize) -> f64 {
+    let cfg = RayConfig::default();
+    let (mut with, mut without) = (0.0, 0.0);
+    for _ in 0..4 {
+        bare.restart();
+        without += bare.steps(0, steps);
+        bare.restart();
+        with += bare.steps_scanning(0, steps, Some(&cfg));
+    }
+    with / without
+}
+
+/// Microseconds (one thread) of one [`rays::write`] scan from each bare robot's state after
+/// `steps` steps (on its way, not at its start), the fastest of `reps` rounds.
+fn scan_on_the_way(bare: &mut Bare, steps: usize, reps: usize) -> f64 {
+    bare.restart();
+    bare.steps(0, steps);
+    let cfg = RayConfig::default();
+    let mut out = Vec::new();
+    let mut best = f64::INFINITY;
+    for _ in 0..reps {
+        let t = Instant::now();
+        for (bot, w) in bare.bots.iter().zip(bare.worlds) {
+            rays::write(w, &bot.state, &cfg, &mut out);
+            black_box(&out);
+        }
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    best * 1e6 / ENVS as f64
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let quick = args.iter().any(|a| a == "--quick");
@@ -244,6 +331,9 @@ fn main() {
     let t_bare = bare.steps(0, steps) / (steps * ENVS) as f64;
     let parts = one.install(|| reset_parts(&library, if quick { 8 } else { 32 }));
     let scans = one.install(|| scan_rates(&library, if quick { 20 } else { 100 }));
+    let whole = one.install(|| whole_resets(&library, if quick { 2 } else { 8 }));
+    let on_way = scan_on_the_way(&mut bare, steps / 2, if quick { 20 } else { 100 });
+    let stepped = step_and_scan(&mut bare, steps / 4);
     println!(
         "VecEnv, {ENVS} envs on random 6 × 4 training terrains, {steps} batched steps; \
          load average {}",
@@ -268,16 +358,32 @@ fn main() {
         parts[1] / parts[2]
     );
     println!(
+        "a whole reset (VecEnv::reset per env, proprio + rays), one thread: a new terrain \
+         {:.2} ms ({:.0} bare robot steps); the next episode on a kept terrain {:.2} ms ({:.0})",
+        whole[0],
+        steps_of(whole[0]),
+        whole[1],
+        steps_of(whole[1])
+    );
+    println!(
         "one 128-ray scan, one thread: rapier query pipeline {:.1} µs ({:.2} bare robot steps), \
          ray scene {:.1} µs ({:.2}), rays::write {:.1} µs ({:.2}); \
-         rapier / rays::write {:.2}",
+         rapier / rays::write {:.2}; rays::write from the bare robots' states after {} steps \
+         {:.1} µs ({:.2})",
         scans[0],
         scans[0] / (t_bare * 1e6),
         scans[1],
         scans[1] / (t_bare * 1e6),
         scans[2],
         scans[2] / (t_bare * 1e6),
-        scans[0] / scans[2]
+        scans[0] / scans[2],
+        steps / 2,
+        on_way,
+        on_way / (t_bare * 1e6)
+    );
+    println!(
+        "a bare robot step followed by a rays::write scan (each robot in turn, as the env \
+         does): {stepped:.2} bare robot steps"
     );
     println!();
     println!(

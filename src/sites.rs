@@ -1,6 +1,9 @@
 //! Spawn and goal points: places on flat, free ground where the robot can stand, found exactly
 //! from a terrain's solids (independent of any raster resolution).
 
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+
 use glam::{Quat, Vec2, Vec3};
 use parry3d::math::Pose;
 use parry3d::shape::{Cuboid, Cylinder};
@@ -170,53 +173,44 @@ pub fn first_sites(terrain: &Terrain, cfg: &SiteConfig) -> Result<(Option<Vec3>,
     let s = terrain.grid.tile_size;
     let w = terrain.grid.width;
     let test = StandTest::new(terrain, cfg);
+    // every point is tested at most once: the widened goal regions' lattices repeat the
+    // narrower ones' points (bit for bit where the widths differ by whole lattice steps)
+    let memo = RefCell::new(BTreeMap::new());
+    let stands = |p: Vec2| {
+        *memo
+            .borrow_mut()
+            .entry((p.x.to_bits(), p.y.to_bits()))
+            .or_insert_with(|| test.stands(p))
+    };
     let on_ground = |p: Vec2| p.extend(test.index.floor(p).unwrap_or(terrain.bottom));
-    // the first of `points` (with their lattice indices) nearest `centre` that stands
-    let nearest =
-        |points: Vec<(usize, Vec2)>, centre: Vec2, known: &dyn Fn(usize) -> Option<bool>| {
-            let mut order: Vec<(f32, usize, Vec2)> = points
-                .into_iter()
-                .map(|(k, p)| (p.distance_squared(centre), k, p))
-                .collect();
-            order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            order
-                .into_iter()
-                .find(|&(_, k, p)| known(k).unwrap_or_else(|| test.stands(p)))
-                .map(|(_, _, p)| p)
-        };
-    let [lo, hi] = terrain.spawn;
-    let spawn = nearest(
-        lattice(lo, hi, cfg.radius as f32)
+    // the first of `points` (in lattice order) nearest `centre` that stands
+    let nearest = |points: Vec<Vec2>, centre: Vec2| {
+        let mut order: Vec<(f32, usize, Vec2)> = points
             .into_iter()
             .enumerate()
-            .collect(),
-        (lo + hi) * 0.5,
-        &|_| None,
-    );
+            .map(|(k, p)| (p.distance_squared(centre), k, p))
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        order.into_iter().map(|o| o.2).find(|&p| stands(p))
+    };
+    let [lo, hi] = terrain.spawn;
+    let spawn = nearest(lattice(lo, hi, cfg.radius as f32), (lo + hi) * 0.5);
     let mut cols = 1;
     let goal = loop {
-        let (rlo, rhi) = (Vec2::new((ext.x - cols as f32 * s).max(0.0), 0.0), ext);
-        let (xs, ys) = lattice_axes(rlo, rhi, cfg.radius as f32);
-        let at = |ix: usize, iy: usize| Vec2::new(xs[ix], ys[iy]);
-        // the easternmost column with a standing point, and the points tested in it
-        let mut tested: Vec<(usize, bool)> = Vec::new();
-        let east = (0..xs.len()).rev().find(|&ix| {
-            tested.clear();
-            (0..ys.len()).any(|iy| {
-                let ok = test.stands(at(ix, iy));
-                tested.push((iy * xs.len() + ix, ok));
-                ok
-            })
-        });
-        if let Some(ie) = east {
-            let east = xs[ie];
-            let strip: Vec<(usize, Vec2)> = (0..ys.len())
-                .flat_map(|iy| (0..xs.len()).map(move |ix| (iy, ix)))
-                .filter(|&(_, ix)| xs[ix] >= east - s)
-                .map(|(iy, ix)| (iy * xs.len() + ix, at(ix, iy)))
+        let region = (Vec2::new((ext.x - cols as f32 * s).max(0.0), 0.0), ext);
+        let (xs, ys) = lattice_axes(region.0, region.1, cfg.radius as f32);
+        // the easternmost lattice column with a standing point
+        let east = xs
+            .iter()
+            .rev()
+            .copied()
+            .find(|&x| ys.iter().any(|&y| stands(Vec2::new(x, y))));
+        if let Some(east) = east {
+            let strip: Vec<Vec2> = lattice(region.0, region.1, cfg.radius as f32)
+                .into_iter()
+                .filter(|p| p.x >= east - s)
                 .collect();
-            let known = |k: usize| tested.iter().find(|t| t.0 == k).map(|t| t.1);
-            break nearest(strip, Vec2::new(east - s * 0.5, ext.y * 0.5), &known);
+            break nearest(strip, Vec2::new(east - s * 0.5, ext.y * 0.5));
         }
         if cols >= w {
             break None;
