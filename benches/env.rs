@@ -205,9 +205,11 @@ const REPS: usize = 3;
 /// Milliseconds (one thread) of a whole reset as the env makes it (`VecEnv::reset` of
 /// [`ENVS`] envs observing proprio + rays, per env; each env starts its next episode), over
 /// `rounds` resets: with a new terrain per episode, and with 8 episodes per terrain (rounds
-/// 1 to 7 of each 8 keep the terrain: the episode start alone).
-fn whole_resets(library: &TileLibrary, rounds: usize) -> [f64; 2] {
-    [1, 8].map(|k| {
+/// 1 to 7 of each 8 keep the terrain: the episode start alone); and the mean number of
+/// terrains a new-terrain reset generated (its attempt + 1).
+fn whole_resets(library: &TileLibrary, rounds: usize) -> [f64; 3] {
+    let mut attempts = (0, 0);
+    let [a, b] = [1, 8].map(|k| {
         let cfg = EnvConfig {
             observe: vec![ObsKind::Proprio, ObsKind::Rays],
             ..EnvConfig::default()
@@ -228,9 +230,16 @@ fn whole_resets(library: &TileLibrary, rounds: usize) -> [f64; 2] {
                 total += t.elapsed().as_secs_f64();
                 n += 1;
             }
+            if k == 1 {
+                for i in 0..ENVS {
+                    attempts.0 += env.origin(i).expect("origin").1 + 1;
+                    attempts.1 += 1;
+                }
+            }
         }
         total * 1e3 / (n * ENVS) as f64
-    })
+    });
+    [a, b, attempts.0 as f64 / attempts.1 as f64]
 }
 
 /// Microseconds (one thread) of one 128-ray scan from each of the 64 robots' first states:
@@ -359,9 +368,11 @@ fn main() {
     );
     println!(
         "a whole reset (VecEnv::reset per env, proprio + rays), one thread: a new terrain \
-         {:.2} ms ({:.0} bare robot steps); the next episode on a kept terrain {:.2} ms ({:.0})",
+         {:.2} ms ({:.0} bare robot steps, {:.2} terrains generated per reset); the next \
+         episode on a kept terrain {:.2} ms ({:.0})",
         whole[0],
         steps_of(whole[0]),
+        whole[2],
         whole[1],
         steps_of(whole[1])
     );
