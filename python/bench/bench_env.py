@@ -4,9 +4,12 @@ random training terrains (6 x 4 tiles with overhangs), with proprio + rays and w
 (action conversion, copies of the observations, the ``info`` dict) against the native step
 alone (the Rust work, GIL released) measured in the same run.
 
-The last column is the wrapper's time per env step over that of the proprio-only env (about
-a bare robot step) in the same run. Run: ``python python/bench/bench_env.py [--steps N]
-[--envs N]``. Goals (2 cores): >= 50 000
+The actions are uniform random in the action space, so many episodes end early (falls) and
+resets weigh more than in ``cargo bench --bench env`` (which walks forward); the default 1000
+steps include them (the ``resets`` column: episodes that ended per 1000 env steps of the
+wrapper's half). The wrapper's time per env step over that of the proprio-only env (about a
+bare robot step) in the same run is the ``x proprio env step`` column. Run: ``python
+python/bench/bench_env.py [--steps N] [--envs N]``. Goals (2 cores): >= 50 000
 env steps/s with proprio + rays, >= 5 000 with voxels, Python overhead < 20 % at 64 envs.
 """
 
@@ -30,6 +33,7 @@ def measure(observations, envs, steps, episodes_per_terrain=1):
     # the native step alone (the Rust work) and the full wrapper step, interleaved so that
     # both see the same machine load
     t_native = t_full = 0.0
+    ended = 0
     for s in range(steps):
         a = actions[s % 16]
         t = time.perf_counter()
@@ -37,21 +41,22 @@ def measure(observations, envs, steps, episodes_per_terrain=1):
             native.step(a)
             t_native += time.perf_counter() - t
         else:
-            env.step(a)
+            _, _, terminated, truncated, _ = env.step(a)
             t_full += time.perf_counter() - t
+            ended += int(np.count_nonzero(terminated | truncated))
     half = steps // 2
-    return envs * half / t_full, t_native / half, t_full / half
+    return envs * half / t_full, t_native / half, t_full / half, 1000 * ended / (envs * half)
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--envs", type=int, default=64)
     args = p.parse_args()
     print(f"{args.envs} envs, {args.steps} batched steps, {os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}")
     print()
-    print("| observations | env steps/s | ms per batched step (wrapper) | ms native step | Python overhead | x proprio env step |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: |")
+    print("| observations | env steps/s | ms per batched step (wrapper) | ms native step | Python overhead | x proprio env step | resets |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
     rows = [
         ("proprio", ("proprio",), 1),
         ("proprio + rays", ("proprio", "rays"), 1),
@@ -60,9 +65,9 @@ def main():
     ]
     base = None
     for name, obs, k in rows:
-        rate, native, full = measure(obs, args.envs, args.steps, k)
+        rate, native, full, resets = measure(obs, args.envs, args.steps, k)
         base = base or full
-        print(f"| {name} | {rate:.0f} | {full * 1e3:.2f} | {native * 1e3:.2f} | {100 * (full - native) / full:.1f} % | {full / base:.2f} |")
+        print(f"| {name} | {rate:.0f} | {full * 1e3:.2f} | {native * 1e3:.2f} | {100 * (full - native) / full:.1f} % | {full / base:.2f} | {resets:.1f} |")
 
 
 if __name__ == "__main__":
