@@ -12,7 +12,10 @@
 //! inflates it), and the episodes that ended (and were reset, each with a new terrain) during
 //! the run. Above the table: a training reset's parts (WFC generation, the site search as
 //! `find_sites` and as `first_sites`, what the env uses with one episode per terrain, and the
-//! rapier world), each in milliseconds and in bare robot steps.
+//! rapier world), a whole `VecEnv::reset` per env (new terrain; kept terrain) with the
+//! terrains generated per reset, each in milliseconds and in bare robot steps; one ray scan by
+//! each path, also from the robots' states on their way; and a bare robot step followed by a
+//! scan (each world in turn, as the env steps), in bare robot steps.
 
 use std::hint::black_box;
 use std::time::Instant;
