@@ -208,71 +208,7 @@ impl<'a> SolidIndex<'a> {
     /// under it; a planar piece takes its extremes at the clipped vertices). `None` if no
     /// ground lies under it.
     pub fn range_under(&self, poly: &[Vec2]) -> Option<(f32, f32)> {
-        let (lo, hi) = bounds(poly);
-        let mut best: Option<(f32, f32)> = None;
-        let mut raise = |z: f32| best = Some(best.map_or((z, z), |(a, b)| (a.min(z), b.max(z))));
-        for (solid, bb) in self.ground_in(lo, hi) {
-            if bb.max.x <= lo.x || bb.min.x >= hi.x || bb.max.y <= lo.y || bb.min.y >= hi.y {
-                continue;
-            }
-            match &solid.shape {
-                Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
-                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
-                    if area(&clipped) > OVERLAP_AREA {
-                        raise(bb.max.z);
-                    }
-                }
-                Shape::Prism { footprint, top, .. } => {
-                    let clipped = clip_convex(poly, footprint);
-                    if area(&clipped) > OVERLAP_AREA {
-                        let plane = prism_plane(footprint, top);
-                        for p in clipped {
-                            raise(plane.x * p.x + plane.y * p.y + plane.z);
-                        }
-                    }
-                }
-                Shape::Heightfield(hf) => {
-                    let (min, nx, ny) = (hf.min(), hf.nx(), hf.ny());
-                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
-                    if area(&clipped) <= OVERLAP_AREA {
-                        continue;
-                    }
-                    let (clo, chi) = bounds(&clipped);
-                    let cell = hf.cell_size();
-                    let idx =
-                        |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
-                    let (i0, i1) = (
-                        idx(clo.x - min.x, cell.x, nx),
-                        idx(chi.x - min.x, cell.x, nx),
-                    );
-                    let (j0, j1) = (
-                        idx(clo.y - min.y, cell.y, ny),
-                        idx(chi.y - min.y, cell.y, ny),
-                    );
-                    for j in j0..=j1 {
-                        for i in i0..=i1 {
-                            for tri in hf.cell_triangles(i, j) {
-                                let fp = tri.map(|(a, b)| hf.point(a, b));
-                                let z = tri.map(|(a, b)| hf.height(a, b));
-                                if fp.iter().all(|&q| contains_convex(poly, q)) {
-                                    // wholly under the footprint: its highest point is a vertex
-                                    z.iter().for_each(|&h| raise(h));
-                                    continue;
-                                }
-                                let part = clip_convex(&clipped, &fp);
-                                if area(&part) > SLIVER_AREA {
-                                    let pl = prism_plane(&fp, &z);
-                                    for q in part {
-                                        raise(pl.x * q.x + pl.y * q.y + pl.z);
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        best
+        self.range_under_within(poly, f32::INFINITY)
     }
 }
 
@@ -295,8 +231,8 @@ impl SolidIndex<'_> {
     /// under `poly`. The site search's flatness test only needs to know which side of its
     /// limit the range falls, and rough ground exceeds it within the first few triangles.
     pub fn range_under_within(&self, poly: &[Vec2], limit: f32) -> Option<(f32, f32)> {
-        // the same walk as range_under, over the same pieces in the same order, with a check
-        // after each piece
+        // every piece under the polygon, with a check after each (never true for an
+        // infinite limit: range_under)
         let (lo, hi) = bounds(poly);
         let mut best: Option<(f32, f32)> = None;
         let wide = |best: Option<(f32, f32)>| best.is_some_and(|(a, b)| b - a > limit);
@@ -404,7 +340,6 @@ mod range_within_tests {
                     .map(|i| p + Vec2::from_angle(i as f32 * std::f32::consts::TAU / 16.0) * 0.5)
                     .collect();
                 let full = index.range_under(&poly);
-                assert_eq!(index.range_under_within(&poly, f32::INFINITY), full);
                 for limit in [0.0, 0.02, 0.1] {
                     let got = index.range_under_within(&poly, limit);
                     match (full, got) {
