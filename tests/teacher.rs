@@ -296,3 +296,57 @@ fn the_paper_pattern_still_holds() {
         }
     }
 }
+
+/// The teacher's shared plan cache changes no plan: on one course of each kind, every
+/// trial's plan (from the trial's own start, with the trial's jittered robot, planned on
+/// two threads through one small cache that must evict) equals the plan made from scratch,
+/// and the trials after the first of a course along an axis reuse its lattice.
+#[test]
+fn plans_through_the_shared_cache_equal_plans_made_from_scratch() {
+    use terraingen::eval::feasibility::{plan_cached, PlanCache};
+    let library = TileLibrary::default();
+    let params = CourseParams::default();
+    let builder = CourseBuilder::new(&library, &params).unwrap();
+    let names = [
+        "obstacle_0.40",
+        "combined_0.45",
+        "tilted_pitch0.20_0.40",
+        "tilted_roll0.25_0.20",
+        "narrow_opening_w0.60_h0.50",
+        "procedural_1000000000",
+    ];
+    let specs: Vec<_> = courses::all(&params)
+        .into_iter()
+        .filter(|s| names.contains(&s.name().as_str()))
+        .collect();
+    assert_eq!(specs.len(), names.len());
+    let cfg = EpisodeConfig::default();
+    let robot = RobotConfig::default();
+    let cache = PlanCache::new(2);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    for s in &specs {
+        let c = builder.build(s).unwrap();
+        let world = World::new(&c.terrain).unwrap();
+        let plans: Vec<_> = pool.install(|| {
+            (0..4)
+                .into_par_iter()
+                .map(|t| {
+                    let tr = table::trial(&c, &cfg, 0, t);
+                    let r = cfg.variation(tr.seed).jitter.apply(&robot);
+                    let fresh = plan(&world, &r, tr.start, tr.goal);
+                    let cached = plan_cached(&world, &r, tr.start, tr.goal, &cache);
+                    (fresh, cached)
+                })
+                .collect()
+        });
+        for (t, (fresh, cached)) in plans.iter().enumerate() {
+            assert!(!fresh.path.is_empty(), "{} trial {t}", s.name());
+            assert_eq!(fresh, cached, "{} trial {t}", s.name());
+        }
+    }
+    let (hits, misses) = cache.stats();
+    // five straight courses × 4 trials share one lattice each (at most one extra make per
+    // course when both threads start it at once); the procedural one may miss every time
+    assert!(hits >= 5 * 2, "{hits} hits, {misses} misses");
+    assert_eq!(hits + misses, 4 * specs.len());
+}

@@ -52,6 +52,8 @@
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use glam::Vec2;
 
@@ -59,6 +61,7 @@ use super::robot::RobotConfig;
 use super::world::World;
 use crate::courses::{Course, CourseKind};
 use crate::index::SolidIndex;
+use crate::solid::Solid;
 
 /// Spacing of the search lattice along the way (start → goal), m.
 pub const ALONG: f32 = 0.05;
@@ -189,7 +192,8 @@ pub fn feasible(course: &Course, robot: &RobotConfig) -> Feasibility {
         }
         CourseKind::Procedural => match World::new(&course.terrain) {
             Ok(world) => {
-                let p = plan(&world, r, course.start.truncate(), course.goal.truncate());
+                let (start, goal) = (course.start.truncate(), course.goal.truncate());
+                let p = plan_cached(&world, r, start, goal, shared_cache());
                 if p.reaches_goal {
                     Feasibility::rule(
                         true,
@@ -257,8 +261,8 @@ struct Lattice<'a> {
     side: Vec2,
     nu: usize,
     nv: usize,
-    floor: Vec<f32>,
-    ceil: Vec<f32>,
+    floor: &'a [f32],
+    ceil: &'a [f32],
     robot: &'a RobotConfig,
     /// where the search starts
     start: Vec2,
@@ -285,6 +289,26 @@ impl Lattice<'_> {
         Some((self.floor[k], self.ceil[k]))
     }
 
+    /// Whether the footprint at `(i, j)` may reach past the terrain's edge (near the start).
+    fn lenient(&self, i: usize, j: usize) -> bool {
+        self.point(i, j).distance(self.start) < START_LENIENCY
+    }
+
+    /// Whether the fit at `(i, j)` is the same with and without start leniency: every sample
+    /// of its footprint (one sample wider all round) inside the lattice is on the ground.
+    fn universal(&self, i: usize, j: usize) -> bool {
+        let (i, j) = (i as isize, j as isize);
+        let (ku, kv) = (self.ku, self.kv);
+        (-kv - 1..=kv + 1).all(|dj| {
+            (-ku - 1..=ku + 1).all(|di| self.at(i + di, j + dj).is_none_or(|(f, _)| f.is_finite()))
+        })
+    }
+
+    /// Whether a fit made without start leniency holds for this start at `(i, j)`.
+    fn strict_holds(&self, i: usize, j: usize) -> bool {
+        !self.lenient(i, j) || self.universal(i, j)
+    }
+
     /// The body heights and tilt that fit with the trunk centred at `(i, j)`; `None` where
     /// the footprint leaves the lattice or ground.
     fn fit(&self, i: usize, j: usize) -> Option<Fit> {
@@ -293,7 +317,7 @@ impl Lattice<'_> {
         let r = self.robot;
         // near the start the footprint may reach past the terrain's edge (the robot stands
         // there): samples off the ground are then skipped
-        let lenient = self.point(i as usize, j as usize).distance(self.start) < START_LENIENCY;
+        let lenient = self.lenient(i as usize, j as usize);
         let (mut sum, mut n) = (0.0, 0);
         for (di, dj) in [(0, 0), (ku, kv), (ku, -kv), (-ku, kv), (-ku, -kv)] {
             let (f, _) = self.at(i + di, j + dj)?;
@@ -405,77 +429,286 @@ impl Lattice<'_> {
 
 /// Searches a path for the trunk from `start` to `goal` (module docs), heading along
 /// start → goal. Deterministic; on a 10 × 6 m course it costs about 0.1 s (mean 84 ms, worst
-/// 182 ms over the 73 default courses, one core, release build).
+/// 182 ms over the 73 default courses, one core, release build), most of it the body heights
+/// and tilts that fit at each lattice position and the lattice's floor and ceiling samples:
+/// [`plan_cached`] shares both between plans on the same lattice.
 pub fn plan(world: &World, robot: &RobotConfig, start: Vec2, goal: Vec2) -> Plan {
-    let index = world.index();
-    let way = goal - start;
-    let axis = way.try_normalize().unwrap_or(Vec2::X);
-    let side = axis.perp();
-    let yaw = axis.y.atan2(axis.x);
-    let half = robot.half_extents();
-    let reach = half.x.max(half.y) + 3.0 * ALONG;
-    // the band across the way: the terrain's extent, at most MAX_BAND
-    let ext = world.terrain().extent();
-    let corners = [
-        Vec2::ZERO,
-        Vec2::new(ext.x, 0.0),
-        ext,
-        Vec2::new(0.0, ext.y),
-    ];
-    let line = start.dot(side);
-    let (mut v0, mut v1) = corners
-        .iter()
-        .map(|c| c.dot(side))
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-    v0 = v0.max(line - MAX_BAND / 2.0);
-    v1 = v1.min(line + MAX_BAND / 2.0);
-    let u0 = start.dot(axis) - reach - 0.5;
-    let u1 = goal.dot(axis) + reach + 0.5;
-    let snap = |x: f32, d: f32| (x / d).floor() * d;
-    let (u0, v0) = (snap(u0, ALONG), snap(v0, ACROSS));
-    let nu = ((u1 - u0) / ALONG).ceil().max(1.0) as usize + 1;
-    let nv = ((v1 - v0) / ACROSS).ceil().max(1.0) as usize + 1;
-    let origin = axis * u0 + side * v0;
-    let (floor, ceil) = samples(index, origin, axis, side, nu, nv);
-    let mut tilts = vec![(0.0, 0.0)];
-    for (m, both) in [(robot.max_tilt.0, true), (robot.max_tilt.1, false)] {
-        let steps = (m / 0.05 + 1e-3).floor() as usize;
-        for s in 1..=steps {
-            let a = (s as f32 * 0.05).min(m);
-            for a in [a, -a] {
-                tilts.push(if both { (a, 0.0) } else { (0.0, a) });
-            }
-        }
-    }
-    let lattice = Lattice {
-        origin,
-        axis,
-        side,
-        nu,
-        nv,
-        floor,
-        ceil,
-        robot,
-        start,
-        ku: (half.x / ALONG).round() as isize,
-        kv: (half.y / ACROSS).round() as isize,
-        tilts,
-    };
-    search(&lattice, start, goal, yaw)
+    let frame = Frame::new(world, robot, start, goal);
+    let (floor, ceil) = samples(world.index(), &frame.key);
+    frame.search(robot, &floor, &ceil, None, start, goal)
 }
 
-/// Floor and ceiling at every lattice point (`-∞` floor off the ground, `+∞` ceiling where
-/// nothing hangs).
-fn samples(
-    index: &SolidIndex,
+/// [`plan`], sharing its work through `cache` with the other plans on the same lattice of
+/// the same geometry (the trials of one course: their start offsets are across the way, so
+/// the lattice is the same unless the band clamps): the floor and ceiling samples, and the
+/// body heights and tilt that fit at each lattice position farther than
+/// [`START_LENIENCY`] from the start (nearer, the fit depends on the start and is made
+/// afresh). The plan is identical to [`plan`]'s: what is shared is reused only for a
+/// bit-identical lattice (origin, axes, size) on equal solids and tile grid, with a robot
+/// model equal in everything but the lags and speed limits (which the search does not read).
+pub fn plan_cached(
+    world: &World,
+    robot: &RobotConfig,
+    start: Vec2,
+    goal: Vec2,
+    cache: &PlanCache,
+) -> Plan {
+    let frame = Frame::new(world, robot, start, goal);
+    let s = cache.get_or_make(world, robot, &frame.key);
+    frame.search(robot, &s.floor, &s.ceil, Some(&s.fits), start, goal)
+}
+
+/// The lattice a plan samples: origin, axes and size (compared bit for bit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LatticeKey {
     origin: Vec2,
     axis: Vec2,
     side: Vec2,
     nu: usize,
     nv: usize,
-) -> (Vec<f32>, Vec<f32>) {
+}
+
+/// The robot model as far as the search reads it: lags and speed limits (what the trials
+/// jitter) set to 0.
+fn searched(robot: &RobotConfig) -> RobotConfig {
+    RobotConfig {
+        velocity_lag: 0.0,
+        attitude_lag: 0.0,
+        height_lag: 0.0,
+        max_speed: (0.0, 0.0),
+        max_yaw_rate: 0.0,
+        max_acceleration: 0.0,
+        walk_speed: 0.0,
+        ..robot.clone()
+    }
+}
+
+/// One lattice's shared work, with what it was made from.
+#[derive(Debug)]
+struct Shared {
+    key: LatticeKey,
+    /// the world's tile grid (width, height, tile size) and solids
+    grid: (usize, usize, f32),
+    solids: Vec<Solid>,
+    robot: RobotConfig,
+    floor: Vec<f32>,
+    ceil: Vec<f32>,
+    /// the fit at each position as made without start leniency, where a plan made it
+    fits: Mutex<Vec<Option<Option<Fit>>>>,
+}
+
+/// What plans on the same lattice share ([`plan_cached`]): the floor and ceiling samples
+/// and the fits of the most recently used `capacity` lattices. Reused only on a world with
+/// equal solids and tile grid, a bit-identical lattice and an equal searched robot model,
+/// so plans do not depend on what the cache holds, on the order of the plans or on the
+/// threads that share it (`Sync`: locks guard the lists; samples and fits are made outside
+/// them, and a fit is a pure function of what the key compares).
+#[derive(Debug)]
+pub struct PlanCache {
+    capacity: usize,
+    entries: Mutex<Vec<Arc<Shared>>>,
+    hits: AtomicUsize,
+    misses: AtomicUsize,
+}
+
+impl PlanCache {
+    /// An empty cache of at most `capacity` lattices (at least 1; a 10 × 6 m course's
+    /// lattice takes about 1.6 MB).
+    pub fn new(capacity: usize) -> PlanCache {
+        PlanCache {
+            capacity: capacity.max(1),
+            entries: Mutex::new(Vec::new()),
+            hits: AtomicUsize::new(0),
+            misses: AtomicUsize::new(0),
+        }
+    }
+
+    /// Plans that found their lattice in the cache, and plans that made it, so far.
+    pub fn stats(&self) -> (usize, usize) {
+        (
+            self.hits.load(Ordering::Relaxed),
+            self.misses.load(Ordering::Relaxed),
+        )
+    }
+
+    fn get_or_make(&self, world: &World, robot: &RobotConfig, key: &LatticeKey) -> Arc<Shared> {
+        let terrain = world.terrain();
+        let g = &terrain.grid;
+        let grid = (g.width, g.height, g.tile_size);
+        let robot = searched(robot);
+        let same = |s: &Shared| {
+            s.key == *key && s.grid == grid && s.robot == robot && s.solids == terrain.solids()
+        };
+        {
+            let mut entries = self.entries.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some(k) = entries.iter().position(|s| same(s)) {
+                // most recently used last
+                let s = entries.remove(k);
+                entries.push(s.clone());
+                self.hits.fetch_add(1, Ordering::Relaxed);
+                return s;
+            }
+        }
+        self.misses.fetch_add(1, Ordering::Relaxed);
+        let (floor, ceil) = samples(world.index(), key);
+        let s = Arc::new(Shared {
+            key: *key,
+            grid,
+            solids: terrain.solids().to_vec(),
+            robot: robot.clone(),
+            fits: Mutex::new(vec![None; floor.len()]),
+            floor,
+            ceil,
+        });
+        let mut entries = self.entries.lock().unwrap_or_else(|e| e.into_inner());
+        // another thread may have made the same lattice meanwhile: use the first
+        if let Some(first) = entries.iter().find(|e| same(e)) {
+            return first.clone();
+        }
+        entries.push(s.clone());
+        if entries.len() > self.capacity {
+            let extra = entries.len() - self.capacity;
+            entries.drain(..extra);
+        }
+        s
+    }
+}
+
+/// The process-wide [`PlanCache`] that the teacher ([`crate::eval::policy::builtin`]) and
+/// [`feasible`] plan with: two lattices per available core, at least 8 and at most 32, so
+/// that the courses a table runs at the same time (each on all its trials) keep theirs.
+pub fn shared_cache() -> &'static PlanCache {
+    static CACHE: OnceLock<PlanCache> = OnceLock::new();
+    CACHE.get_or_init(|| {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        PlanCache::new((2 * cores).clamp(8, 32))
+    })
+}
+
+/// A plan's lattice and heading.
+struct Frame {
+    key: LatticeKey,
+    yaw: f32,
+}
+
+impl Frame {
+    fn new(world: &World, robot: &RobotConfig, start: Vec2, goal: Vec2) -> Frame {
+        let way = goal - start;
+        let axis = way.try_normalize().unwrap_or(Vec2::X);
+        let side = axis.perp();
+        let yaw = axis.y.atan2(axis.x);
+        let half = robot.half_extents();
+        let reach = half.x.max(half.y) + 3.0 * ALONG;
+        // the band across the way: the terrain's extent, at most MAX_BAND
+        let ext = world.terrain().extent();
+        let corners = [
+            Vec2::ZERO,
+            Vec2::new(ext.x, 0.0),
+            ext,
+            Vec2::new(0.0, ext.y),
+        ];
+        let line = start.dot(side);
+        let (mut v0, mut v1) = corners
+            .iter()
+            .map(|c| c.dot(side))
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        v0 = v0.max(line - MAX_BAND / 2.0);
+        v1 = v1.min(line + MAX_BAND / 2.0);
+        let u0 = start.dot(axis) - reach - 0.5;
+        let u1 = goal.dot(axis) + reach + 0.5;
+        let snap = |x: f32, d: f32| (x / d).floor() * d;
+        let (u0, v0) = (snap(u0, ALONG), snap(v0, ACROSS));
+        let nu = ((u1 - u0) / ALONG).ceil().max(1.0) as usize + 1;
+        let nv = ((v1 - v0) / ACROSS).ceil().max(1.0) as usize + 1;
+        let origin = axis * u0 + side * v0;
+        Frame {
+            key: LatticeKey {
+                origin,
+                axis,
+                side,
+                nu,
+                nv,
+            },
+            yaw,
+        }
+    }
+
+    fn search(
+        &self,
+        robot: &RobotConfig,
+        floor: &[f32],
+        ceil: &[f32],
+        shared: Option<&Mutex<Vec<Option<Option<Fit>>>>>,
+        start: Vec2,
+        goal: Vec2,
+    ) -> Plan {
+        let half = robot.half_extents();
+        let mut tilts = vec![(0.0, 0.0)];
+        for (m, both) in [(robot.max_tilt.0, true), (robot.max_tilt.1, false)] {
+            let steps = (m / 0.05 + 1e-3).floor() as usize;
+            for s in 1..=steps {
+                let a = (s as f32 * 0.05).min(m);
+                for a in [a, -a] {
+                    tilts.push(if both { (a, 0.0) } else { (0.0, a) });
+                }
+            }
+        }
+        let k = &self.key;
+        let lattice = Lattice {
+            origin: k.origin,
+            axis: k.axis,
+            side: k.side,
+            nu: k.nu,
+            nv: k.nv,
+            floor,
+            ceil,
+            robot,
+            start,
+            ku: (half.x / ALONG).round() as isize,
+            kv: (half.y / ACROSS).round() as isize,
+            tilts,
+        };
+        let n = k.nu * k.nv;
+        // the fits other plans made, but not where this start makes them lenient
+        let mut fits = match shared {
+            Some(m) => m.lock().unwrap_or_else(|e| e.into_inner()).clone(),
+            None => vec![None; n],
+        };
+        for (q, f) in fits.iter_mut().enumerate() {
+            if f.is_some() && !lattice.strict_holds(q % k.nu, q / k.nu) {
+                *f = None;
+            }
+        }
+        let known: Vec<bool> = fits.iter().map(Option::is_some).collect();
+        let plan = search(&lattice, &mut fits, start, goal, self.yaw);
+        if let Some(m) = shared {
+            let mut all = m.lock().unwrap_or_else(|e| e.into_inner());
+            for (q, f) in fits.into_iter().enumerate() {
+                if f.is_some()
+                    && !known[q]
+                    && all[q].is_none()
+                    && !lattice.lenient(q % k.nu, q / k.nu)
+                {
+                    all[q] = f;
+                }
+            }
+        }
+        plan
+    }
+}
+
+/// Floor and ceiling at every lattice point (`-∞` floor off the ground, `+∞` ceiling where
+/// nothing hangs).
+fn samples(index: &SolidIndex, key: &LatticeKey) -> (Vec<f32>, Vec<f32>) {
+    let LatticeKey {
+        origin,
+        axis,
+        side,
+        nu,
+        nv,
+    } = *key;
     let mut floor = Vec::with_capacity(nu * nv);
     let mut ceil = Vec::with_capacity(nu * nv);
     let point =
@@ -526,7 +759,14 @@ fn samples(
 }
 
 /// Dijkstra over the lattice positions (8-neighbours) from the one nearest `start`.
-fn search(l: &Lattice, start: Vec2, goal: Vec2, yaw: f32) -> Plan {
+/// `fits` holds the positions' fits already known, and gets those the search makes.
+fn search(
+    l: &Lattice,
+    fits: &mut [Option<Option<Fit>>],
+    start: Vec2,
+    goal: Vec2,
+    yaw: f32,
+) -> Plan {
     let n = l.nu * l.nv;
     let cell_of = |p: Vec2| {
         let d = p - l.origin;
@@ -538,7 +778,6 @@ fn search(l: &Lattice, start: Vec2, goal: Vec2, yaw: f32) -> Plan {
             .clamp(0.0, (l.nv - 1) as f32) as usize;
         (i, j)
     };
-    let mut fits: Vec<Option<Option<Fit>>> = vec![None; n];
     let mut fit = |i: usize, j: usize| -> Option<Fit> {
         let k = j * l.nu + i;
         *fits[k].get_or_insert_with(|| l.fit(i, j))

@@ -7,8 +7,10 @@
 //! Both send one constant command for the whole episode: the courses start the robot facing
 //! the goal, so walking straight ahead reaches it if nothing stops the robot.
 //! - `teacher` is privileged: at its first step it plans a path with the true geometry
-//!   ([`feasibility::plan`]: trunk poses heading start → goal, each with the body heights and
-//!   the roll or pitch that fit there, exactly from the solids), then follows it: it holds the
+//!   ([`feasibility::plan_cached`] with the [`feasibility::shared_cache`], so the trials of
+//!   one course sample its lattice once: trunk poses heading start → goal, each with the
+//!   body heights and the roll or pitch that fit there, exactly from the solids), then
+//!   follows it: it holds the
 //!   heading (yaw rate), moves along and across the path (vx, vy: sideways to line up with an
 //!   opening or to the high side of a rolled plate), takes the body height nearest
 //!   `high_height`, and at least [`TEACHER_HEIGHT_MARGIN`] over the lowest, that fits the path
@@ -133,7 +135,9 @@ impl Policy for Teacher {
         let s = ctx.state;
         let here = s.position.truncate();
         let plan = self.plan.get_or_insert_with(|| {
-            let mut p = feasibility::plan(ctx.world, r, here, ctx.goal.truncate());
+            let goal = ctx.goal.truncate();
+            let cache = feasibility::shared_cache();
+            let mut p = feasibility::plan_cached(ctx.world, r, here, goal, cache);
             // a way that does not reach the goal ends before what blocks it, level: not
             // with the nose tilted under an overhang it cannot pass
             if !p.reaches_goal {
