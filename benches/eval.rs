@@ -1,16 +1,18 @@
 //! Evaluation harness speed: simulation steps per second and per core with each kind of
 //! policy, and the wall time of the full success-rate table.
 //!
-//! `cargo bench --bench eval` prints two tables. Per-step rows give microseconds per step
+//! `cargo bench --bench eval` prints three tables. Per-step rows give microseconds per step
 //! (median over episodes) and steps per second on one core; each row's last column relates it
 //! to the robot model's step alone (no observation, no policy) measured in the same run; a
 //! second robot-step row times its worst case, every step refused against an obstacle. The
 //! table rows time the full default table (every grid, [`DEFAULT_TRIALS`] trials per cell) on
-//! the current rayon pool: high, low and teacher alone, then with the example-size ONNX
-//! student (untrained: it never arrives, and its episodes end at the time limit or in a fall), and with
-//! `-- --large` also with the larger encoder (about 1.2 ms in tract) whose head sends High's
-//! command, a stand-in for the cost of a trained student; with how many steps the student
-//! ran.
+//! the current rayon pool: each built-in alone, then high, low and teacher together, then with
+//! the example-size ONNX student (untrained: it never arrives, and its episodes end at the
+//! time limit, stuck or in a fall), and with `-- --large` also with the larger encoder
+//! (about 1.2 ms in tract) whose head sends High's command, a stand-in for the cost of a
+//! trained student; each with its policy steps and the wall time per step and thread as a
+//! multiple of the robot step. A third table times the teacher's path search, from scratch
+//! and with the course's lattice cached.
 
 #[path = "../tests/support/onnx_models.rs"]
 mod onnx_models;
@@ -20,6 +22,7 @@ use std::time::Instant;
 
 use terraingen::courses::{self, CourseBuilder, CourseKind, CourseSpec};
 use terraingen::eval::episode::{run_episode, Trial};
+use terraingen::eval::feasibility::{plan, plan_cached, PlanCache};
 use terraingen::eval::policy::{self, PolicySource};
 use terraingen::eval::table::DEFAULT_TRIALS;
 use terraingen::eval::{evaluate, Command, EvalConfig, Robot, World};
@@ -163,7 +166,46 @@ fn main() {
         );
     }
 
-    // the full default table: every grid × high, low, teacher + a student × default trials
+    // the teacher's path search: from scratch, and through a cache that holds the
+    // course's lattice already (every trial after the first of a straight course)
+    let fresh = median(
+        (0..3)
+            .map(|_| {
+                let t = Instant::now();
+                std::hint::black_box(plan(&world, &cfg.robot, trial.start, trial.goal));
+                t.elapsed().as_secs_f64() * 1e6
+            })
+            .collect(),
+    );
+    let cache = PlanCache::new(1);
+    plan_cached(&world, &cfg.robot, trial.start, trial.goal, &cache);
+    let shifted = (
+        trial.start + glam::Vec2::Y * 0.3,
+        trial.goal + glam::Vec2::Y * 0.3,
+    );
+    let cached = median(
+        (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                std::hint::black_box(plan_cached(
+                    &world, &cfg.robot, shifted.0, shifted.1, &cache,
+                ));
+                t.elapsed().as_secs_f64() * 1e6
+            })
+            .collect(),
+    );
+    println!();
+    println!("| teacher's plan (one core) | µs / plan | × robot step |");
+    println!("| --- | --- | --- |");
+    for (name, us) in [
+        ("from scratch (first trial of a course)", fresh),
+        ("lattice cached (the other trials)", cached),
+    ] {
+        println!("| {name} | {us:.0} | {:.0} |", us / baseline);
+    }
+
+    // the full default table: every grid × high, low, teacher + a student × default trials,
+    // each policy alone, then together
     let all = courses::all(&cfg.courses);
     let courses: Vec<_> = all.iter().map(|s| builder.build(s).unwrap()).collect();
     let paper = courses.iter().filter(|c| c.spec.kind.is_paper()).count();
@@ -179,46 +221,51 @@ fn main() {
     let model = onnx_models::student_sending(2, 64, 128, 256, high.to_array());
     std::fs::write(&driving, onnx_models::encode(&model)).unwrap();
     let driving = driving.display().to_string();
-    let mut cases = vec![
-        ("high, low, teacher", None),
-        (
-            "+ conv3d + GRU student (untrained: never arrives)",
-            Some(student.as_str()),
-        ),
+    let large_too = std::env::args().any(|a| a == "--large");
+    let mut cases: Vec<(&str, Vec<&str>)> = vec![
+        ("builtin:high alone", vec!["builtin:high"]),
+        ("builtin:low alone", vec!["builtin:low"]),
+        ("builtin:teacher alone", vec!["builtin:teacher"]),
     ];
-    if std::env::args().any(|a| a == "--large") {
+    let builtins = ["builtin:high", "builtin:low", "builtin:teacher"];
+    cases.push(("high, low, teacher", builtins.to_vec()));
+    cases.push((
+        "high, low, teacher + conv3d + GRU student",
+        builtins.iter().copied().chain([student.as_str()]).collect(),
+    ));
+    if large_too {
         cases.push((
-            "+ large student driving like High (about 1.2 ms)",
-            Some(driving.as_str()),
+            "high, low, teacher + large student driving like High",
+            builtins.iter().copied().chain([driving.as_str()]).collect(),
         ));
     }
     println!();
     println!(
-        "| full table, {} courses ({paper} the paper's), {trials} trials | episodes | ONNX steps | threads | wall s |",
-        courses.len()
+        "| full table, {} courses ({paper} the paper's), {trials} trials, stuck rule {} s | \
+         episodes | policy steps | threads | wall s | µs / step × threads | × robot step |",
+        courses.len(),
+        cfg.episode.stuck_time
     );
-    println!("| --- | --- | --- | --- | --- |");
-    for (name, onnx) in cases {
-        let policies: Vec<Arc<dyn PolicySource>> =
-            ["builtin:high", "builtin:low", "builtin:teacher"]
-                .into_iter()
-                .chain(onnx)
-                .map(|p| policy::load(p, &cfg.observations).unwrap())
-                .collect();
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    for (name, specs) in cases {
+        let policies: Vec<Arc<dyn PolicySource>> = specs
+            .iter()
+            .map(|p| policy::load(p, &cfg.observations).unwrap())
+            .collect();
         let t = Instant::now();
         let table = evaluate(&courses, &policies, &cfg, trials, 0, &|| {}).unwrap();
         let wall = t.elapsed().as_secs_f64();
         let episodes = table.cells.len() * table.trials;
-        let onnx_steps = onnx.map_or("–".to_string(), |_| {
-            let steps: f64 = table
-                .cells
-                .iter()
-                .filter(|c| c.policy == 3)
-                .flat_map(|c| &c.episodes)
-                .map(|e| (e.time * cfg.episode.policy_rate) as f64)
-                .sum();
-            format!("{steps:.0}")
-        });
-        println!("| {name} | {episodes} | {onnx_steps} | {threads} | {wall:.1} |");
+        let steps: f64 = table
+            .cells
+            .iter()
+            .flat_map(|c| &c.episodes)
+            .map(|e| (e.time * cfg.episode.policy_rate).round() as f64)
+            .sum();
+        let per = wall * threads as f64 * 1e6 / steps.max(1.0);
+        println!(
+            "| {name} | {episodes} | {steps:.0} | {threads} | {wall:.1} | {per:.1} | {:.1} |",
+            per / baseline
+        );
     }
 }

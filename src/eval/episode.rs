@@ -4,10 +4,9 @@
 //! summarised.
 //!
 //! **Stuck.** An episode also ends, as a failure, before its time limit when the robot has
-//! been stuck at a block for [`EpisodeConfig::stuck_time`] seconds (off by default; made
-//! for 5): over that
-//! window it got less than [`STALL_DISTANCE`] nearer the goal, its trunk moved less than
-//! [`STUCK_SLIDE`] horizontally and [`STUCK_MOVE`] vertically, turned less than
+//! been stuck at a block for [`EpisodeConfig::stuck_time`] seconds (default 5; 0 turns
+//! it off): over that window it got less than [`STALL_DISTANCE`] nearer the goal, its
+//! trunk moved less than [`STUCK_SLIDE`] horizontally and [`STUCK_MOVE`] vertically, turned less than
 //! [`STUCK_TURN`] and changed its body height by less than [`STUCK_MOVE`], *and* the timeout
 //! classification at that step ([`Outcome`]) finds a block (a step or a ceiling, not a plain
 //! timeout). The outcome is that block, the time the step's, and [`EpisodeResult::stuck`]
@@ -59,8 +58,7 @@ pub struct EpisodeConfig {
     pub speed_jitter: f32,
     /// Seconds a robot stuck at a block may stay so before the episode ends as a failure
     /// (module docs); 0 turns the rule off (every failure then runs to the time limit).
-    /// Default 0 (off) until the eval and teacher tests have been run with it on; 5 is the
-    /// value it was made for.
+    /// Default 5.
     pub stuck_time: f32,
 }
 
@@ -74,7 +72,7 @@ impl Default for EpisodeConfig {
             start_yaw: 0.05,
             lag_jitter: 0.2,
             speed_jitter: 0.1,
-            stuck_time: 0.0,
+            stuck_time: 5.0,
         }
     }
 }
@@ -1003,11 +1001,12 @@ mod tests {
         let lib = crate::TileLibrary::default();
         let robot = RobotConfig::default();
         let obs = ObservationConfig::default();
-        let on = EpisodeConfig {
-            stuck_time: 5.0,
+        let on = EpisodeConfig::default();
+        assert_eq!(on.stuck_time, 5.0, "the rule is on by default");
+        let off = EpisodeConfig {
+            stuck_time: 0.0,
             ..EpisodeConfig::default()
         };
-        let off = EpisodeConfig::default();
         assert_eq!(on.stuck_steps(), Some(250));
         assert_eq!(off.stuck_steps(), None);
         let run = |spec: CourseSpec, cfg: &EpisodeConfig, policy: &mut dyn Policy| {

@@ -169,6 +169,13 @@ pub fn markdown(table: &Table, cfg: &EvalConfig) -> String {
             ""
         }
     );
+    if e.stuck_time > 0.0 {
+        s += &format!(
+            "An episode stuck at a step or a ceiling for {} s ends there, as that block \
+             (`stuck` in results.json).\n",
+            e.stuck_time
+        );
+    }
     for kind in table.kinds() {
         s += &format!(
             "\n## {}\n\nRows: {}.\n\n",
