@@ -26,6 +26,7 @@ use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::eval::robot::RobotState;
+use crate::index::vertical_extent;
 use crate::maps::SolidIndex;
 
 /// Voxel grid parameters.
@@ -211,17 +212,67 @@ pub fn sample(
     let corner = cfg.origin + offset;
     let base = state.position.z + corner.z;
     let top = nz as f32;
-    for ix in 0..nx {
-        let x = corner.x + (ix as f32 + 0.5) * s;
-        for iy in 0..ny {
-            let y = corner.y + (iy as f32 + 0.5) * s;
-            let p = state.position.truncate() + Vec2::new(cos * x - sin * y, sin * x + cos * y);
-            let col = ix * ny + iy;
-            index.column(p, |_, lo, hi| {
+    let centre = state.position.truncate();
+    // the column centres, exactly as a column-by-column walk computes them
+    let xs: Vec<f32> = (0..nx).map(|ix| corner.x + (ix as f32 + 0.5) * s).collect();
+    let ys: Vec<f32> = (0..ny).map(|iy| corner.y + (iy as f32 + 0.5) * s).collect();
+    let at = |ix: usize, iy: usize| {
+        let (x, y) = (xs[ix], ys[iy]);
+        centre + Vec2::new(cos * x - sin * y, sin * x + cos * y)
+    };
+    if nx == 0 || ny == 0 {
+        return;
+    }
+    // solid by solid over the columns whose centres may lie in its box (a cell of margin
+    // around the box's extent in the grid frame); each column tests the solids whose box
+    // holds its centre, as `SolidIndex::column` does, so the cells are the same
+    let ends = [at(0, 0), at(nx - 1, 0), at(0, ny - 1), at(nx - 1, ny - 1)];
+    let lo = ends
+        .iter()
+        .fold(Vec2::splat(f32::INFINITY), |m, p| m.min(*p));
+    let hi = ends
+        .iter()
+        .fold(Vec2::splat(f32::NEG_INFINITY), |m, p| m.max(*p));
+    let pad = Vec2::splat(s);
+    for (solid, b) in index.solids_in(lo - pad, hi + pad) {
+        // the box's corners in the grid frame
+        let (mut gx, mut gy) = (
+            (f32::INFINITY, f32::NEG_INFINITY),
+            (f32::INFINITY, f32::NEG_INFINITY),
+        );
+        for (cx, cy) in [
+            (b.min.x, b.min.y),
+            (b.max.x, b.min.y),
+            (b.min.x, b.max.y),
+            (b.max.x, b.max.y),
+        ] {
+            let d = Vec2::new(cx, cy) - centre;
+            let (x, y) = (cos * d.x + sin * d.y, -sin * d.x + cos * d.y);
+            gx = (gx.0.min(x), gx.1.max(x));
+            gy = (gy.0.min(y), gy.1.max(y));
+        }
+        let range = |(a, b): (f32, f32), c: f32, n: usize| {
+            let first = ((a - c) / s - 1.5).floor().max(0.0);
+            let last = ((b - c) / s + 0.5).ceil();
+            if !(first.is_finite() && last.is_finite()) || last < 0.0 || first >= n as f32 {
+                return 0..0;
+            }
+            first as usize..(last as usize + 1).min(n)
+        };
+        let (rx, ry) = (range(gx, corner.x, nx), range(gy, corner.y, ny));
+        for ix in rx {
+            for iy in ry.clone() {
+                let p = at(ix, iy);
+                if p.x < b.min.x || p.x > b.max.x || p.y < b.min.y || p.y > b.max.y {
+                    continue;
+                }
+                let Some((lo, hi)) = vertical_extent(&solid.shape, p) else {
+                    continue;
+                };
                 // cells iz with iz·s < hi − base and (iz + 1)·s > lo − base
                 let (a, b) = ((lo - base) / s, (hi - base) / s);
                 if b <= 0.0 || a >= top || a.is_nan() || b.is_nan() {
-                    return;
+                    continue;
                 }
                 // floor(a) clamped at 0 and ceil(b) clamped at nz without the libm calls: the
                 // saturating cast of a negative `a` is 0, of a non-negative one its floor;
@@ -235,9 +286,9 @@ pub fn sample(
                 }
                 .saturating_sub(1);
                 if first <= last {
-                    grid.fill(col, first, last);
+                    grid.fill(ix * ny + iy, first, last);
                 }
-            });
+            }
         }
     }
 }
