@@ -323,7 +323,10 @@ fn plans_through_the_shared_cache_equal_plans_made_from_scratch() {
     let cfg = EpisodeConfig::default();
     let robot = RobotConfig::default();
     let cache = PlanCache::new(2);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
     for s in &specs {
         let c = builder.build(s).unwrap();
         let world = World::new(&c.terrain).unwrap();
