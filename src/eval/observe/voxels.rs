@@ -292,3 +292,88 @@ pub fn sample(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::courses::{self, CourseKind, CourseParams, CourseSpec};
+    use crate::eval::robot::{Robot, RobotConfig};
+    use crate::eval::world::World;
+    use rand::Rng;
+
+    /// The column-by-column walk the solid-major sampler replaced: one index column per cell
+    /// column.
+    fn by_columns(
+        index: &SolidIndex,
+        state: &RobotState,
+        cfg: &VoxelConfig,
+        offset: Vec3,
+    ) -> OccupancyGrid {
+        let mut grid = OccupancyGrid::default();
+        grid.reset(cfg.dims);
+        let [nx, ny, nz] = cfg.dims;
+        let s = cfg.size;
+        let (sin, cos) = state.yaw.sin_cos();
+        let corner = cfg.origin + offset;
+        let base = state.position.z + corner.z;
+        for ix in 0..nx {
+            let x = corner.x + (ix as f32 + 0.5) * s;
+            for iy in 0..ny {
+                let y = corner.y + (iy as f32 + 0.5) * s;
+                let p = state.position.truncate() + Vec2::new(cos * x - sin * y, sin * x + cos * y);
+                index.column(p, |_, lo, hi| {
+                    let first = ((lo - base) / s).floor().max(0.0);
+                    let last = ((hi - base) / s).ceil().min(nz as f32) - 1.0;
+                    if (hi - base) / s > 0.0 && first <= last && first < nz as f32 {
+                        grid.fill(ix * ny + iy, first as usize, last as usize);
+                    }
+                });
+            }
+        }
+        grid
+    }
+
+    /// On courses with overhangs (tilted plates, a procedural terrain), at random positions,
+    /// yaws and offsets, the solid-major sampler sets exactly the cells of the column walk.
+    #[test]
+    fn the_solid_major_sampler_sets_the_cells_of_the_column_walk() {
+        let lib = crate::TileLibrary::default();
+        let params = CourseParams::default();
+        let robot = RobotConfig::default();
+        let cfg = VoxelConfig::default();
+        let mut rng = crate::rng::stream(7, &[0x564f_58]);
+        let mut occupied = 0;
+        for spec in [
+            CourseSpec::with_second(CourseKind::TiltedRoll, 0.20, 0.25),
+            CourseSpec::with_second(CourseKind::TiltedPitch, 0.30, 0.20),
+            courses::all(&params)
+                .into_iter()
+                .find(|s| s.kind == CourseKind::Procedural)
+                .unwrap(),
+        ] {
+            let c = courses::build(&lib, &params, &spec).unwrap();
+            let world = World::new(&c.terrain).unwrap();
+            let ext = c.terrain.extent();
+            for _ in 0..40 {
+                let p = Vec2::new(rng.random_range(0.0..ext.x), rng.random_range(0.0..ext.y));
+                let yaw = rng.random_range(-3.2f32..3.2);
+                let Ok(r) = Robot::spawn(&robot, &world, p, yaw) else {
+                    continue;
+                };
+                let offset = Vec3::new(
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                );
+                for off in [Vec3::ZERO, offset] {
+                    let mut g = OccupancyGrid::default();
+                    sample(world.index(), &r.state, &cfg, off, &mut g);
+                    let want = by_columns(world.index(), &r.state, &cfg, off);
+                    assert_eq!(g.bits(), want.bits(), "{spec:?} at {p} yaw {yaw}");
+                    occupied += g.count();
+                }
+            }
+        }
+        assert!(occupied > 0);
+    }
+}
