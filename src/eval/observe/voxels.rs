@@ -341,7 +341,7 @@ mod tests {
         let params = CourseParams::default();
         let robot = RobotConfig::default();
         let cfg = VoxelConfig::default();
-        let mut rng = crate::rng::stream(7, &[0x564f_58]);
+        let mut rng = crate::rng::stream(7, &[0x0056_4f58]);
         let mut occupied = 0;
         for spec in [
             CourseSpec::with_second(CourseKind::TiltedRoll, 0.20, 0.25),
