@@ -32,14 +32,11 @@ import os
 import sys
 import time
 
+from _consumer import fail
+
 DROP_HEIGHT = 0.2  # gap between the sphere's bottom and the expected surface at release
 MIN_FACE_AREA = 1e-14  # MuJoCo's mjMINVAL
 REST_SPEED = 1e-3  # m/s: a sphere slower than this is at rest
-
-
-def fail(msg):
-    print(f"FAIL: {msg}", file=sys.stderr)
-    sys.exit(1)
 
 
 def main(argv):

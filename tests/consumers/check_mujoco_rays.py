@@ -23,10 +23,7 @@ import os
 import sys
 import time
 
-
-def fail(msg):
-    print(f"FAIL: {msg}", file=sys.stderr)
-    sys.exit(1)
+from _consumer import fail
 
 
 def main(argv):

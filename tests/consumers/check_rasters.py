@@ -3,22 +3,16 @@
 Usage: check_rasters.py SPEC.json with {"meta": path, "dir": folder, "cells": [{"ix", "iy",
 "floor", "clearance" (number or "inf")}]}; exits 1 on any mismatch.
 """
-import json
 import math
 import os
-import sys
 
 import numpy as np
 from PIL import Image
 
-
-def fail(msg):
-    print("FAIL:", msg)
-    sys.exit(1)
+from _consumer import fail, spec_and_meta
 
 
-spec = json.load(open(sys.argv[1]))
-meta = json.load(open(spec["meta"]))
+spec, meta = spec_and_meta()
 d = spec["dir"]
 hm, cl, vx = meta["heightmap"], meta["clearance"], meta["voxels"]
 

@@ -6,21 +6,15 @@ Loaded as the README says: without merging vertices by position (`process=False`
 Usage: check_union.py SPEC.json with {"meta": path, "dir": folder, "bounds": [[x,y,z],[x,y,z]],
 "samples": n}; exits 1 on any mismatch. Needs trimesh with rtree (its proximity queries).
 """
-import json
 import os
-import sys
 
 import numpy as np
 import trimesh
 
-
-def fail(msg):
-    print("FAIL:", msg)
-    sys.exit(1)
+from _consumer import fail, spec_and_meta
 
 
-spec = json.load(open(sys.argv[1]))
-meta = json.load(open(spec["meta"]))
+spec, meta = spec_and_meta()
 d = spec["dir"]
 names = [f["path"] for f in meta["files"] if f["path"].endswith("_union.obj")]
 if len(names) != 1:
