@@ -309,6 +309,30 @@ impl SolidIndex<'_> {
     }
 }
 
+impl<'a> SolidIndex<'a> {
+    /// Every solid, ground and overhang, whose bounding box meets the rectangle `[lo, hi]`,
+    /// with its box: each once, in solid order (for samplers that go solid by solid).
+    /// Every solid whose box holds a point `p` of the rectangle is among them, so a query
+    /// at `p` over these solids sees what [`SolidIndex::column`] at `p` sees.
+    pub fn solids_in(&self, lo: Vec2, hi: Vec2) -> impl Iterator<Item = (&'a Solid, &Aabb)> + '_ {
+        let clampi = |v: f32, n: usize| ((v / self.cell).floor().max(0.0) as usize).min(n - 1);
+        let (i0, i1) = (clampi(lo.x, self.nx), clampi(hi.x, self.nx));
+        let (j0, j1) = (clampi(lo.y, self.ny), clampi(hi.y, self.ny));
+        let mut ks: Vec<u32> = (j0..=j1)
+            .flat_map(|j| (i0..=i1).map(move |i| j * self.nx + i))
+            .flat_map(|b| self.buckets[b].iter().copied())
+            .collect();
+        ks.sort_unstable();
+        ks.dedup();
+        let solids: &'a [Solid] = self.solids;
+        ks.into_iter()
+            .map(move |k| (&solids[k as usize], &self.bounds[k as usize]))
+            .filter(move |(_, b)| {
+                b.min.x <= hi.x && b.max.x >= lo.x && b.min.y <= hi.y && b.max.y >= lo.y
+            })
+    }
+}
+
 #[cfg(test)]
 mod range_within_tests {
     //! [`SolidIndex::range_under_within`] against [`SolidIndex::range_under`].
@@ -357,29 +381,5 @@ mod range_within_tests {
             }
         }
         assert!(exact > 0 && cut > 0, "exact {exact}, cut {cut}");
-    }
-}
-
-impl<'a> SolidIndex<'a> {
-    /// Every solid, ground and overhang, whose bounding box meets the rectangle `[lo, hi]`,
-    /// with its box: each once, in solid order (for samplers that go solid by solid).
-    /// Every solid whose box holds a point `p` of the rectangle is among them, so a query
-    /// at `p` over these solids sees what [`SolidIndex::column`] at `p` sees.
-    pub fn solids_in(&self, lo: Vec2, hi: Vec2) -> impl Iterator<Item = (&'a Solid, &Aabb)> + '_ {
-        let clampi = |v: f32, n: usize| ((v / self.cell).floor().max(0.0) as usize).min(n - 1);
-        let (i0, i1) = (clampi(lo.x, self.nx), clampi(hi.x, self.nx));
-        let (j0, j1) = (clampi(lo.y, self.ny), clampi(hi.y, self.ny));
-        let mut ks: Vec<u32> = (j0..=j1)
-            .flat_map(|j| (i0..=i1).map(move |i| j * self.nx + i))
-            .flat_map(|b| self.buckets[b].iter().copied())
-            .collect();
-        ks.sort_unstable();
-        ks.dedup();
-        let solids: &'a [Solid] = self.solids;
-        ks.into_iter()
-            .map(move |k| (&solids[k as usize], &self.bounds[k as usize]))
-            .filter(move |(_, b)| {
-                b.min.x <= hi.x && b.max.x >= lo.x && b.min.y <= hi.y && b.max.y >= lo.y
-            })
     }
 }
