@@ -293,7 +293,7 @@ class VecEnv:
     (``buffers()``), written in place by ``reset`` and ``step`` with the GIL released.
     ``training`` is the JSON of the training terrains' config (``seed``, ``grid``,
     ``tile_size``, ``levels``, ``level``, ``episodes_per_terrain``: episodes in a row per
-    terrain, default 1)."""
+    terrain, default 1; ``overhangs``: the ``OverhangConfig`` of the terrains)."""
 
     def __new__(
         cls,

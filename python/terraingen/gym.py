@@ -27,9 +27,11 @@ on all cores, with the GIL released, writing into numpy buffers allocated once.
   ``terraingen eval --courses`` runs) or a list of course-spec dicts; env episodes are then
   eval's episodes (same trials, seeds and noise; ``seed`` is eval's ``--seed``), so an eval
   cell replays exactly. Otherwise random training terrains (``terrains=dict(seed=, grid=,
-  tile_size=, levels=, level=, episodes_per_terrain=)``), a new one per episode, or with
-  ``episodes_per_terrain=K`` above 1 one per K episodes in a row (the later ones walk between
-  other spawn and goal sites of the same terrain; fewer resets, less terrain variety).
+  tile_size=, levels=, level=, episodes_per_terrain=, overhangs=)``), a new one per episode,
+  or with ``episodes_per_terrain=K`` above 1 one per K episodes in a row (the later ones walk
+  between other spawn and goal sites of the same terrain; fewer resets, less terrain variety);
+  ``overhangs=dict(...)`` (the crate's ``OverhangConfig``, e.g. ``density``, ``clearance``)
+  draws the terrains' overhangs denser or lower than the generator's default.
 - **Rewards**: ``rewards=dict(progress=, success=, fall=, block=, collision=, smoothness=)``
   (the crate's ``RewardConfig``; each term off at weight 0; see the README's "Training
   environment").
@@ -130,7 +132,8 @@ class ConfinedNavVecEnv(VectorEnv):
         terrains: None or ``dict(seed=, grid=(w, h), tile_size=, levels=, level=,
             episodes_per_terrain=)`` for random training terrains (the default when
             ``courses`` is None); ``episodes_per_terrain`` (default 1) is how many episodes in
-            a row one terrain serves.
+            a row one terrain serves; ``overhangs`` (a dict of the crate's ``OverhangConfig``;
+            default the generator's) how their overhangs are drawn at full difficulty.
         observations: which of ``OBSERVATIONS`` to return.
         noise: None (the default depth-sensor noise on the voxels), False / "none" (exact), or
             a dict of the noise model's fields (``offset``, ``jitter``, ``dropout``, ``flip``,
