@@ -86,6 +86,10 @@ class TrainConfig:
     #: Terrains of the held-out procedural set: the generator's default overhangs, the
     #: distribution of the benchmark's procedural set, not the training one.
     eval_terrains: dict = field(default_factory=lambda: dict(grid=(10, 6), tile_size=1.0, levels=10))
+    #: The env's stuck rule (``episode.stuck_time``, seconds; 0: off). Off, as in the shipped
+    #: run (made before the harness turned it on by default): an episode where the student is
+    #: stuck keeps collecting the teacher's labels for how to get away.
+    stuck_time: float = 0.0
     eval_every: int = 200
     eval_envs: int = 32
     #: Master seed of the held-out procedural set (training terrains use ``seed``).
@@ -160,11 +164,12 @@ class Replay:
         )
 
 
-def _env(terrains: dict, n: int, seed: int, privileged: bool) -> ConfinedNavVecEnv:
+def _env(cfg: TrainConfig, terrains: dict, n: int, seed: int,
+         privileged: bool) -> ConfinedNavVecEnv:
     terrains = dict(terrains, seed=seed)
     return ConfinedNavVecEnv(
         n, terrains=terrains, observations=("voxels", "proprio"), privileged=privileged,
-        seed=seed, copy=False,
+        seed=seed, copy=False, config=dict(eval=dict(episode=dict(stuck_time=cfg.stuck_time))),
     )
 
 
@@ -177,7 +182,7 @@ def evaluate(student: Optional[Student], cfg: TrainConfig, use_teacher: bool = F
     """One episode per env on the held-out procedural set, greedy: the student (or, with
     ``use_teacher``, the built-in teacher through the same env). Returns the outcome counts,
     the success rate and the mean progress."""
-    env = _env(cfg.eval_terrains, cfg.eval_envs, cfg.eval_seed, privileged=use_teacher)
+    env = _env(cfg, cfg.eval_terrains, cfg.eval_envs, cfg.eval_seed, privileged=use_teacher)
     obs, info = env.reset(seed=cfg.eval_seed)
     n = env.num_envs
     done = np.zeros(n, bool)
@@ -236,7 +241,7 @@ def train(cfg: TrainConfig, out: Path, progress: bool = True, resume: bool = Fal
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    env = _env(cfg.terrains, cfg.num_envs, cfg.seed, privileged=True)
+    env = _env(cfg, cfg.terrains, cfg.num_envs, cfg.seed, privileged=True)
     lo, hi = env.single_action_space.low, env.single_action_space.high
     student = Student(cfg.student, lo, hi)
     opt = torch.optim.Adam(student.parameters(), lr=cfg.lr)
