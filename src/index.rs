@@ -93,6 +93,12 @@ pub struct SolidIndex<'a> {
 /// entries fit; queries give the same answers at any bucket size.
 pub const MAX_INDEX_ENTRIES: usize = 32_000_000;
 
+/// The bucket (of `n` along an axis, each `cell` wide) that holds coordinate `v`, clamped into
+/// the grid.
+fn bucket(v: f32, cell: f32, n: usize) -> usize {
+    ((v / cell).floor().max(0.0) as usize).min(n - 1)
+}
+
 impl<'a> SolidIndex<'a> {
     /// Indexes every solid of `terrain` into buckets one tile wide (wider when that would
     /// exceed [`MAX_INDEX_ENTRIES`]).
@@ -103,7 +109,7 @@ impl<'a> SolidIndex<'a> {
         let mut factor = 1usize;
         let (cell, nx, ny) = loop {
             let (cell, nx, ny) = (tile * factor as f32, w.div_ceil(factor), h.div_ceil(factor));
-            let clampi = |v: f32, n: usize| ((v / cell).floor().max(0.0) as usize).min(n - 1);
+            let clampi = |v: f32, n: usize| bucket(v, cell, n);
             let entries = boxes.iter().fold(0usize, |sum, b| {
                 let cols = clampi(b.max.x, nx) - clampi(b.min.x, nx).min(clampi(b.max.x, nx)) + 1;
                 let rows = clampi(b.max.y, ny) - clampi(b.min.y, ny).min(clampi(b.max.y, ny)) + 1;
@@ -115,7 +121,7 @@ impl<'a> SolidIndex<'a> {
             factor *= 2;
         };
         let mut buckets = vec![Vec::new(); nx * ny];
-        let clampi = |v: f32, n: usize| ((v / cell).floor().max(0.0) as usize).min(n - 1);
+        let clampi = |v: f32, n: usize| bucket(v, cell, n);
         for (k, b) in boxes.iter().enumerate() {
             for j in clampi(b.min.y, ny)..=clampi(b.max.y, ny) {
                 for i in clampi(b.min.x, nx)..=clampi(b.max.x, nx) {
@@ -135,7 +141,7 @@ impl<'a> SolidIndex<'a> {
 
     /// Calls `f(tag, low, high)` for every solid that the vertical line through `p` enters.
     pub fn column(&self, p: Vec2, mut f: impl FnMut(Tag, f32, f32)) {
-        let clampi = |v: f32, n: usize| ((v / self.cell).floor().max(0.0) as usize).min(n - 1);
+        let clampi = |v: f32, n: usize| bucket(v, self.cell, n);
         let (i, j) = (clampi(p.x, self.nx), clampi(p.y, self.ny));
         for &k in &self.buckets[j * self.nx + i] {
             let b = &self.bounds[k as usize];
@@ -178,7 +184,7 @@ impl<'a> SolidIndex<'a> {
         lo: Vec2,
         hi: Vec2,
     ) -> impl Iterator<Item = (&'a Solid, &Aabb)> + '_ {
-        let clampi = |v: f32, n: usize| ((v / self.cell).floor().max(0.0) as usize).min(n - 1);
+        let clampi = |v: f32, n: usize| bucket(v, self.cell, n);
         let (i0, i1) = (clampi(lo.x, self.nx), clampi(hi.x, self.nx));
         let (j0, j1) = (clampi(lo.y, self.ny), clampi(hi.y, self.ny));
         let solids: &'a [Solid] = self.solids;
@@ -315,7 +321,7 @@ impl<'a> SolidIndex<'a> {
     /// Every solid whose box holds a point `p` of the rectangle is among them, so a query
     /// at `p` over these solids sees what [`SolidIndex::column`] at `p` sees.
     pub fn solids_in(&self, lo: Vec2, hi: Vec2) -> impl Iterator<Item = (&'a Solid, &Aabb)> + '_ {
-        let clampi = |v: f32, n: usize| ((v / self.cell).floor().max(0.0) as usize).min(n - 1);
+        let clampi = |v: f32, n: usize| bucket(v, self.cell, n);
         let (i0, i1) = (clampi(lo.x, self.nx), clampi(hi.x, self.nx));
         let (j0, j1) = (clampi(lo.y, self.ny), clampi(hi.y, self.ny));
         let mut ks: Vec<u32> = (j0..=j1)

@@ -33,7 +33,8 @@ use glam::Vec3;
 use crate::solid::{Heightfield, Shape, Solid, Tag};
 
 /// Most cells of one group's stacking grid (distinct x edges × distinct y edges of its boxes):
-/// 16 million cells take about 150 MB while the merge runs; larger groups are merged into
+/// 16 million cells take about 220 MB while the merge runs (13 bytes a cell: its level, its
+/// box, whether it is covered, its place in the scan order); larger groups are merged into
 /// strips instead (module docs).
 pub const MAX_STACK_CELLS: usize = 16 << 20;
 
