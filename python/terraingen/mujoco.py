@@ -7,8 +7,8 @@ the same model as the crate's MJCF export (``src/export/mjcf.rs``), solid for so
 - prisms (ramps) become one convex ``mesh`` asset each, vertices in terrain coordinates and no
   geom ``pos`` (MuJoCo centres the mesh and composes the offset into the geom frame), with
   ``inertia="shell"``;
-- heightfields (rough patches) become one ``hfield`` asset each, laid out exactly as the MJCF
-  export does (cell diagonals included, a ``flipped`` field transposed and its geom turned 90°
+- heightfields (rough patches) become one ``hfield`` asset each (identical ones share one),
+  laid out exactly as the MJCF export does (cell diagonals included, a ``flipped`` field transposed and its geom turned 90°
   about z), so the surface is ours, not just at the vertices;
 - every geom gets the default class ``<class_prefix>ground`` or ``<class_prefix>overhang``, which
   set ``group`` 0 / 1 and the export's colours and nothing else: friction, ``contype``,
@@ -137,8 +137,9 @@ def _class(spec, name: str, tag: str):
 def _hfield_layout(hf: dict):
     """MuJoCo's hfield for one heightfield solid, exactly as ``src/export/mjcf.rs`` writes it.
 
-    Returns ``(nrow, ncol, size, userdata, centre_xy, z, quat)``; ``userdata`` is in MjSpec's
-    (compiled) row order, row 0 at the local −y edge.
+    Returns ``(nrow, ncol, size, userdata, centre_xy, z, quat)``; ``userdata`` holds the vertex
+    heights above the lowest one (``h - lo`` in float64, rounded to float32, as the file writes
+    them), in MjSpec's (compiled) row order, row 0 at the local −y edge.
     """
     heights = np.asarray(hf["heights"], dtype=np.float32)
     if heights.ndim != 2 or heights.shape[0] < 2 or heights.shape[1] < 2:
@@ -167,7 +168,8 @@ def _hfield_layout(hf: dict):
         rx, ry, quat = hx, hy, None
     nrow, ncol = data.shape
     size = _xd([rx, ry, elevation, base])
-    return nrow, ncol, size, np.ascontiguousarray(data).ravel(), (cx, cy), np.float32(lo), quat
+    above = (np.ascontiguousarray(data).ravel().astype(np.float64) - lo).astype(np.float32)
+    return nrow, ncol, size, above, (cx, cy), np.float32(lo), quat
 
 
 def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = (0.0, 0.0, 0.0),
@@ -248,15 +250,20 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
         kw = {"type": mujoco.mjtGeom.mjGEOM_MESH, "meshname": name, "pos": offset.tolist()}
         jobs.append((index, (tag, asset, kw)))
 
-    for hf in solids.get("heightfields", ()):
+    # identical hfields (grid, size, elevation) share the first one's asset, as in the file
+    shared: dict[tuple, str] = {}
+    for hf in sorted(solids.get("heightfields", ()), key=lambda h: int(h["index"])):
         index, tag = int(hf["index"]), _tag_name(hf["tag"])
-        name = f"{prefix}hfield_{index}"
-        if spec.hfield(name) is not None:
-            raise ValueError(f"the spec already has an hfield named {name!r}: use another "
-                             "prefix")
         nrow, ncol, size, data, (cx, cy), z, quat = _hfield_layout(hf)
-        asset = ("hfield", {"name": name, "nrow": nrow, "ncol": ncol, "size": size,
-                            "userdata": data.astype(np.float64).tolist()})
+        key = (nrow, ncol, tuple(size), data.tobytes())
+        name, asset = shared.get(key), None
+        if name is None:
+            name = shared[key] = f"{prefix}hfield_{index}"
+            if spec.hfield(name) is not None:
+                raise ValueError(f"the spec already has an hfield named {name!r}: use another "
+                                 "prefix")
+            asset = ("hfield", {"name": name, "nrow": nrow, "ncol": ncol, "size": size,
+                                "userdata": data.astype(np.float64).tolist()})
         kw = {"type": mujoco.mjtGeom.mjGEOM_HFIELD, "hfieldname": name,
               "pos": (np.asarray(_xd([cx, cy, z])) + offset).tolist()}
         if quat is not None:

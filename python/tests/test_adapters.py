@@ -114,7 +114,15 @@ def test_mujoco_model_has_one_static_geom_per_solid_with_the_export_classes(terr
     s = terrain.solids()
     assert model.ngeom == _solid_count(terrain)
     assert model.nbody == 1 and model.nv == 0
-    assert model.nmesh == len(s["convex"]) and model.nhfield == len(s["heightfields"])
+    # identical heightfields share an asset: one per distinct (grid, size, heights above the
+    # lowest) and no more
+    distinct = {(h["heights"].shape, (np.asarray(h["max"]) - np.asarray(h["min"])).tobytes(),
+                 np.float32(np.float32(h["heights"]).min() - np.float32(h["bottom"])).tobytes(),
+                 bool(h["flipped"]),
+                 (h["heights"].astype(np.float64) - h["heights"].min()).astype(np.float32).tobytes())
+                for h in s["heightfields"]}
+    assert model.nmesh == len(s["convex"]) and model.nhfield == len(distinct)
+    assert len(distinct) <= len(s["heightfields"])
     types_ = model.geom_type
     assert (types_ == mujoco.mjtGeom.mjGEOM_BOX).sum() == len(s["boxes"])
     # geoms are in solid order: geom k is solid k, its group its tag

@@ -322,9 +322,11 @@ def check_solids_against_mjcf(terrain, path, merged):
         f = hfields[geoms[k].get("hfield")]
         ny1, nx1 = h["heights"].shape
         assert (int(f.get("nrow")), int(f.get("ncol"))) == (ny1, nx1)
-        # the MJCF's first elevation row is the +y edge (MuJoCo's order): ours is min y
+        # the MJCF's first elevation row is the +y edge (MuJoCo's order): ours is min y; the
+        # heights are written above the lowest one (an identical field shares the asset)
         elevation = floats(f.get("elevation")).reshape(ny1, nx1)
-        np.testing.assert_array_equal(elevation, np.flipud(h["heights"]))
+        above = (h["heights"].astype(np.float64) - h["heights"].min()).astype(np.float32)
+        np.testing.assert_array_equal(elevation, np.flipud(above))
     assert sorted(tag_of) == order
     for k, g in geoms.items():
         assert g.get("class") == tag_of[k]
