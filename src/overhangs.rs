@@ -10,8 +10,6 @@
 //! crouched clearance and width has from the spawn area to the far (+x) side. The check runs on
 //! a clearance grid: per cell, the highest ground and the lowest overhang above it.
 
-use std::collections::VecDeque;
-
 use glam::{Quat, Vec2, Vec3};
 use parry3d::math::Pose;
 use parry3d::shape::Cuboid;
@@ -464,11 +462,14 @@ pub fn crossable(terrain: &Terrain, p: &Passability) -> Result<bool> {
             clearance: o.clearance,
         };
         let low = o.center.z - c.depth_below_center();
-        for cell in grid.cells_under(&c.footprint()) {
-            grid.ceiling[cell] = grid.ceiling[cell].min(low);
-        }
+        let cells: Vec<(usize, f32)> = grid
+            .cells_under(&c.footprint())
+            .into_iter()
+            .map(|cell| (cell, low))
+            .collect();
+        grid.lower(&cells);
     }
-    Ok(grid.find_path(&grid.ceiling).is_some())
+    Ok(grid.find_path().is_some())
 }
 
 /// Draws one overhang (two boxes for an opening pair), not yet lifted.
@@ -584,8 +585,16 @@ struct ClearanceGrid {
     start: Vec<usize>,
     goal_x: usize,
     radius: usize,
-    /// cells within `radius` of the current path
-    near_path: Vec<bool>,
+    /// per cell, the blocked cells (free height under the clearance) within `radius` along
+    /// each axis: the robot fits on the cell iff it is 0. Kept up to date as ceilings lower.
+    blocked_near: Vec<u32>,
+    /// per cell, the number of the last search that reached it, and from where
+    seen: Vec<u32>,
+    parent: Vec<u32>,
+    search: u32,
+    /// cells within `radius` of the current path hold `path_mark`
+    near_path: Vec<u32>,
+    path_mark: u32,
     path: Option<Vec<usize>>,
 }
 
@@ -673,6 +682,7 @@ impl ClearanceGrid {
             .collect();
         let goal_x = nx.saturating_sub((terrain.grid.tile_size / res).round() as usize);
         let radius = ((p.width as f32 * 0.5) / res).ceil() as usize;
+        // no ceiling yet: nothing is blocked (`∞ − ground` is never under the clearance)
         let mut g = ClearanceGrid {
             p,
             nx,
@@ -682,86 +692,126 @@ impl ClearanceGrid {
             start,
             goal_x,
             radius,
-            near_path: vec![false; nx * ny],
+            blocked_near: vec![0; nx * ny],
+            seen: vec![0; nx * ny],
+            parent: vec![0; nx * ny],
+            search: 0,
+            near_path: vec![0; nx * ny],
+            path_mark: 0,
             path: None,
         };
-        g.path = g.find_path(&g.ceiling);
+        g.path = g.find_path();
         g.mark_path();
         g
     }
 
-    fn mark_path(&mut self) {
-        self.near_path.iter_mut().for_each(|b| *b = false);
-        let Some(path) = &self.path else { return };
-        let r = self.radius as isize;
-        for &c in path {
-            let (x, y) = ((c % self.nx) as isize, (c / self.nx) as isize);
-            for dy in -r..=r {
-                for dx in -r..=r {
-                    let (i, j) = (x + dx, y + dy);
-                    if i >= 0 && j >= 0 && (i as usize) < self.nx && (j as usize) < self.ny {
-                        self.near_path[j as usize * self.nx + i as usize] = true;
-                    }
-                }
+    /// Whether the free height over cell `c` is under the robot's clearance.
+    fn blocked(&self, c: usize) -> bool {
+        self.ceiling[c] - self.ground[c] < self.p.clearance as f32
+    }
+
+    /// Adds `delta` to `blocked_near` over the cells within `radius` of cell `c`.
+    fn count_near(&mut self, c: usize, delta: i32) {
+        let r = self.radius;
+        let (i, j) = (c % self.nx, c / self.nx);
+        let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(self.nx));
+        for jj in j.saturating_sub(r)..(j + r + 1).min(self.ny) {
+            for n in &mut self.blocked_near[jj * self.nx + i0..jj * self.nx + i1] {
+                *n = n.wrapping_add_signed(delta);
             }
         }
     }
 
-    /// BFS over cells where the robot fits (with its width), stepping at most `max_step`.
-    fn find_path(&self, ceiling: &[f32]) -> Option<Vec<usize>> {
-        let (nx, ny) = (self.nx, self.ny);
-        let need = self.p.clearance as f32;
-        // prefix sums of blocked cells for the width test
-        let mut pre = vec![0u32; (nx + 1) * (ny + 1)];
-        for j in 0..ny {
-            for i in 0..nx {
-                let k = j * nx + i;
-                let blocked = (ceiling[k] - self.ground[k] < need) as u32;
-                pre[(j + 1) * (nx + 1) + i + 1] =
-                    blocked + pre[j * (nx + 1) + i + 1] + pre[(j + 1) * (nx + 1) + i]
-                        - pre[j * (nx + 1) + i];
+    /// Lowers each cell's ceiling to the given height where that is lower; returns what
+    /// [`ClearanceGrid::restore`] needs to undo it.
+    fn lower(&mut self, changes: &[(usize, f32)]) -> Lowered {
+        let mut undo = Lowered::default();
+        for &(c, low) in changes {
+            if low < self.ceiling[c] {
+                let was = self.blocked(c);
+                undo.ceilings.push((c, self.ceiling[c]));
+                self.ceiling[c] = low;
+                if !was && self.blocked(c) {
+                    self.count_near(c, 1);
+                    undo.blocked.push(c);
+                }
             }
         }
+        undo
+    }
+
+    /// Undoes one [`ClearanceGrid::lower`] (the last one).
+    fn restore(&mut self, undo: Lowered) {
+        for c in undo.blocked {
+            self.count_near(c, -1);
+        }
+        for (c, old) in undo.ceilings.into_iter().rev() {
+            self.ceiling[c] = old;
+        }
+    }
+
+    fn mark_path(&mut self) {
+        self.path_mark += 1;
+        let Some(path) = &self.path else { return };
         let r = self.radius;
-        let fits = |i: usize, j: usize| {
-            let (i0, j0) = (i.saturating_sub(r), j.saturating_sub(r));
-            let (i1, j1) = ((i + r + 1).min(nx), (j + r + 1).min(ny));
-            pre[j1 * (nx + 1) + i1] + pre[j0 * (nx + 1) + i0]
-                == pre[j0 * (nx + 1) + i1] + pre[j1 * (nx + 1) + i0]
-        };
-        let mut parent = vec![u32::MAX; nx * ny];
-        let mut queue = VecDeque::new();
-        for &s in &self.start {
-            if fits(s % nx, s / nx) && parent[s] == u32::MAX {
-                parent[s] = s as u32;
-                queue.push_back(s);
+        for &c in path {
+            let (i, j) = (c % self.nx, c / self.nx);
+            let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(self.nx));
+            for jj in j.saturating_sub(r)..(j + r + 1).min(self.ny) {
+                self.near_path[jj * self.nx + i0..jj * self.nx + i1].fill(self.path_mark);
+            }
+        }
+    }
+
+    /// A path of cells where the robot fits (with its width), stepping at most `max_step`,
+    /// from a start cell to the goal column; `None` if there is none. Only whether a path
+    /// exists decides anything (a candidate is kept iff one exists with it), so the search is
+    /// depth-first, trying +x first, which on open ground walks straight to the goal instead
+    /// of visiting the whole grid as a breadth-first search does.
+    fn find_path(&mut self) -> Option<Vec<usize>> {
+        let nx = self.nx;
+        if self.search == u32::MAX {
+            self.seen.fill(0);
+            self.search = 0;
+        }
+        self.search += 1;
+        let mark = self.search;
+        let mut stack = Vec::new();
+        for k in 0..self.start.len() {
+            let s = self.start[k];
+            if self.blocked_near[s] == 0 && self.seen[s] != mark {
+                self.seen[s] = mark;
+                self.parent[s] = s as u32;
+                stack.push(s);
             }
         }
         let max_step = self.p.max_step as f32;
-        while let Some(c) = queue.pop_front() {
+        while let Some(c) = stack.pop() {
             let (i, j) = (c % nx, c / nx);
             if i >= self.goal_x {
                 let mut path = vec![c];
                 let mut k = c;
-                while parent[k] as usize != k {
-                    k = parent[k] as usize;
+                while self.parent[k] as usize != k {
+                    k = self.parent[k] as usize;
                     path.push(k);
                 }
                 return Some(path);
             }
+            // pushed last, popped first: +x
             let nbrs = [
-                (i + 1 < nx).then(|| c + 1),
                 (i > 0).then(|| c - 1),
-                (j + 1 < ny).then(|| c + nx),
                 (j > 0).then(|| c - nx),
+                (j + 1 < self.ny).then(|| c + nx),
+                (i + 1 < nx).then(|| c + 1),
             ];
             for n in nbrs.into_iter().flatten() {
-                if parent[n] == u32::MAX
+                if self.seen[n] != mark
                     && (self.ground[n] - self.ground[c]).abs() <= max_step
-                    && fits(n % nx, n / nx)
+                    && self.blocked_near[n] == 0
                 {
-                    parent[n] = c as u32;
-                    queue.push_back(n);
+                    self.seen[n] = mark;
+                    self.parent[n] = c as u32;
+                    stack.push(n);
                 }
             }
         }
@@ -804,28 +854,133 @@ impl ClearanceGrid {
                 }
             }
         }
+        // the current path survives unless a cell near it becomes blocked
         let hits_path = changes
             .iter()
-            .any(|&(c, low)| low - self.ground[c] < need && self.near_path[c]);
+            .any(|&(c, low)| low - self.ground[c] < need && self.near_path[c] == self.path_mark);
+        let undo = self.lower(&changes);
         if self.path.is_some() && hits_path {
-            let mut trial = self.ceiling.clone();
-            for &(c, low) in &changes {
-                trial[c] = trial[c].min(low);
-            }
-            match self.find_path(&trial) {
+            match self.find_path() {
                 Some(p) => {
-                    self.ceiling = trial;
                     self.path = Some(p);
                     self.mark_path();
-                    true
                 }
-                None => false,
+                None => {
+                    self.restore(undo);
+                    return false;
+                }
             }
-        } else {
-            for (c, low) in changes {
-                self.ceiling[c] = self.ceiling[c].min(low);
-            }
-            true
         }
+        true
+    }
+}
+
+/// What one [`ClearanceGrid::lower`] changed: the ceilings it lowered (cell, old height) and
+/// the cells it blocked.
+#[derive(Default)]
+struct Lowered {
+    ceilings: Vec<(usize, f32)>,
+    blocked: Vec<usize>,
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::VecDeque;
+
+    use super::*;
+    use crate::{generate, Config, TileLibrary};
+    use rand::SeedableRng;
+
+    /// Whether a path exists, by a breadth-first search over a from-scratch blocked map (the
+    /// search this module used before the counts were incremental).
+    fn oracle_path_exists(g: &ClearanceGrid) -> bool {
+        let (nx, ny, r) = (g.nx, g.ny, g.radius);
+        let fits = |c: usize| {
+            let (i, j) = (c % nx, c / nx);
+            (j.saturating_sub(r)..(j + r + 1).min(ny)).all(|jj| {
+                (i.saturating_sub(r)..(i + r + 1).min(nx)).all(|ii| !g.blocked(jj * nx + ii))
+            })
+        };
+        let mut seen = vec![false; nx * ny];
+        let mut queue: VecDeque<usize> = g.start.iter().copied().filter(|&s| fits(s)).collect();
+        queue.iter().for_each(|&s| seen[s] = true);
+        while let Some(c) = queue.pop_front() {
+            let (i, j) = (c % nx, c / nx);
+            if i >= g.goal_x {
+                return true;
+            }
+            let nbrs = [
+                (i + 1 < nx).then(|| c + 1),
+                (i > 0).then(|| c - 1),
+                (j + 1 < ny).then(|| c + nx),
+                (j > 0).then(|| c - nx),
+            ];
+            for n in nbrs.into_iter().flatten() {
+                if !seen[n] && (g.ground[n] - g.ground[c]).abs() <= g.p.max_step as f32 && fits(n) {
+                    seen[n] = true;
+                    queue.push_back(n);
+                }
+            }
+        }
+        false
+    }
+
+    #[test]
+    fn incremental_counts_and_the_depth_first_search_agree_with_a_fresh_breadth_first_one() {
+        let config = Config {
+            grid: (6, 4),
+            overhangs: None,
+            ..Config::default()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut kept, mut refused) = (0, 0);
+        for seed in 0..3 {
+            let terrain = generate(&TileLibrary::default(), &config, seed).unwrap();
+            let index = SolidIndex::new(&terrain);
+            let mut g = ClearanceGrid::new(&terrain, &index, Passability::default());
+            assert_eq!(g.path.is_some(), oracle_path_exists(&g));
+            let ext = terrain.extent();
+            for _ in 0..150 {
+                // a random low rectangle somewhere
+                let c = Vec2::new(rng.random_range(0.0..ext.x), rng.random_range(0.0..ext.y));
+                let h = Vec2::new(rng.random_range(0.1..2.5), rng.random_range(0.1..1.5));
+                let low = rng.random_range(-0.5f32..1.5);
+                let before = (g.ceiling.clone(), g.blocked_near.clone());
+                let exists_before = g.path.is_some();
+                let added = g.try_add(&[(rect(c - h, c + h).to_vec(), low)]);
+                if added {
+                    kept += 1;
+                } else {
+                    refused += 1;
+                    // refusing restores the ceilings and the counts exactly
+                    assert!(g.ceiling == before.0 && g.blocked_near == before.1);
+                }
+                // the counts are the from-scratch counts
+                for k in 0..g.nx * g.ny {
+                    let (i, j) = (k % g.nx, k / g.nx);
+                    let r = g.radius;
+                    let n = (j.saturating_sub(r)..(j + r + 1).min(g.ny))
+                        .flat_map(|jj| {
+                            (i.saturating_sub(r)..(i + r + 1).min(g.nx)).map(move |ii| (ii, jj))
+                        })
+                        .filter(|&(ii, jj)| g.blocked(jj * g.nx + ii))
+                        .count();
+                    assert_eq!(g.blocked_near[k] as usize, n, "cell {k}");
+                }
+                // a path is kept whenever one existed: it still exists, by the oracle
+                if exists_before {
+                    assert!(g.path.is_some() && oracle_path_exists(&g));
+                    // and the path is one: contiguous, fitting, from a start to the goal
+                    let p = g.path.as_ref().unwrap();
+                    assert!(p[0] % g.nx >= g.goal_x && g.start.contains(p.last().unwrap()));
+                    for w in p.windows(2) {
+                        let d = w[0].abs_diff(w[1]);
+                        assert!(d == 1 || d == g.nx);
+                        assert_eq!(g.blocked_near[w[0]], 0);
+                    }
+                }
+            }
+        }
+        assert!(kept > 50 && refused > 20, "{kept} kept, {refused} refused");
     }
 }
