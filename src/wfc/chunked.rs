@@ -35,8 +35,9 @@
 //! refuses the grids the monolithic solver refuses for memory ([`super::MAX_SOLVER_BYTES`]);
 //! otherwise it holds the grid's tiles and one chunk's search state per thread.
 
-use std::sync::OnceLock;
+use std::sync::{Mutex, OnceLock};
 
+#[cfg(test)]
 use rayon::prelude::*;
 
 use super::rules::{opposite, SIDES};
@@ -103,6 +104,13 @@ struct Ctx<'p, 'r> {
     by_cell: Vec<(usize, usize)>,
     /// per `d * n_labels + m`: the tiles whose side `d` may face a neighbour's label `m`
     facing: Vec<OnceLock<Vec<usize>>>,
+    /// tests: `(i, j, None)` for the chunks whose every try fails, `(i, j, Some(level))` for
+    /// the repair levels that fail (never the whole grid), to reach the repairs
+    #[cfg(test)]
+    force_fail: fn(usize, usize, Option<u32>) -> bool,
+    /// tests: solve the highest ready wave first, to run as far ahead of a failure as possible
+    #[cfg(test)]
+    ahead: bool,
 }
 
 /// What a piece solve returns: its rectangle's tiles, row-major, and its statistics.
@@ -154,6 +162,10 @@ impl<'p, 'r> Ctx<'p, 'r> {
             facing: (0..SIDES * p.rules.n_labels)
                 .map(|_| OnceLock::new())
                 .collect(),
+            #[cfg(test)]
+            force_fail: |_, _, _| false,
+            #[cfg(test)]
+            ahead: false,
         })
     }
 
@@ -180,17 +192,15 @@ impl<'p, 'r> Ctx<'p, 'r> {
         })
     }
 
-    /// Solves `rect` with the cells `fixed` names just outside it as constraints, and the
-    /// problem's restrictions inside it; the cells `fixed` names inside it are kept if
-    /// `inside_fixed`, else free.
-    fn solve_rect(
+    /// The problem of solving `rect` with the cells `fixed` names just outside it as
+    /// constraints, and the problem's restrictions inside it; the cells `fixed` names inside it
+    /// are kept if `inside_fixed`, else free.
+    fn sub_problem(
         &self,
         rect: Rect,
         fixed: &dyn Fn(usize, usize) -> Option<usize>,
         inside_fixed: bool,
-        options: &SolveOptions,
-        seed: u64,
-    ) -> Piece {
+    ) -> Result<Problem<'r>, WfcError> {
         let (w, h) = (self.p.width, self.p.height);
         let rw = rect.width();
         let mut restrictions = Vec::new();
@@ -243,22 +253,30 @@ impl<'p, 'r> Ctx<'p, 'r> {
             excluded: self.p.excluded.clone(),
         };
         check_memory(&sub)?;
-        let s = solve_prepared(&sub, seed, options, &self.tables, (rect.x0, rect.y0))?;
+        Ok(sub)
+    }
+
+    /// Solves `sub`, the problem of `rect` ([`Ctx::sub_problem`]).
+    fn solve_sub(&self, sub: &Problem, rect: Rect, options: &SolveOptions, seed: u64) -> Piece {
+        let s = solve_prepared(sub, seed, options, &self.tables, (rect.x0, rect.y0))?;
         Ok((s.tiles, s.stats))
     }
 
-    /// [`Ctx::solve_rect`] with the piece limits and up to [`RETRIES`] further seeds; keeps the
-    /// stats of the failed tries too.
+    /// Solves `sub`, the problem of `rect`, with the piece limits and up to [`RETRIES`] further
+    /// seeds; keeps the stats of the failed tries too.
     fn solve_piece(
         &self,
+        sub: &Result<Problem<'r>, WfcError>,
         rect: Rect,
-        fixed: &dyn Fn(usize, usize) -> Option<usize>,
         words: [u64; 3],
     ) -> (Option<Vec<usize>>, SolveStats) {
         let mut stats = SolveStats::default();
         for retry in 0..=RETRIES {
             let seed = rng::derive(self.seed, &[TAG, words[0], words[1], words[2], retry]);
-            let r = self.solve_rect(rect, fixed, true, &self.piece_options, seed);
+            let r = match sub {
+                Ok(sub) => self.solve_sub(sub, rect, &self.piece_options, seed),
+                Err(e) => Err(e.clone()),
+            };
             match r {
                 Ok((tiles, s)) => {
                     add(&mut stats, &s);
@@ -326,7 +344,7 @@ impl Canvas {
 /// failed) and the statistics.
 type Solved = (Rect, Rect, Option<Vec<usize>>, SolveStats);
 
-impl Ctx<'_, '_> {
+impl<'r> Ctx<'_, 'r> {
     /// Chunk `(i, j)`'s rectangle.
     fn chunk_rect(&self, i: usize, j: usize) -> Rect {
         let c = self.c;
@@ -354,17 +372,75 @@ impl Ctx<'_, '_> {
         }
     }
 
-    /// Solves chunk `(i, j)` against the cells known in `canvas`.
-    fn run(&self, i: usize, j: usize, canvas: &Canvas) -> Solved {
-        let (solve, keep) = (self.solve_rect_of(i, j), self.chunk_rect(i, j));
+    /// The problem of chunk `(i, j)` against the cells known in `canvas`, with the rectangle
+    /// it is solved in.
+    fn chunk_problem(
+        &self,
+        i: usize,
+        j: usize,
+        canvas: &Canvas,
+    ) -> (Rect, Result<Problem<'r>, WfcError>) {
+        let solve = self.solve_rect_of(i, j);
         let fixed = |x: usize, y: usize| canvas.get(x, y);
-        let (tiles, stats) = self.solve_piece(solve, &fixed, [CHUNK, i as u64, j as u64]);
+        (solve, self.sub_problem(solve, &fixed, true))
+    }
+
+    /// Solves chunk `(i, j)` from its problem ([`Ctx::chunk_problem`]).
+    fn run(&self, i: usize, j: usize, solve: Rect, sub: &Result<Problem<'r>, WfcError>) -> Solved {
+        let keep = self.chunk_rect(i, j);
+        #[cfg(test)]
+        if (self.force_fail)(i, j, None) {
+            let stats = SolveStats {
+                attempts: (RETRIES as u32 + 1) * PIECE_ATTEMPTS,
+                ..SolveStats::default()
+            };
+            return (solve, keep, None, stats);
+        }
+        let (tiles, stats) = self.solve_piece(sub, solve, [CHUNK, i as u64, j as u64]);
         (solve, keep, tiles, stats)
     }
 
+    /// The wave of chunk `(i, j)`: `i + 2 j`.
+    fn wave_of(i: usize, j: usize) -> usize {
+        i + 2 * j
+    }
+
+    /// The chunks chunk `(i, j)` waits for: west `(i-1, j)`, south `(i, j-1)` and south-east
+    /// `(i+1, j-1)` (its look-ahead margin's south edge), those that exist. Their tiles are
+    /// the only committed chunk tiles that its problem reads.
+    fn deps(&self, i: usize, j: usize) -> impl Iterator<Item = (usize, usize)> {
+        let nx = self.nx;
+        let west = (i > 0).then(|| (i - 1, j));
+        let south = (j > 0).then(|| (i, j - 1));
+        let south_east = (j > 0 && i + 1 < nx).then(|| (i + 1, j - 1));
+        [west, south, south_east].into_iter().flatten()
+    }
+
+    /// The chunks that wait for chunk `(i, j)` directly.
+    fn dependents(&self, i: usize, j: usize) -> impl Iterator<Item = (usize, usize)> {
+        let (nx, ny) = (self.nx, self.ny);
+        let east = (i + 1 < nx).then(|| (i + 1, j));
+        let north = (j + 1 < ny).then(|| (i, j + 1));
+        let north_west = (i > 0 && j + 1 < ny).then(|| (i - 1, j + 1));
+        [east, north, north_west].into_iter().flatten()
+    }
+
+    /// The cells chunk `(i, j)`'s problem reads: its solve rectangle and the ring around it.
+    fn read_rect(&self, i: usize, j: usize) -> Rect {
+        let r = self.solve_rect_of(i, j);
+        Rect {
+            x0: r.x0.saturating_sub(1),
+            y0: r.y0.saturating_sub(1),
+            x1: (r.x1 + 1).min(self.p.width),
+            y1: (r.y1 + 1).min(self.p.height),
+        }
+    }
+
     /// Solves the chunks of wave `t` (those with `i + 2 j = t`) in parallel against
-    /// `canvas`, commits those that solved, in order, then repairs the others one by one (see
-    /// the module documentation). Returns the number of solves.
+    /// `canvas`, commits those that solved, in order, then repairs the others one by one: the
+    /// reference the scheduler of [`solve_chunked`] reproduces exactly. Returns the number of
+    /// solves.
+    #[cfg(test)]
     fn wave(&self, t: usize, canvas: &mut Canvas, stats: &mut SolveStats) -> Result<u32, WfcError> {
         let chunks: Vec<(usize, usize)> = (0..self.ny)
             .filter_map(|j| {
@@ -374,7 +450,10 @@ impl Ctx<'_, '_> {
             .collect();
         let results: Vec<Solved> = chunks
             .par_iter()
-            .map(|&(i, j)| self.run(i, j, canvas))
+            .map(|&(i, j)| {
+                let (solve, sub) = self.chunk_problem(i, j, canvas);
+                self.run(i, j, solve, &sub)
+            })
             .collect();
         let mut solves = 0;
         let mut failed = Vec::new();
@@ -387,20 +466,20 @@ impl Ctx<'_, '_> {
             }
         }
         for (i, j) in failed {
-            solves += self.recover(i, j, canvas, stats)?;
+            solves += self.recover(i, j, canvas, stats)?.0;
         }
         Ok(solves)
     }
 
     /// Re-solves growing regions around chunk `(i, j)` until one solves; the last is the whole
-    /// grid, whose failure is final. Returns the number of solves.
+    /// grid, whose failure is final. Returns the number of solves and the region committed.
     fn recover(
         &self,
         i: usize,
         j: usize,
         canvas: &mut Canvas,
         stats: &mut SolveStats,
-    ) -> Result<u32, WfcError> {
+    ) -> Result<(u32, Rect), WfcError> {
         let r = self.chunk_rect(i, j);
         let half = self.c.div_ceil(2);
         let grid = self.grid();
@@ -417,11 +496,24 @@ impl Ctx<'_, '_> {
                 &[TAG, RECOVERY, i as u64, j as u64, level as u64],
             );
             let fixed = |x: usize, y: usize| canvas.get(x, y);
-            match self.solve_rect(region, &fixed, false, self.options, seed) {
+            let result = self
+                .sub_problem(region, &fixed, false)
+                .and_then(|sub| self.solve_sub(&sub, region, self.options, seed));
+            #[cfg(test)]
+            let result = match result {
+                Ok(_) if region != grid && (self.force_fail)(i, j, Some(level)) => {
+                    Err(WfcError::GaveUp {
+                        attempts: 1,
+                        backtracks: 0,
+                    })
+                }
+                r => r,
+            };
+            match result {
                 Ok((tiles, s)) => {
                     add(stats, &s);
                     canvas.commit(region, region, &tiles);
-                    return Ok(level + 1);
+                    return Ok((level + 1, region));
                 }
                 Err(e) if region == grid => return Err(e),
                 Err(WfcError::GaveUp {
@@ -435,6 +527,258 @@ impl Ctx<'_, '_> {
             }
         }
         unreachable!("the region reaches the whole grid after at most 64 levels")
+    }
+}
+
+impl Rect {
+    fn intersects(&self, o: &Rect) -> bool {
+        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
+    }
+}
+
+/// Where a chunk stands in the scheduler.
+enum Status {
+    /// Waiting for a chunk it depends on.
+    Waiting,
+    /// In the ready queue.
+    Ready,
+    /// Being solved.
+    Running,
+    /// Solved and committed to the canvas.
+    Done(Committed),
+    /// Every try failed; waits for the repair barrier.
+    Failed(SolveStats),
+    /// Repaired: its cells were written by a repair.
+    Repaired,
+}
+
+/// A committed chunk: what it wrote, what was there before, its statistics.
+struct Committed {
+    solve: Rect,
+    tiles: Vec<usize>,
+    before: Vec<u32>,
+    stats: SolveStats,
+}
+
+/// The scheduler's shared state (behind a mutex).
+struct Sched {
+    canvas: Canvas,
+    /// per chunk `j * nx + i`
+    status: Vec<Status>,
+    /// ready chunks, `(wave, j, i)`, in no order
+    ready: Vec<(usize, usize, usize)>,
+    running: usize,
+    /// the lowest wave with a failed chunk
+    failed_wave: Option<usize>,
+    /// statistics and solves of the repairs and of the failed tries they followed
+    stats: SolveStats,
+    solves: u32,
+    error: Option<WfcError>,
+}
+
+impl Sched {
+    fn is_done(&self, k: usize) -> bool {
+        matches!(self.status[k], Status::Done(_) | Status::Repaired)
+    }
+}
+
+impl Ctx<'_, '_> {
+    fn key(&self, i: usize, j: usize) -> usize {
+        j * self.nx + i
+    }
+
+    /// Queues chunk `(i, j)` if it waits and everything it depends on is done; says whether
+    /// it did.
+    fn make_ready(&self, sh: &mut Sched, i: usize, j: usize) -> bool {
+        let k = self.key(i, j);
+        if !matches!(sh.status[k], Status::Waiting)
+            || !self.deps(i, j).all(|(a, b)| sh.is_done(self.key(a, b)))
+        {
+            return false;
+        }
+        sh.status[k] = Status::Ready;
+        sh.ready.push((Self::wave_of(i, j), j, i));
+        true
+    }
+
+    /// Writes a solved chunk into the canvas, keeping what it covers for a rollback.
+    fn commit_chunk(
+        &self,
+        sh: &mut Sched,
+        i: usize,
+        j: usize,
+        solve: Rect,
+        tiles: Vec<usize>,
+        stats: SolveStats,
+    ) {
+        let keep = self.chunk_rect(i, j);
+        let before = keep
+            .cells()
+            .map(|(x, y)| sh.canvas.tiles[sh.canvas.index(x, y)])
+            .collect();
+        sh.canvas.commit(solve, keep, &tiles);
+        let k = self.key(i, j);
+        sh.status[k] = Status::Done(Committed {
+            solve,
+            tiles,
+            before,
+            stats,
+        });
+    }
+
+    /// The ready chunk to solve next, as an index into `sh.ready`: the lowest wave (the
+    /// longest path still ahead of it), only up to the failed wave while a failure waits for
+    /// its repair. The order does not change the result, only how busy the threads are.
+    fn pick(&self, sh: &Sched) -> Option<usize> {
+        let allowed = |t: usize| sh.failed_wave.is_none_or(|f| t <= f);
+        let key = |&(t, j, i): &(usize, usize, usize)| {
+            #[cfg(test)]
+            if self.ahead {
+                return (usize::MAX - t, j, i);
+            }
+            (t, j, i)
+        };
+        (0..sh.ready.len())
+            .filter(|&k| allowed(sh.ready[k].0))
+            .min_by_key(|&k| key(&sh.ready[k]))
+    }
+
+    /// One worker job: takes the lowest-wave ready chunk (if the barrier allows it), solves it
+    /// outside the lock, commits it and queues what it unblocks; the job that leaves nothing
+    /// running with a failure pending runs the repair barrier.
+    fn job<'s>(&'s self, scope: &rayon::Scope<'s>, shared: &'s Mutex<Sched>) {
+        let lock = || shared.lock().unwrap_or_else(|e| e.into_inner());
+        let (i, j, solve, sub) = {
+            let mut sh = lock();
+            if sh.error.is_some() {
+                return;
+            }
+            let Some(pick) = self.pick(&sh) else {
+                return;
+            };
+            let (_, j, i) = sh.ready.swap_remove(pick);
+            let k = self.key(i, j);
+            sh.status[k] = Status::Running;
+            sh.running += 1;
+            let (solve, sub) = self.chunk_problem(i, j, &sh.canvas);
+            (i, j, solve, sub)
+        };
+        let (_, _, tiles, stats) = self.run(i, j, solve, &sub);
+        drop(sub);
+        let mut sh = lock();
+        sh.running -= 1;
+        let mut spawn = 0;
+        match tiles {
+            Some(tiles) => {
+                self.commit_chunk(&mut sh, i, j, solve, tiles, stats);
+                for (a, b) in self.dependents(i, j) {
+                    spawn += self.make_ready(&mut sh, a, b) as usize;
+                }
+            }
+            None => {
+                let k = self.key(i, j);
+                sh.status[k] = Status::Failed(stats);
+                let t = Self::wave_of(i, j);
+                sh.failed_wave = Some(sh.failed_wave.map_or(t, |f| f.min(t)));
+            }
+        }
+        if let Some(f) = sh.failed_wave {
+            if sh.running == 0 && self.pick(&sh).is_none() && sh.error.is_none() {
+                spawn = self.barrier(&mut sh, f);
+            }
+        }
+        drop(sh);
+        for _ in 0..spawn {
+            scope.spawn(move |s| self.job(s, shared));
+        }
+    }
+
+    /// The repair barrier at wave `f`, the lowest with a failed chunk, once every chunk of the
+    /// waves up to `f` is done or failed and none runs: the chunks of later waves are rolled
+    /// back, so that the canvas is what the wave order has after wave `f`; the failed chunks
+    /// of wave `f` are repaired in chunk order; the rolled-back chunks whose problem reads
+    /// no repaired cell and whose dependencies stand are committed again (their problem is
+    /// unchanged, so their tiles are what a new solve would give), the others wait to be
+    /// solved again. Returns the number of chunks queued.
+    fn barrier(&self, sh: &mut Sched, f: usize) -> usize {
+        // roll back every later chunk, latest commit position first (their cells are disjoint)
+        let mut later: Vec<(usize, usize, usize)> = Vec::new();
+        for j in 0..self.ny {
+            for i in 0..self.nx {
+                let k = self.key(i, j);
+                let t = Self::wave_of(i, j);
+                if t > f {
+                    later.push((t, j, i));
+                }
+                if t > f || matches!(sh.status[k], Status::Ready) {
+                    let old = std::mem::replace(&mut sh.status[k], Status::Waiting);
+                    if let Status::Done(c) = old {
+                        let keep = self.chunk_rect(i, j);
+                        for ((x, y), &b) in keep.cells().zip(&c.before) {
+                            let idx = sh.canvas.index(x, y);
+                            sh.canvas.tiles[idx] = b;
+                        }
+                        sh.status[k] = Status::Done(c);
+                    }
+                }
+            }
+        }
+        sh.ready.clear();
+        // repair wave f's failures in chunk order (ascending j)
+        let mut repaired = Vec::new();
+        let failed: Vec<(usize, usize)> = (0..self.ny)
+            .filter_map(|j| {
+                let i = f.checked_sub(2 * j)?;
+                (i < self.nx).then_some((i, j))
+            })
+            .filter(|&(i, j)| matches!(sh.status[self.key(i, j)], Status::Failed(_)))
+            .collect();
+        for (i, j) in failed {
+            let k = self.key(i, j);
+            if let Status::Failed(s) = std::mem::replace(&mut sh.status[k], Status::Repaired) {
+                add(&mut sh.stats, &s);
+                sh.solves += 1;
+            }
+            let mut stats = SolveStats::default();
+            let result = self.recover(i, j, &mut sh.canvas, &mut stats);
+            add(&mut sh.stats, &stats);
+            match result {
+                Ok((solves, region)) => {
+                    sh.solves += solves;
+                    repaired.push(region);
+                }
+                Err(e) => {
+                    sh.error = Some(e);
+                    return 0;
+                }
+            }
+        }
+        sh.failed_wave = None;
+        // commit the rolled-back chunks again where nothing they read changed, in wave order
+        later.sort_unstable();
+        for &(_, j, i) in &later {
+            let k = self.key(i, j);
+            let Status::Done(_) = sh.status[k] else {
+                sh.status[k] = Status::Waiting;
+                continue;
+            };
+            let read = self.read_rect(i, j);
+            let stands = !repaired.iter().any(|r| r.intersects(&read))
+                && self.deps(i, j).all(|(a, b)| sh.is_done(self.key(a, b)));
+            let Status::Done(c) = std::mem::replace(&mut sh.status[k], Status::Waiting) else {
+                unreachable!("matched above");
+            };
+            if stands {
+                self.commit_chunk(sh, i, j, c.solve, c.tiles, c.stats);
+            }
+        }
+        let mut queued = 0;
+        for j in 0..self.ny {
+            for i in 0..self.nx {
+                queued += self.make_ready(sh, i, j) as usize;
+            }
+        }
+        queued
     }
 }
 
@@ -463,18 +807,149 @@ pub fn solve_chunked(
     let ctx = Ctx::new(problem, seed, options, chunk)?;
     // the last resort of a repair is the whole grid
     check_memory(problem)?;
-    let mut canvas = Canvas::new(ctx.grid());
-    let mut stats = SolveStats::default();
-    let mut solves = 0;
-    for t in 0..ctx.nx + 2 * ctx.ny {
-        solves += ctx.wave(t, &mut canvas, &mut stats)?;
+    schedule(&ctx)
+}
+
+/// Solves the chunks of `ctx` with the scheduler (see [`solve_chunked`]).
+fn schedule(ctx: &Ctx) -> Result<Solution, WfcError> {
+    let problem = ctx.p;
+    let mut sched = Sched {
+        canvas: Canvas::new(ctx.grid()),
+        status: (0..ctx.nx * ctx.ny).map(|_| Status::Waiting).collect(),
+        ready: Vec::new(),
+        running: 0,
+        failed_wave: None,
+        stats: SolveStats::default(),
+        solves: 0,
+        error: None,
+    };
+    let mut first = 0;
+    for j in 0..ctx.ny {
+        for i in 0..ctx.nx {
+            first += ctx.make_ready(&mut sched, i, j) as usize;
+        }
+    }
+    let shared = Mutex::new(sched);
+    rayon::scope(|s| {
+        for _ in 0..first {
+            let shared = &shared;
+            s.spawn(move |s| ctx.job(s, shared));
+        }
+    });
+    let sh = shared.into_inner().unwrap_or_else(|e| e.into_inner());
+    if let Some(e) = sh.error {
+        return Err(e);
+    }
+    let mut stats = sh.stats;
+    let mut solves = sh.solves;
+    for s in &sh.status {
+        match s {
+            Status::Done(c) => {
+                add(&mut stats, &c.stats);
+                solves += 1;
+            }
+            Status::Repaired => {}
+            _ => unreachable!("every chunk is solved or repaired once the scheduler ends"),
+        }
     }
     stats.attempts = stats.attempts.saturating_sub(solves) + 1;
-    debug_assert!(canvas.tiles.iter().all(|&t| t != FREE));
+    debug_assert!(sh.canvas.tiles.iter().all(|&t| t != FREE));
     Ok(Solution {
         width: problem.width,
         height: problem.height,
-        tiles: canvas.tiles.iter().map(|&t| t as usize).collect(),
+        tiles: sh.canvas.tiles.iter().map(|&t| t as usize).collect(),
         stats,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wfc::{Rules, Side};
+
+    /// The wave order the scheduler reproduces: waves one after the other, each in parallel,
+    /// repairs right after their wave.
+    fn solve_waves(ctx: &Ctx) -> Result<Solution, WfcError> {
+        let problem = ctx.p;
+        let mut canvas = Canvas::new(ctx.grid());
+        let mut stats = SolveStats::default();
+        let mut solves = 0;
+        for t in 0..ctx.nx + 2 * ctx.ny {
+            solves += ctx.wave(t, &mut canvas, &mut stats)?;
+        }
+        stats.attempts = stats.attempts.saturating_sub(solves) + 1;
+        Ok(Solution {
+            width: problem.width,
+            height: problem.height,
+            tiles: canvas.tiles.iter().map(|&t| t as usize).collect(),
+            stats,
+        })
+    }
+
+    fn on_threads<T: Send>(n: usize, f: impl FnOnce() -> T + Send) -> T {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .expect("a thread pool")
+            .install(f)
+    }
+
+    fn check(rules: &Rules, s: &Solution) {
+        for y in 0..s.height {
+            for x in 0..s.width {
+                let a = s.tiles[y * s.width + x];
+                if x + 1 < s.width {
+                    assert!(rules.compatible(a, Side::PosX, s.tiles[y * s.width + x + 1]));
+                }
+                if y + 1 < s.height {
+                    assert!(rules.compatible(a, Side::PosY, s.tiles[(y + 1) * s.width + x]));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_scheduler_gives_the_wave_order_grid_on_one_and_two_threads() {
+        // some chunks fail every try, so repairs happen in many waves and the barrier rolls
+        // back and commits again the chunks solved ahead of it
+        let rules = Rules::from_predicate(6, |a, _, b| a.abs_diff(b) <= 1);
+        type Fail = fn(usize, usize, Option<u32>) -> bool;
+        let fails: [Fail; 4] = [
+            |_, _, _| false,
+            |i, j, level| level.is_none() && (i * 7 + j * 3) % 5 == 0,
+            |i, j, level| level.is_none() && ((i + j) % 3 == 1 || (i, j) == (0, 0)),
+            // repairs that need levels 2 and 3, reaching into chunks solved ahead
+            |i, j, level| (i * 5 + j) % 7 == 3 && level.is_none_or(|l| l < 2 + (i + j) as u32 % 2),
+        ];
+        for (w, h, seed) in [(40, 30, 1), (57, 41, 2), (33, 64, 3), (64, 64, 4)] {
+            let p = Problem {
+                rules: &rules,
+                width: w,
+                height: h,
+                weights: vec![1.0, 2.0, 1.0, 0.5, 1.0, 1.0],
+                restrictions: vec![(0, vec![0]), (w * h - 1, vec![5])],
+                excluded: vec![],
+            };
+            let opts = SolveOptions::default();
+            for (k, &fail) in fails.iter().enumerate() {
+                let mut ctx = Ctx::new(&p, seed, &opts, 8).unwrap();
+                ctx.force_fail = fail;
+                let reference = on_threads(2, || solve_waves(&ctx)).unwrap();
+                check(&rules, &reference);
+                assert_eq!(reference.tiles[0], 0);
+                assert_eq!(reference.tiles[w * h - 1], 5);
+                if k > 0 {
+                    assert!(reference.stats.attempts > 1, "{:?}", reference.stats);
+                }
+                for (threads, ahead) in [(1, false), (2, false), (3, false), (1, true), (2, true)] {
+                    ctx.ahead = ahead;
+                    let s = on_threads(threads, || schedule(&ctx)).unwrap();
+                    assert_eq!(
+                        s, reference,
+                        "{w}x{h} seed {seed} rule {k}, {threads} threads, ahead {ahead}"
+                    );
+                }
+            }
+        }
+    }
 }
