@@ -11,10 +11,22 @@
 //! first, failed on most seeds with this library). Each chunk is solved together with a
 //! look-ahead margin of `max(2, C/8)` cells to the east and north, which is dropped: the cells
 //! it leaves at its east edge are chosen so that the next chunk still has tiles for the cells
-//! where its west and south neighbours meet. Two chunks of one wave never touch (they are two
-//! columns apart or in rows two apart), so a wave runs in parallel (rayon) and its results are
-//! committed in chunk order: the grid does not depend on the thread count. Seeds:
-//! `hash(seed, i, j, retry)` per chunk.
+//! where its west and south neighbours meet. Seeds: `hash(seed, i, j, retry)` per chunk.
+//!
+//! **Scheduling.** The waves define the result; they are not run as barriers. A chunk's
+//! problem reads only the committed tiles of its west `(i-1, j)`, south `(i, j-1)` and
+//! south-east `(i+1, j-1)` neighbours (the chunks it overlaps with its margin and the ring
+//! around it either are those or wait for it), so each chunk starts on the rayon pool as soon
+//! as those three are committed, lowest wave first, while the other thread may be several
+//! waves further on. A chunk therefore sees exactly the tiles it sees in the wave order, and
+//! the grid does not depend on the thread count or on which thread finishes first. A failed
+//! chunk (below) stops the start of chunks of later waves; once nothing runs and every chunk of
+//! its wave `t` or earlier is solved, the chunks of later waves already committed are rolled
+//! back (the canvas is then what the wave order has after wave `t`), the failures of wave `t`
+//! are repaired in chunk order, and the rolled-back chunks whose problem reads no repaired
+//! cell (and whose dependencies stand) are committed again, the others solved again: the
+//! result, tiles and statistics, is the wave order's, bit for bit (a test checks it on 1 to 3
+//! threads with forced failures and an adversarial order).
 //!
 //! Every neighbour pair is compatible: inside a chunk by the solver, across a chunk's edge
 //! because its edge cells are restricted to the tiles compatible with the solved cells beyond.
@@ -22,7 +34,7 @@
 //! every chunk that contains the cells they name.
 //!
 //! A chunk's search is short (at most 2 attempts from a budget of 100 backtracks); a chunk that
-//! fails is tried with [`RETRIES`] further seeds, then **repaired**, right after its wave: it is
+//! fails is tried with [`RETRIES`] further seeds, then **repaired** after its wave: it is
 //! solved again as a region, the chunk grown by `m_L = ⌈C/2⌉ · (2^L − 1)` cells on every side
 //! (clipped to the grid) at level `L = 0, 1, 2, ...`, every cell inside free (earlier results
 //! there are replaced), the solved cells just outside fixed, with the full search limits and
@@ -33,7 +45,8 @@
 //! bounded by `max_attempts`, so the whole procedure ends, and a grid is solved whenever the
 //! monolithic solver would solve it. Because that last resort may be needed, [`solve_chunked`]
 //! refuses the grids the monolithic solver refuses for memory ([`super::MAX_SOLVER_BYTES`]);
-//! otherwise it holds the grid's tiles and one chunk's search state per thread.
+//! otherwise it holds the grid's tiles, each committed chunk's tiles and the cells they replaced
+//! (for a rollback; about 20 bytes a cell), and one chunk's search state per thread.
 
 use std::sync::{Mutex, OnceLock};
 
@@ -782,9 +795,9 @@ impl Ctx<'_, '_> {
     }
 }
 
-/// Solves `problem` in chunks of `chunk` × `chunk` cells (see the module documentation), the
-/// chunks of each pass in parallel on the current rayon pool; the result does not depend on
-/// the number of threads. The problem's restrictions and exclusions hold as in [`super::solve`]
+/// Solves `problem` in chunks of `chunk` × `chunk` cells (see the module documentation), each
+/// chunk started on the current rayon pool once its west and south neighbours are committed;
+/// the result does not depend on the number of threads. The problem's restrictions and exclusions hold as in [`super::solve`]
 /// and every neighbour pair is compatible. Fails only as [`super::solve`] fails on the whole
 /// grid (the last resort of a repair), or for a chunk edge outside [`CHUNK_RANGE`].
 /// `stats.attempts` counts every try of every chunk and repair, less one per solve, plus

@@ -19,8 +19,9 @@
 //!   no tile can satisfy) are reported at once; a search that exhausts every alternative proves
 //!   the problem unsatisfiable; otherwise the solver stops after `max_attempts`.
 //!
-//! [`solve_chunked`] ([`chunked`]) solves large grids as chunks in parallel waves, each chunk
-//! with this search, at a cost per cell that does not grow with the grid.
+//! [`solve_chunked`] ([`chunked`]) solves large grids as chunks in parallel (each started once
+//! its west and south neighbours are committed), each chunk with this search, at a cost per
+//! cell that does not grow with the grid.
 
 pub mod chunked;
 mod rules;
