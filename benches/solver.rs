@@ -5,7 +5,8 @@
 //! cell (user + system time of the process over all seeds, per cell solved), that cost as a
 //! ratio to the same solver's 20 × 20 row (the goal for the chunked solver: within 2× at every
 //! size), peak heap bytes per cell (a counting allocator), attempts beyond the first and
-//! backtracks per seed, and decisions per cell. Then the whole ground pipeline
+//! backtracks per seed, decisions per cell, and CPU time over wall time (how many of the
+//! threads were kept busy; the chunked solver's scheduler aims at the thread count). Then the whole ground pipeline
 //! (`Generator::generate`, no overhangs) at 300 × 300 and 500 × 500, wall seconds.
 //!
 //! `--chunk N` sets the chunk edge (default: the config's), `--quick` stops at 300 × 300.
@@ -65,6 +66,8 @@ struct Row {
     extra_attempts: f64,
     backtracks: f64,
     decisions_per_cell: f64,
+    /// CPU seconds over wall seconds: the threads kept busy
+    busy: f64,
 }
 
 fn measure(lib: &TileLibrary, solver: &'static str, n: usize, seeds: usize, chunk: usize) -> Row {
@@ -93,6 +96,7 @@ fn measure(lib: &TileLibrary, solver: &'static str, n: usize, seeds: usize, chun
         }
     }
     let cpu = cpu_seconds() - cpu0;
+    let wall: f64 = walls.iter().sum();
     walls.sort_by(f64::total_cmp);
     let cells = (n * n * seeds) as f64;
     Row {
@@ -106,6 +110,7 @@ fn measure(lib: &TileLibrary, solver: &'static str, n: usize, seeds: usize, chun
         extra_attempts: attempts as f64 / seeds as f64,
         backtracks: backtracks as f64 / seeds as f64,
         decisions_per_cell: decisions as f64 / cells,
+        busy: cpu / wall.max(1e-9),
     }
 }
 
@@ -130,9 +135,9 @@ fn main() {
     );
     println!(
         "| solver | grid | solved | median wall s | CPU µs / cell | × 20² | peak heap B / cell | \
-         restarts / seed | backtracks / seed | decisions / cell |"
+         restarts / seed | backtracks / seed | decisions / cell | CPU / wall |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for solver in ["chunked", "monolithic"] {
         let mut first = None;
         for &(n, seeds) in sizes {
@@ -142,7 +147,7 @@ fn main() {
             let r = measure(&lib, solver, n, seeds, chunk);
             let base = *first.get_or_insert(r.cpu_per_cell_us);
             println!(
-                "| {} | {n} × {n} | {}/{} | {:.3} | {:.1} | {:.2} | {:.0} | {:.2} | {:.0} | {:.2} |",
+                "| {} | {n} × {n} | {}/{} | {:.3} | {:.1} | {:.2} | {:.0} | {:.2} | {:.0} | {:.2} | {:.2} |",
                 r.solver,
                 r.solved,
                 r.seeds,
@@ -153,6 +158,7 @@ fn main() {
                 r.extra_attempts,
                 r.backtracks,
                 r.decisions_per_cell,
+                r.busy,
             );
             let _ = r.n;
         }
