@@ -6,8 +6,9 @@
 //! ratio to the same solver's 20 × 20 row (the goal for the chunked solver: within 2× at every
 //! size), peak heap bytes per cell (a counting allocator), attempts beyond the first and
 //! backtracks per seed, decisions per cell, and CPU time over wall time (how many of the
-//! threads were kept busy; the chunked solver's scheduler aims at the thread count). Then the whole ground pipeline
-//! (`Generator::generate`, no overhangs) at 300 × 300 and 500 × 500, wall seconds.
+//! threads were kept busy; the chunked solver's scheduler aims at the thread count). Then the
+//! whole ground pipeline (`Generator::generate`, no overhangs) at 300 × 300 and 500 × 500, wall
+//! seconds.
 //!
 //! `--chunk N` sets the chunk edge (default: the config's), `--quick` stops at 300 × 300.
 
