@@ -133,6 +133,15 @@ def test_a_smoke_run_is_deterministic(smoke_runs):
     wb = torch.load(b / "student.pt", weights_only=False)["student"]
     assert wa.keys() == wb.keys()
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    # and the same ONNX bytes: no source path or other run-specific text in the file
+    assert (a / "student.onnx").read_bytes() == (b / "student.onnx").read_bytes()
+
+
+def test_the_exported_file_names_no_source_path(tmp_path):
+    path = tmp_path / "s.onnx"
+    export_onnx(_student(), path)
+    data = path.read_bytes()
+    assert b"stack_trace" not in data and str(REPO).encode() not in data
 
 
 def test_the_harness_runs_the_smoke_student(smoke_runs, cli, tmp_path):

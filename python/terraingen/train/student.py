@@ -20,6 +20,7 @@ backpropagation through time.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import torch
 from torch import nn
@@ -229,3 +230,33 @@ def export_onnx(student: Student, path) -> None:
         )
     finally:
         student.train(was_training)
+    strip_source_paths(path)
+
+
+#: Node metadata the exporter fills with the Python stack (absolute source paths): dropped, so
+#: that the same training gives the same file bytes wherever the repository is checked out.
+_PATH_METADATA = ("pkg.torch.onnx.stack_trace",)
+
+
+def strip_source_paths(path) -> None:
+    """Removes the exporter's per-node stack traces (which name the training machine's source
+    paths) from the ONNX file at ``path``, in place; the graph and weights are unchanged."""
+    import onnx
+
+    model = onnx.load(str(path))
+
+    def strip(graph):
+        for node in graph.node:
+            keep = [p for p in node.metadata_props if p.key not in _PATH_METADATA]
+            del node.metadata_props[:]
+            node.metadata_props.extend(keep)
+            for attr in node.attribute:
+                if attr.HasField("g"):
+                    strip(attr.g)
+                for g in attr.graphs:
+                    strip(g)
+
+    strip(model.graph)
+    tmp = Path(str(path) + ".tmp")
+    onnx.save(model, str(tmp))
+    tmp.replace(path)
