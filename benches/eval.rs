@@ -13,6 +13,11 @@
 //! trained student; each with its policy steps and the wall time per step and thread as a
 //! multiple of the robot step. A third table times the teacher's path search, from scratch
 //! and with the course's lattice cached.
+//!
+//! `-- --batch-check` only checks whether tract runs the large student on a batch of N
+//! episodes' inputs with the same bits per episode as one at a time (it does not: the
+//! commands differ in the last bits from a batch of 2 on, so batching episodes would change
+//! the reports), and prints the time per sample at each batch size.
 
 #[path = "../tests/support/onnx_models.rs"]
 mod onnx_models;
@@ -89,7 +94,101 @@ fn robot_step(world: &World, cfg: &EvalConfig, start: glam::Vec2, wiggle: bool) 
     median(times)
 }
 
+/// `--batch-check`: whether tract's plan for a batch of N gives each sample the bits the
+/// batch-1 plan gives it, and the time per sample, for the large student.
+fn batch_check() {
+    use tract_onnx::prelude::*;
+    let bytes = onnx_models::encode(&onnx_models::student_sized(2, 64, 128, 256));
+    let plan = |b: usize| {
+        tract_onnx::onnx()
+            .model_for_read(&mut bytes.as_slice())
+            .unwrap()
+            .with_input_fact(0, f32::fact([b, 1, 32, 32, 32]).into())
+            .unwrap()
+            .with_input_fact(1, f32::fact([b, 19]).into())
+            .unwrap()
+            .with_input_fact(2, f32::fact([b, 256]).into())
+            .unwrap()
+            .into_optimized()
+            .unwrap()
+            .into_runnable()
+            .unwrap()
+    };
+    let mut seed = 12345u64;
+    let mut rnd = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let n = 16;
+    let vox: Vec<Vec<f32>> = (0..n)
+        .map(|_| {
+            (0..32768)
+                .map(|_| if rnd() < 0.2 { 1.0 } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    let pro: Vec<Vec<f32>> = (0..n).map(|_| (0..19).map(|_| rnd()).collect()).collect();
+    let hid: Vec<Vec<f32>> = (0..n)
+        .map(|_| (0..256).map(|_| rnd() - 0.5).collect())
+        .collect();
+    let run = |p: &Arc<TypedSimplePlan>, idx: &[usize]| {
+        let b = idx.len();
+        let cat = |v: &Vec<Vec<f32>>| idx.iter().flat_map(|&i| v[i].clone()).collect::<Vec<f32>>();
+        let inputs = tvec![
+            Tensor::from_shape(&[b, 1, 32, 32, 32], &cat(&vox))
+                .unwrap()
+                .into(),
+            Tensor::from_shape(&[b, 19], &cat(&pro)).unwrap().into(),
+            Tensor::from_shape(&[b, 256], &cat(&hid)).unwrap().into(),
+        ];
+        let out = p.spawn().unwrap().run(inputs).unwrap();
+        (
+            out[0]
+                .try_as_plain_ram()
+                .unwrap()
+                .as_slice::<f32>()
+                .unwrap()
+                .to_vec(),
+            out[1]
+                .try_as_plain_ram()
+                .unwrap()
+                .as_slice::<f32>()
+                .unwrap()
+                .to_vec(),
+        )
+    };
+    let one = plan(1);
+    let single: Vec<(Vec<f32>, Vec<f32>)> = (0..n).map(|i| run(&one, &[i])).collect();
+    for b in [1usize, 2, 4, 8, 16] {
+        let p = plan(b);
+        let idx: Vec<usize> = (0..b).collect();
+        let (c, h) = run(&p, &idx);
+        let same = (0..b).all(|i| {
+            c[i * 6..i * 6 + 6] == single[i].0[..] && h[i * 256..i * 256 + 256] == single[i].1[..]
+        });
+        let diff = (0..b)
+            .flat_map(|i| (0..6).map(move |j| (i, j)))
+            .map(|(i, j)| (c[i * 6 + j] - single[i].0[j]).abs())
+            .fold(0f32, f32::max);
+        let reps = 20;
+        let t = Instant::now();
+        for _ in 0..reps {
+            std::hint::black_box(run(&p, &idx));
+        }
+        let ms = t.elapsed().as_secs_f64() * 1e3 / (reps * b) as f64;
+        println!(
+            "batch {b}: bit-identical {same}, max |command diff| {diff:e}, {ms:.3} ms per sample"
+        );
+    }
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--batch-check") {
+        batch_check();
+        return;
+    }
     let library = TileLibrary::default();
     let cfg = EvalConfig::default();
     let builder = CourseBuilder::new(&library, &cfg.courses).unwrap();

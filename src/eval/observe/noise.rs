@@ -517,64 +517,49 @@ impl Walk<'_> {
     /// [`Walk::walk`] for columns of one word with every visited cell in the grid: the same
     /// DDA steps, with the cells entered in one column (the z steps there, after the x or y
     /// step into it) tested as one mask when the walk leaves the column or ends.
-    ///
-    /// Written for speed, with the same float operations in the same order as the DDA: the
-    /// parameters live in registers (not in arrays indexed by the axis, whose stores and
-    /// loads lengthened the loop-carried chain), the x-or-y step is chosen with selects, and
-    /// the first z step in a column is taken without a branch (a segment that falls less
-    /// than one cell per column, as towards the floor, takes at most one there).
     #[inline]
     fn walk_one(&self, end: [i32; 3], aim: Vec3) -> bool {
         let sc = self.sc;
         let Dda {
             step,
-            left,
-            t_max,
+            mut left,
+            mut t_max,
             t_delta,
         } = Dda::new(self.sensor, sc, end, aim);
         let mut steps = left[0] + left[1] + left[2];
         let ny = self.n[1] as isize;
         let mut col = sc[0] as isize * ny + sc[1] as isize;
-        let (dcx, dcy) = (step[0] as isize * ny, step[1] as isize);
-        let [mut tx, mut ty, mut tz] = t_max;
-        let [dx, dy, dz] = t_delta;
-        let [mut lx, mut ly, mut lz] = left;
-        let sz = step[2];
+        let dcol = [step[0] as isize * ny, step[1] as isize];
         let mut z = sc[2];
         // the first cell entered in this column and whether any was (the sensor's own cell
         // is not entered)
-        let (mut first, mut entered) = (z + sz, false);
-        let bits = self.bits;
+        let (mut first, mut entered) = (z + step[2], false);
         loop {
-            // one z step without a branch, then any more in a loop
-            let go = steps > 1 && tz < tx && tz < ty;
-            let tz1 = if lz > 1 { tz + dz } else { f32::INFINITY };
-            tz = if go { tz1 } else { tz };
-            z += if go { sz } else { 0 };
-            lz -= i32::from(go);
-            steps -= i32::from(go);
-            entered |= go;
-            while steps > 1 && tz < tx && tz < ty {
-                z += sz;
-                lz -= 1;
-                tz = if lz > 0 { tz + dz } else { f32::INFINITY };
+            while steps > 1 && t_max[2] < t_max[0] && t_max[2] < t_max[1] {
+                z += step[2];
+                left[2] -= 1;
+                t_max[2] = if left[2] > 0 {
+                    t_max[2] + t_delta[2]
+                } else {
+                    f32::INFINITY
+                };
                 steps -= 1;
+                entered = true;
             }
-            if entered && bits[col as usize] & z_mask(first.min(z), first.max(z)) != 0 {
+            if entered && self.bits[col as usize] & z_mask(first.min(z), first.max(z)) != 0 {
                 return false;
             }
             if steps <= 1 {
                 return true;
             }
-            // the step along x (tx ≤ ty) or y, by selects
-            let go_y = tx > ty;
-            let tx1 = if lx > 1 { tx + dx } else { f32::INFINITY };
-            let ty1 = if ly > 1 { ty + dy } else { f32::INFINITY };
-            tx = if go_y { tx } else { tx1 };
-            ty = if go_y { ty1 } else { ty };
-            lx -= i32::from(!go_y);
-            ly -= i32::from(go_y);
-            col += if go_y { dcy } else { dcx };
+            let a = usize::from(t_max[0] > t_max[1]);
+            col += dcol[a];
+            left[a] -= 1;
+            t_max[a] = if left[a] > 0 {
+                t_max[a] + t_delta[a]
+            } else {
+                f32::INFINITY
+            };
             steps -= 1;
             (first, entered) = (z, true);
         }
