@@ -14,6 +14,9 @@
 //! multiple of the robot step. A third table times the teacher's path search, from scratch
 //! and with the course's lattice cached.
 //!
+//! `-- --large-only` runs only the per-step row of the large student and the table row with
+//! it (for timing that row alone); the table rows also give the process's CPU seconds.
+//!
 //! `-- --batch-check` only checks whether tract runs the large student on a batch of N
 //! episodes' inputs with the same bits per episode as one at a time (it does not: the
 //! commands differ in the last bits from a batch of 2 on, so batching episodes would change
@@ -184,6 +187,18 @@ fn batch_check() {
     }
 }
 
+/// User + system CPU seconds of this process so far (Linux `/proc/self/stat`, in clock ticks
+/// of 1/100 s): on a loaded machine it leaves out the time the threads waited for a core.
+fn process_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // the fields after the command name (which is in parentheses and may hold spaces)
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i)?.parse::<f64>().ok();
+    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name
+    Some((ticks(11)? + ticks(12)?) / 100.0)
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--batch-check") {
         batch_check();
@@ -227,6 +242,7 @@ fn main() {
     let model = onnx_models::student_sized(2, 64, 128, 256);
     std::fs::write(&large, onnx_models::encode(&model)).unwrap();
     let large = large.display().to_string();
+    let only_large = std::env::args().any(|a| a == "--large-only");
     let mut rows: Vec<(String, f64)> = vec![
         ("robot step alone (baseline)".into(), baseline),
         (
@@ -249,6 +265,9 @@ fn main() {
             3,
         ),
     ] {
+        if only_large && spec != large.as_str() {
+            continue;
+        }
         let p = policy::load(spec, &cfg.observations).unwrap();
         rows.push((
             name.into(),
@@ -265,42 +284,44 @@ fn main() {
         );
     }
 
-    // the teacher's path search: from scratch, and through a cache that holds the
-    // course's lattice already (every trial after the first of a straight course)
-    let fresh = median(
-        (0..3)
-            .map(|_| {
-                let t = Instant::now();
-                std::hint::black_box(plan(&world, &cfg.robot, trial.start, trial.goal));
-                t.elapsed().as_secs_f64() * 1e6
-            })
-            .collect(),
-    );
-    let cache = PlanCache::new(1);
-    plan_cached(&world, &cfg.robot, trial.start, trial.goal, &cache);
-    let shifted = (
-        trial.start + glam::Vec2::Y * 0.3,
-        trial.goal + glam::Vec2::Y * 0.3,
-    );
-    let cached = median(
-        (0..5)
-            .map(|_| {
-                let t = Instant::now();
-                std::hint::black_box(plan_cached(
-                    &world, &cfg.robot, shifted.0, shifted.1, &cache,
-                ));
-                t.elapsed().as_secs_f64() * 1e6
-            })
-            .collect(),
-    );
-    println!();
-    println!("| teacher's plan (one core) | µs / plan | × robot step |");
-    println!("| --- | --- | --- |");
-    for (name, us) in [
-        ("from scratch (first trial of a course)", fresh),
-        ("lattice cached (the other trials)", cached),
-    ] {
-        println!("| {name} | {us:.0} | {:.0} |", us / baseline);
+    if !only_large {
+        // the teacher's path search: from scratch, and through a cache that holds the
+        // course's lattice already (every trial after the first of a straight course)
+        let fresh = median(
+            (0..3)
+                .map(|_| {
+                    let t = Instant::now();
+                    std::hint::black_box(plan(&world, &cfg.robot, trial.start, trial.goal));
+                    t.elapsed().as_secs_f64() * 1e6
+                })
+                .collect(),
+        );
+        let cache = PlanCache::new(1);
+        plan_cached(&world, &cfg.robot, trial.start, trial.goal, &cache);
+        let shifted = (
+            trial.start + glam::Vec2::Y * 0.3,
+            trial.goal + glam::Vec2::Y * 0.3,
+        );
+        let cached = median(
+            (0..5)
+                .map(|_| {
+                    let t = Instant::now();
+                    std::hint::black_box(plan_cached(
+                        &world, &cfg.robot, shifted.0, shifted.1, &cache,
+                    ));
+                    t.elapsed().as_secs_f64() * 1e6
+                })
+                .collect(),
+        );
+        println!();
+        println!("| teacher's plan (one core) | µs / plan | × robot step |");
+        println!("| --- | --- | --- |");
+        for (name, us) in [
+            ("from scratch (first trial of a course)", fresh),
+            ("lattice cached (the other trials)", cached),
+        ] {
+            println!("| {name} | {us:.0} | {:.0} |", us / baseline);
+        }
     }
 
     // the full default table: every grid × high, low, teacher + a student × default trials,
@@ -320,7 +341,7 @@ fn main() {
     let model = onnx_models::student_sending(2, 64, 128, 256, high.to_array());
     std::fs::write(&driving, onnx_models::encode(&model)).unwrap();
     let driving = driving.display().to_string();
-    let large_too = std::env::args().any(|a| a == "--large");
+    let large_too = only_large || std::env::args().any(|a| a == "--large");
     let mut cases: Vec<(&str, Vec<&str>)> = vec![
         ("builtin:high alone", vec!["builtin:high"]),
         ("builtin:low alone", vec!["builtin:low"]),
@@ -332,6 +353,9 @@ fn main() {
         "high, low, teacher + conv3d + GRU student",
         builtins.iter().copied().chain([student.as_str()]).collect(),
     ));
+    if only_large {
+        cases.clear();
+    }
     if large_too {
         cases.push((
             "high, low, teacher + large student driving like High",
@@ -341,19 +365,22 @@ fn main() {
     println!();
     println!(
         "| full table, {} courses ({paper} the paper's), {trials} trials, stuck rule {} s | \
-         episodes | policy steps | threads | wall s | µs / step × threads | × robot step |",
+         episodes | policy steps | threads | wall s | CPU s | µs / step × threads | × robot step |",
         courses.len(),
         cfg.episode.stuck_time
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     for (name, specs) in cases {
         let policies: Vec<Arc<dyn PolicySource>> = specs
             .iter()
             .map(|p| policy::load(p, &cfg.observations).unwrap())
             .collect();
-        let t = Instant::now();
+        let (t, cpu) = (Instant::now(), process_cpu_s());
         let table = evaluate(&courses, &policies, &cfg, trials, 0, &|| {}).unwrap();
         let wall = t.elapsed().as_secs_f64();
+        let cpu = process_cpu_s()
+            .zip(cpu)
+            .map_or("?".into(), |(b, a)| format!("{:.1}", b - a));
         let episodes = table.cells.len() * table.trials;
         let steps: f64 = table
             .cells
@@ -363,7 +390,7 @@ fn main() {
             .sum();
         let per = wall * threads as f64 * 1e6 / steps.max(1.0);
         println!(
-            "| {name} | {episodes} | {steps:.0} | {threads} | {wall:.1} | {per:.1} | {:.1} |",
+            "| {name} | {episodes} | {steps:.0} | {threads} | {wall:.1} | {cpu} | {per:.1} | {:.1} |",
             per / baseline
         );
     }
