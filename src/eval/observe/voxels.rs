@@ -234,6 +234,8 @@ pub fn sample(
         .iter()
         .fold(Vec2::splat(f32::NEG_INFINITY), |m, p| m.max(*p));
     let pad = Vec2::splat(s);
+    // the direction of a row of column centres (x fixed, y growing), for `row_in_box`
+    let dir = Vec2::new(-sin, cos);
     for (solid, b) in index.solids_in(lo - pad, hi + pad) {
         // the box's corners in the grid frame
         let (mut gx, mut gy) = (
@@ -261,9 +263,20 @@ pub fn sample(
         };
         let (rx, ry) = (range(gx, corner.x, nx), range(gy, corner.y, ny));
         for ix in rx {
-            for iy in ry.clone() {
+            // the columns of this row whose centres may lie in the box, and among them those
+            // that certainly do (the others are tested as before)
+            let (maybe, sure) = row_in_box(
+                centre + Vec2::new(cos * xs[ix], sin * xs[ix]),
+                dir,
+                (corner.y, s),
+                (b.min.truncate(), b.max.truncate()),
+                ry.clone(),
+            );
+            for iy in maybe {
                 let p = at(ix, iy);
-                if p.x < b.min.x || p.x > b.max.x || p.y < b.min.y || p.y > b.max.y {
+                if !sure.contains(&iy)
+                    && (p.x < b.min.x || p.x > b.max.x || p.y < b.min.y || p.y > b.max.y)
+                {
                     continue;
                 }
                 let Some((lo, hi)) = vertical_extent(&solid.shape, p) else {
@@ -291,6 +304,60 @@ pub fn sample(
             }
         }
     }
+}
+
+/// How far (m) a column centre computed in f32 may be from the exact affine value the row
+/// test below uses, with a wide safety factor (rounding is about 1e-5 m at 100 m from the
+/// origin).
+const ROW_MARGIN: f32 = 1e-3;
+
+/// For the row of column centres `q(iy) = origin + dir · (y0 + (iy + ½)·s)`, `iy` in `all`:
+/// the `iy` whose centre may lie in the closed box `(min, max)` and those whose centre lies
+/// in it by more than [`ROW_MARGIN`] (so certainly, whatever the rounding of the centre),
+/// both as ranges within `all`. If a number is NaN, every column
+/// may lie in the box and none certainly does.
+fn row_in_box(
+    origin: Vec2,
+    dir: Vec2,
+    (y0, s): (f32, f32),
+    (min, max): (Vec2, Vec2),
+    all: std::ops::Range<usize>,
+) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+    // per axis, the u (real iy) where min ± m ≤ a + b·u ≤ max ∓ m
+    let a = origin + dir * (y0 + 0.5 * s);
+    let b = dir * s;
+    let interval = |m: f32| {
+        let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
+        for k in 0..2 {
+            let (lo_k, hi_k) = (min[k] - m - a[k], max[k] + m - a[k]);
+            if b[k].abs() < 1e-9 {
+                if !(lo_k <= 0.0 && 0.0 <= hi_k) {
+                    return (1.0, 0.0);
+                }
+            } else {
+                let (u0, u1) = (lo_k / b[k], hi_k / b[k]);
+                lo = lo.max(u0.min(u1));
+                hi = hi.min(u0.max(u1));
+            }
+        }
+        (lo, hi)
+    };
+    let to_range = |(lo, hi): (f32, f32)| {
+        let first = lo.ceil().max(all.start as f32);
+        let last = hi.floor().min(all.end as f32 - 1.0);
+        if first <= last {
+            first as usize..last as usize + 1
+        } else {
+            all.start..all.start
+        }
+    };
+    if a.is_nan() || b.is_nan() || min.is_nan() || max.is_nan() {
+        return (all.clone(), all.start..all.start);
+    }
+    (
+        to_range(interval(ROW_MARGIN)),
+        to_range(interval(-ROW_MARGIN)),
+    )
 }
 
 #[cfg(test)]
