@@ -13,6 +13,14 @@
 //! trained student; each with its policy steps and the wall time per step and thread as a
 //! multiple of the robot step. A third table times the teacher's path search, from scratch
 //! and with the course's lattice cached.
+//!
+//! `-- --large-only` runs only the per-step row of the large student and the table row with
+//! it (for timing that row alone); the table rows also give the process's CPU seconds.
+//!
+//! `-- --batch-check` only checks whether tract runs the large student on a batch of N
+//! episodes' inputs with the same bits per episode as one at a time (it does not: the
+//! commands differ in the last bits from a batch of 2 on, so batching episodes would change
+//! the reports), and prints the time per sample at each batch size.
 
 #[path = "../tests/support/onnx_models.rs"]
 mod onnx_models;
@@ -89,7 +97,113 @@ fn robot_step(world: &World, cfg: &EvalConfig, start: glam::Vec2, wiggle: bool) 
     median(times)
 }
 
+/// `--batch-check`: whether tract's plan for a batch of N gives each sample the bits the
+/// batch-1 plan gives it, and the time per sample, for the large student.
+fn batch_check() {
+    use tract_onnx::prelude::*;
+    let bytes = onnx_models::encode(&onnx_models::student_sized(2, 64, 128, 256));
+    let plan = |b: usize| {
+        tract_onnx::onnx()
+            .model_for_read(&mut bytes.as_slice())
+            .unwrap()
+            .with_input_fact(0, f32::fact([b, 1, 32, 32, 32]).into())
+            .unwrap()
+            .with_input_fact(1, f32::fact([b, 19]).into())
+            .unwrap()
+            .with_input_fact(2, f32::fact([b, 256]).into())
+            .unwrap()
+            .into_optimized()
+            .unwrap()
+            .into_runnable()
+            .unwrap()
+    };
+    let mut seed = 12345u64;
+    let mut rnd = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let n = 16;
+    let vox: Vec<Vec<f32>> = (0..n)
+        .map(|_| {
+            (0..32768)
+                .map(|_| if rnd() < 0.2 { 1.0 } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    let pro: Vec<Vec<f32>> = (0..n).map(|_| (0..19).map(|_| rnd()).collect()).collect();
+    let hid: Vec<Vec<f32>> = (0..n)
+        .map(|_| (0..256).map(|_| rnd() - 0.5).collect())
+        .collect();
+    let run = |p: &Arc<TypedSimplePlan>, idx: &[usize]| {
+        let b = idx.len();
+        let cat = |v: &Vec<Vec<f32>>| idx.iter().flat_map(|&i| v[i].clone()).collect::<Vec<f32>>();
+        let inputs = tvec![
+            Tensor::from_shape(&[b, 1, 32, 32, 32], &cat(&vox))
+                .unwrap()
+                .into(),
+            Tensor::from_shape(&[b, 19], &cat(&pro)).unwrap().into(),
+            Tensor::from_shape(&[b, 256], &cat(&hid)).unwrap().into(),
+        ];
+        let out = p.spawn().unwrap().run(inputs).unwrap();
+        (
+            out[0]
+                .try_as_plain_ram()
+                .unwrap()
+                .as_slice::<f32>()
+                .unwrap()
+                .to_vec(),
+            out[1]
+                .try_as_plain_ram()
+                .unwrap()
+                .as_slice::<f32>()
+                .unwrap()
+                .to_vec(),
+        )
+    };
+    let one = plan(1);
+    let single: Vec<(Vec<f32>, Vec<f32>)> = (0..n).map(|i| run(&one, &[i])).collect();
+    for b in [1usize, 2, 4, 8, 16] {
+        let p = plan(b);
+        let idx: Vec<usize> = (0..b).collect();
+        let (c, h) = run(&p, &idx);
+        let same = (0..b).all(|i| {
+            c[i * 6..i * 6 + 6] == single[i].0[..] && h[i * 256..i * 256 + 256] == single[i].1[..]
+        });
+        let diff = (0..b)
+            .flat_map(|i| (0..6).map(move |j| (i, j)))
+            .map(|(i, j)| (c[i * 6 + j] - single[i].0[j]).abs())
+            .fold(0f32, f32::max);
+        let reps = 20;
+        let t = Instant::now();
+        for _ in 0..reps {
+            std::hint::black_box(run(&p, &idx));
+        }
+        let ms = t.elapsed().as_secs_f64() * 1e3 / (reps * b) as f64;
+        println!(
+            "batch {b}: bit-identical {same}, max |command diff| {diff:e}, {ms:.3} ms per sample"
+        );
+    }
+}
+
+/// User + system CPU seconds of this process so far (Linux `/proc/self/stat`, in clock ticks
+/// of 1/100 s): on a loaded machine it leaves out the time the threads waited for a core.
+fn process_cpu_s() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // the fields after the command name (which is in parentheses and may hold spaces)
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i)?.parse::<f64>().ok();
+    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name
+    Some((ticks(11)? + ticks(12)?) / 100.0)
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--batch-check") {
+        batch_check();
+        return;
+    }
     let library = TileLibrary::default();
     let cfg = EvalConfig::default();
     let builder = CourseBuilder::new(&library, &cfg.courses).unwrap();
@@ -128,6 +242,7 @@ fn main() {
     let model = onnx_models::student_sized(2, 64, 128, 256);
     std::fs::write(&large, onnx_models::encode(&model)).unwrap();
     let large = large.display().to_string();
+    let only_large = std::env::args().any(|a| a == "--large-only");
     let mut rows: Vec<(String, f64)> = vec![
         ("robot step alone (baseline)".into(), baseline),
         (
@@ -150,6 +265,9 @@ fn main() {
             3,
         ),
     ] {
+        if only_large && spec != large.as_str() {
+            continue;
+        }
         let p = policy::load(spec, &cfg.observations).unwrap();
         rows.push((
             name.into(),
@@ -166,42 +284,44 @@ fn main() {
         );
     }
 
-    // the teacher's path search: from scratch, and through a cache that holds the
-    // course's lattice already (every trial after the first of a straight course)
-    let fresh = median(
-        (0..3)
-            .map(|_| {
-                let t = Instant::now();
-                std::hint::black_box(plan(&world, &cfg.robot, trial.start, trial.goal));
-                t.elapsed().as_secs_f64() * 1e6
-            })
-            .collect(),
-    );
-    let cache = PlanCache::new(1);
-    plan_cached(&world, &cfg.robot, trial.start, trial.goal, &cache);
-    let shifted = (
-        trial.start + glam::Vec2::Y * 0.3,
-        trial.goal + glam::Vec2::Y * 0.3,
-    );
-    let cached = median(
-        (0..5)
-            .map(|_| {
-                let t = Instant::now();
-                std::hint::black_box(plan_cached(
-                    &world, &cfg.robot, shifted.0, shifted.1, &cache,
-                ));
-                t.elapsed().as_secs_f64() * 1e6
-            })
-            .collect(),
-    );
-    println!();
-    println!("| teacher's plan (one core) | µs / plan | × robot step |");
-    println!("| --- | --- | --- |");
-    for (name, us) in [
-        ("from scratch (first trial of a course)", fresh),
-        ("lattice cached (the other trials)", cached),
-    ] {
-        println!("| {name} | {us:.0} | {:.0} |", us / baseline);
+    if !only_large {
+        // the teacher's path search: from scratch, and through a cache that holds the
+        // course's lattice already (every trial after the first of a straight course)
+        let fresh = median(
+            (0..3)
+                .map(|_| {
+                    let t = Instant::now();
+                    std::hint::black_box(plan(&world, &cfg.robot, trial.start, trial.goal));
+                    t.elapsed().as_secs_f64() * 1e6
+                })
+                .collect(),
+        );
+        let cache = PlanCache::new(1);
+        plan_cached(&world, &cfg.robot, trial.start, trial.goal, &cache);
+        let shifted = (
+            trial.start + glam::Vec2::Y * 0.3,
+            trial.goal + glam::Vec2::Y * 0.3,
+        );
+        let cached = median(
+            (0..5)
+                .map(|_| {
+                    let t = Instant::now();
+                    std::hint::black_box(plan_cached(
+                        &world, &cfg.robot, shifted.0, shifted.1, &cache,
+                    ));
+                    t.elapsed().as_secs_f64() * 1e6
+                })
+                .collect(),
+        );
+        println!();
+        println!("| teacher's plan (one core) | µs / plan | × robot step |");
+        println!("| --- | --- | --- |");
+        for (name, us) in [
+            ("from scratch (first trial of a course)", fresh),
+            ("lattice cached (the other trials)", cached),
+        ] {
+            println!("| {name} | {us:.0} | {:.0} |", us / baseline);
+        }
     }
 
     // the full default table: every grid × high, low, teacher + a student × default trials,
@@ -221,7 +341,7 @@ fn main() {
     let model = onnx_models::student_sending(2, 64, 128, 256, high.to_array());
     std::fs::write(&driving, onnx_models::encode(&model)).unwrap();
     let driving = driving.display().to_string();
-    let large_too = std::env::args().any(|a| a == "--large");
+    let large_too = only_large || std::env::args().any(|a| a == "--large");
     let mut cases: Vec<(&str, Vec<&str>)> = vec![
         ("builtin:high alone", vec!["builtin:high"]),
         ("builtin:low alone", vec!["builtin:low"]),
@@ -233,6 +353,9 @@ fn main() {
         "high, low, teacher + conv3d + GRU student",
         builtins.iter().copied().chain([student.as_str()]).collect(),
     ));
+    if only_large {
+        cases.clear();
+    }
     if large_too {
         cases.push((
             "high, low, teacher + large student driving like High",
@@ -242,19 +365,22 @@ fn main() {
     println!();
     println!(
         "| full table, {} courses ({paper} the paper's), {trials} trials, stuck rule {} s | \
-         episodes | policy steps | threads | wall s | µs / step × threads | × robot step |",
+         episodes | policy steps | threads | wall s | CPU s | µs / step × threads | × robot step |",
         courses.len(),
         cfg.episode.stuck_time
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     for (name, specs) in cases {
         let policies: Vec<Arc<dyn PolicySource>> = specs
             .iter()
             .map(|p| policy::load(p, &cfg.observations).unwrap())
             .collect();
-        let t = Instant::now();
+        let (t, cpu) = (Instant::now(), process_cpu_s());
         let table = evaluate(&courses, &policies, &cfg, trials, 0, &|| {}).unwrap();
         let wall = t.elapsed().as_secs_f64();
+        let cpu = process_cpu_s()
+            .zip(cpu)
+            .map_or("?".into(), |(b, a)| format!("{:.1}", b - a));
         let episodes = table.cells.len() * table.trials;
         let steps: f64 = table
             .cells
@@ -264,7 +390,7 @@ fn main() {
             .sum();
         let per = wall * threads as f64 * 1e6 / steps.max(1.0);
         println!(
-            "| {name} | {episodes} | {steps:.0} | {threads} | {wall:.1} | {per:.1} | {:.1} |",
+            "| {name} | {episodes} | {steps:.0} | {threads} | {wall:.1} | {cpu} | {per:.1} | {:.1} |",
             per / baseline
         );
     }
