@@ -9,7 +9,7 @@
 //! solved its west and south sides are known and its east and north sides are not: like the
 //! frontier of a single search, never a region closed on all sides (closed regions, tried
 //! first, failed on most seeds with this library). Each chunk is solved together with a
-//! look-ahead margin of `max(2, C/8)` cells to the east and north, which is dropped: the cells
+//! look-ahead margin of `max(2, C/16)` cells to the east and north, which is dropped: the cells
 //! it leaves at its east edge are chosen so that the next chunk still has tiles for the cells
 //! where its west and south neighbours meet. Seeds: `hash(seed, i, j, retry)` per chunk.
 //!
@@ -369,9 +369,11 @@ impl<'r> Ctx<'_, 'r> {
         }
     }
 
-    /// Look-ahead cells around a chunk: `max(2, C / 8)`.
+    /// Look-ahead cells around a chunk: `max(2, C / 16)`, 2 for the default 32 (`C / 8` solved
+    /// 27 % more cells than it kept and measured slower at every size from 100², with no fewer
+    /// repairs).
     fn margin(&self) -> usize {
-        (self.c / 8).max(2)
+        (self.c / 16).max(2)
     }
 
     /// The rectangle chunk `(i, j)` is solved in: the chunk and a look-ahead margin to the
