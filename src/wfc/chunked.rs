@@ -880,7 +880,8 @@ fn schedule(ctx: &Ctx) -> Result<Solution, WfcError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wfc::{Rules, Side};
+    use crate::wfc::solver::tests::check;
+    use crate::wfc::Rules;
 
     /// The wave order the scheduler reproduces: waves one after the other, each in parallel,
     /// repairs right after their wave.
@@ -907,20 +908,6 @@ mod tests {
             .build()
             .expect("a thread pool")
             .install(f)
-    }
-
-    fn check(rules: &Rules, s: &Solution) {
-        for y in 0..s.height {
-            for x in 0..s.width {
-                let a = s.tiles[y * s.width + x];
-                if x + 1 < s.width {
-                    assert!(rules.compatible(a, Side::PosX, s.tiles[y * s.width + x + 1]));
-                }
-                if y + 1 < s.height {
-                    assert!(rules.compatible(a, Side::PosY, s.tiles[(y + 1) * s.width + x]));
-                }
-            }
-        }
     }
 
     #[test]

@@ -736,11 +736,12 @@ impl<'r> State<'r> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::wfc::Side;
 
-    fn check(rules: &Rules, s: &Solution) {
+    /// Asserts that every pair of neighbours in `s` is compatible under `rules`.
+    pub(crate) fn check(rules: &Rules, s: &Solution) {
         for y in 0..s.height {
             for x in 0..s.width {
                 let a = s.tiles[y * s.width + x];
