@@ -206,10 +206,19 @@ fn stack(boxes: Vec<MergedBox>) -> Vec<MergedBox> {
             }
         }
     }
-    let mut order: Vec<u32> = (0..(nx * ny) as u32)
-        .filter(|&c| level[c as usize] != EMPTY)
-        .collect();
-    order.sort_by_key(|&c| (level[c as usize], c));
+    // the cells in increasing (level, index) order: a counting sort by level
+    let mut next = vec![0usize; tops.len() + 1];
+    for &l in level.iter().filter(|&&l| l != EMPTY) {
+        next[l as usize + 1] += 1;
+    }
+    for l in 0..tops.len() {
+        next[l + 1] += next[l];
+    }
+    let mut order = vec![0u32; next[tops.len()]];
+    for (c, &l) in level.iter().enumerate().filter(|(_, &l)| l != EMPTY) {
+        order[next[l as usize]] = c as u32;
+        next[l as usize] += 1;
+    }
     let (tag, bottom) = (boxes[0].tag, boxes[0].min.z);
     let mut covered = vec![false; nx * ny];
     let mut out = Vec::new();
