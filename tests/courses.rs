@@ -744,8 +744,10 @@ const MAIN_PAPER_GRID_HASH: u64 = 0x34c0_29a9_c190_5a65;
 /// [`files_hash`] of the OBJ and MJCF of main's `course --kind combined --value 0.4
 /// --background rough --seed 3 --formats obj,meta,mjcf` (main at 19ae307, before the MJCF
 /// merged its boxes: today's MJCF with `--mjcf-names`; the metadata now lists other file
-/// sizes).
-const MAIN_ROUGH_COMBINED_HASH: u64 = 0xf39e_ccdb_6a7a_acc9;
+/// sizes). Since 5549dc8 the MJCF writes each hfield's heights above its lowest vertex (and
+/// shares identical hfields): compared with 43c7003's files, the OBJ is the same bytes and the
+/// MJCF differs only in its 5 `<hfield>` lines.
+const MAIN_ROUGH_COMBINED_HASH: u64 = 0x0eaa_86ea_fd48_5d74;
 
 #[test]
 fn a_rough_paper_course_is_byte_for_byte_mains() {
