@@ -184,15 +184,35 @@ impl<'a> SolidIndex<'a> {
         lo: Vec2,
         hi: Vec2,
     ) -> impl Iterator<Item = (&'a Solid, &Aabb)> + '_ {
-        let clampi = |v: f32, n: usize| bucket(v, self.cell, n);
-        let (i0, i1) = (clampi(lo.x, self.nx), clampi(hi.x, self.nx));
-        let (j0, j1) = (clampi(lo.y, self.ny), clampi(hi.y, self.ny));
         let solids: &'a [Solid] = self.solids;
-        (j0..=j1)
-            .flat_map(move |j| (i0..=i1).map(move |i| &self.buckets[j * self.nx + i]))
+        self.buckets_over(lo, hi)
             .flatten()
             .map(move |&k| (&solids[k as usize], &self.bounds[k as usize]))
             .filter(|(s, _)| s.tag == Tag::Ground)
+    }
+
+    /// The buckets that the rectangle `[lo, hi]` touches, row by row.
+    fn buckets_over(&self, lo: Vec2, hi: Vec2) -> impl Iterator<Item = &Vec<u32>> + '_ {
+        let clampi = |v: f32, n: usize| bucket(v, self.cell, n);
+        let (i0, i1) = (clampi(lo.x, self.nx), clampi(hi.x, self.nx));
+        let (j0, j1) = (clampi(lo.y, self.ny), clampi(hi.y, self.ny));
+        (j0..=j1).flat_map(move |j| (i0..=i1).map(move |i| &self.buckets[j * self.nx + i]))
+    }
+
+    /// Every solid, ground and overhang, whose bounding box meets the rectangle `[lo, hi]`,
+    /// with its box: each once, in solid order (for samplers that go solid by solid).
+    /// Every solid whose box holds a point `p` of the rectangle is among them, so a query
+    /// at `p` over these solids sees what [`SolidIndex::column`] at `p` sees.
+    pub fn solids_in(&self, lo: Vec2, hi: Vec2) -> impl Iterator<Item = (&'a Solid, &Aabb)> + '_ {
+        let mut ks: Vec<u32> = self.buckets_over(lo, hi).flatten().copied().collect();
+        ks.sort_unstable();
+        ks.dedup();
+        let solids: &'a [Solid] = self.solids;
+        ks.into_iter()
+            .map(move |k| (&solids[k as usize], &self.bounds[k as usize]))
+            .filter(move |(_, b)| {
+                b.min.x <= hi.x && b.max.x >= lo.x && b.min.y <= hi.y && b.max.y >= lo.y
+            })
     }
 
     /// Every ground solid of the terrain with its bounding box, in solid order.
@@ -216,20 +236,7 @@ impl<'a> SolidIndex<'a> {
     pub fn range_under(&self, poly: &[Vec2]) -> Option<(f32, f32)> {
         self.range_under_within(poly, f32::INFINITY)
     }
-}
 
-/// Plane `z = a x + b y + c` through a prism's top, as `(a, b, c)`.
-pub(crate) fn prism_plane(footprint: &[Vec2], top: &[f32]) -> Vec3 {
-    let (p0, p1, p2) = (footprint[0], footprint[1], footprint[2]);
-    let (e1, e2) = (p1 - p0, p2 - p0);
-    let (d1, d2) = (top[1] - top[0], top[2] - top[0]);
-    let det = e1.perp_dot(e2);
-    let a = (d1 * e2.y - d2 * e1.y) / det;
-    let b = (e1.x * d2 - e2.x * d1) / det;
-    Vec3::new(a, b, top[0] - a * p0.x - b * p0.y)
-}
-
-impl SolidIndex<'_> {
     /// [`SolidIndex::range_under`] that stops early once the range grows wider than `limit`:
     /// the exact `(low, high)` (bit for bit the same) while `high − low <= limit`; otherwise
     /// the range of the pieces clipped until it first exceeded `limit` (so still
@@ -315,28 +322,15 @@ impl SolidIndex<'_> {
     }
 }
 
-impl<'a> SolidIndex<'a> {
-    /// Every solid, ground and overhang, whose bounding box meets the rectangle `[lo, hi]`,
-    /// with its box: each once, in solid order (for samplers that go solid by solid).
-    /// Every solid whose box holds a point `p` of the rectangle is among them, so a query
-    /// at `p` over these solids sees what [`SolidIndex::column`] at `p` sees.
-    pub fn solids_in(&self, lo: Vec2, hi: Vec2) -> impl Iterator<Item = (&'a Solid, &Aabb)> + '_ {
-        let clampi = |v: f32, n: usize| bucket(v, self.cell, n);
-        let (i0, i1) = (clampi(lo.x, self.nx), clampi(hi.x, self.nx));
-        let (j0, j1) = (clampi(lo.y, self.ny), clampi(hi.y, self.ny));
-        let mut ks: Vec<u32> = (j0..=j1)
-            .flat_map(|j| (i0..=i1).map(move |i| j * self.nx + i))
-            .flat_map(|b| self.buckets[b].iter().copied())
-            .collect();
-        ks.sort_unstable();
-        ks.dedup();
-        let solids: &'a [Solid] = self.solids;
-        ks.into_iter()
-            .map(move |k| (&solids[k as usize], &self.bounds[k as usize]))
-            .filter(move |(_, b)| {
-                b.min.x <= hi.x && b.max.x >= lo.x && b.min.y <= hi.y && b.max.y >= lo.y
-            })
-    }
+/// Plane `z = a x + b y + c` through a prism's top, as `(a, b, c)`.
+pub(crate) fn prism_plane(footprint: &[Vec2], top: &[f32]) -> Vec3 {
+    let (p0, p1, p2) = (footprint[0], footprint[1], footprint[2]);
+    let (e1, e2) = (p1 - p0, p2 - p0);
+    let (d1, d2) = (top[1] - top[0], top[2] - top[0]);
+    let det = e1.perp_dot(e2);
+    let a = (d1 * e2.y - d2 * e1.y) / det;
+    let b = (e1.x * d2 - e2.x * d1) / det;
+    Vec3::new(a, b, top[0] - a * p0.x - b * p0.y)
 }
 
 #[cfg(test)]
