@@ -139,7 +139,7 @@ impl Config {
 
     /// Extent of the grid in x and y, metres, as the terrain will compute it.
     fn extent(&self) -> glam::Vec2 {
-        glam::Vec2::new(self.grid.0 as f32, self.grid.1 as f32) * self.tile_size as f32
+        grid_extent(self.grid, self.tile_size)
     }
 
     /// `grid`, `tile_size` and `ground_bottom`.
@@ -262,6 +262,12 @@ impl Config {
         }
         Ok(())
     }
+}
+
+/// Extent in x and y, metres, of a grid of `grid` tiles of `tile_size`, computed as
+/// [`crate::Terrain::extent`] computes it (so that size checks see the terrain's numbers).
+pub(crate) fn grid_extent(grid: (usize, usize), tile_size: f64) -> glam::Vec2 {
+    glam::Vec2::new(grid.0 as f32, grid.1 as f32) * tile_size as f32
 }
 
 #[cfg(test)]

@@ -168,10 +168,7 @@ impl TrainingConfig {
             ));
         }
         if let Some(o) = &self.overhangs {
-            let extent = Vec2::new(
-                (self.grid.0 as f64 * self.tile_size) as f32,
-                (self.grid.1 as f64 * self.tile_size) as f32,
-            );
+            let extent = crate::config::grid_extent(self.grid, self.tile_size);
             o.validate()
                 .and_then(|()| o.check_size(extent).map(|_| ()))
                 .map_err(|e| e.under("terrains"))?;
