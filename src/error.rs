@@ -296,8 +296,8 @@ impl Error {
     /// The same error with `prefix.` in front of the field it names ([`Error::Config`] and
     /// [`Error::TooLarge`]; others unchanged): a nested config's error names its full path,
     /// `terrains.overhangs.density` instead of `overhangs.density`.
-    // used by the evaluation harness (and tests)
-    #[cfg_attr(not(feature = "eval"), allow(dead_code))]
+    // only the evaluation harness (and tests) use it
+    #[cfg(any(feature = "eval", test))]
     pub(crate) fn under(self, prefix: &str) -> Error {
         match self {
             Error::Config {

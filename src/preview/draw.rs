@@ -305,8 +305,8 @@ pub(crate) fn draw_text(img: &mut RgbImage, x: i64, y: i64, s: &str, scale: u32,
 pub(crate) const UNKNOWN: [u8; 9] = [0x0E, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04, 0x00, 0x00];
 
 /// Whether `c` has a glyph of its own (is not drawn as the `?` of [`UNKNOWN`]).
-// used by the evaluation harness (and tests)
-#[cfg_attr(not(feature = "eval"), allow(dead_code))]
+// only the evaluation harness (and tests) use it
+#[cfg(any(feature = "eval", test))]
 pub(crate) fn has_glyph(c: char) -> bool {
     c == '?' || glyph(c) != UNKNOWN
 }
