@@ -22,6 +22,8 @@
 //! commands differ in the last bits from a batch of 2 on, so batching episodes would change
 //! the reports), and prints the time per sample at each batch size.
 
+#[path = "support/cpu.rs"]
+mod cpu;
 #[path = "../tests/support/onnx_models.rs"]
 mod onnx_models;
 
@@ -185,18 +187,6 @@ fn batch_check() {
             "batch {b}: bit-identical {same}, max |command diff| {diff:e}, {ms:.3} ms per sample"
         );
     }
-}
-
-/// User + system CPU seconds of this process so far (Linux `/proc/self/stat`, in clock ticks
-/// of 1/100 s): on a loaded machine it leaves out the time the threads waited for a core.
-fn process_cpu_s() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // the fields after the command name (which is in parentheses and may hold spaces)
-    let rest = &s[s.rfind(')')? + 2..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| f.get(i)?.parse::<f64>().ok();
-    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name
-    Some((ticks(11)? + ticks(12)?) / 100.0)
 }
 
 fn main() {
@@ -375,10 +365,10 @@ fn main() {
             .iter()
             .map(|p| policy::load(p, &cfg.observations).unwrap())
             .collect();
-        let (t, cpu) = (Instant::now(), process_cpu_s());
+        let (t, cpu) = (Instant::now(), cpu::process_cpu_s());
         let table = evaluate(&courses, &policies, &cfg, trials, 0, &|| {}).unwrap();
         let wall = t.elapsed().as_secs_f64();
-        let cpu = process_cpu_s()
+        let cpu = cpu::process_cpu_s()
             .zip(cpu)
             .map_or("?".into(), |(b, a)| format!("{:.1}", b - a));
         let episodes = table.cells.len() * table.trials;

@@ -12,6 +12,9 @@
 //!
 //! `--chunk N` sets the chunk edge (default: the config's), `--quick` stops at 300 × 300.
 
+#[path = "support/cpu.rs"]
+mod cpu;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -44,16 +47,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static ALLOC: Counting = Counting;
 
-/// User + system CPU seconds of this process so far (Linux: /proc/self/stat; elsewhere 0).
+/// User + system CPU seconds of this process so far (0 where it cannot be read).
 fn cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
-        return 0.0;
-    };
-    // fields after the parenthesised command name; utime and stime are fields 14 and 15
-    let rest = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |k: usize| f.get(k).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
-    (ticks(11) + ticks(12)) / 100.0
+    cpu::process_cpu_s().unwrap_or(0.0)
 }
 
 struct Row {
