@@ -52,6 +52,10 @@ pub mod tolerance {
     /// Distance outside an edge at which a point still counts as on it (point in polygon,
     /// barycentric weights, box overlaps on a grid).
     pub const ON_EDGE: f32 = 1e-6;
+    /// Distance beyond an edge of a convex polygon at which points are certainly apart from
+    /// it ([`super::apart`]): a thousand times the rounding of `f32` coordinates on the
+    /// largest terrains (about 1e-5 m at 160 m).
+    pub const APART: f32 = 1e-2;
     /// Fraction of a cell by which a coordinate is nudged before rounding it to a cell count or
     /// index, so that a value on a cell boundary does not round into the next cell.
     pub const CELL_SNAP: f32 = 1e-4;
@@ -146,6 +150,19 @@ pub fn clip_convex(subject: &[Vec2], clip: &[Vec2]) -> Vec<Vec2> {
     out
 }
 
+/// Whether all of `points` lie beyond one edge of the convex counter-clockwise polygon `clip`
+/// by more than [`tolerance::APART`]. Then [`clip_convex`] of a polygon with these vertices by
+/// `clip` is empty, rounding included (every vertex it makes lies between the subject's
+/// vertices), and neither it nor its area needs computing.
+pub fn apart(points: &[Vec2], clip: &[Vec2]) -> bool {
+    let n = clip.len();
+    (0..n).any(|i| {
+        let (a, b) = (clip[i], clip[(i + 1) % n]);
+        let limit = -tolerance::APART * (b - a).length();
+        points.iter().all(|&p| (b - a).perp_dot(p - a) < limit)
+    })
+}
+
 /// The axis-aligned rectangle `[min, max]` as a counter-clockwise polygon.
 pub fn rect(min: Vec2, max: Vec2) -> [Vec2; 4] {
     [min, Vec2::new(max.x, min.y), max, Vec2::new(min.x, max.y)]
@@ -181,5 +198,61 @@ mod tests {
         assert!(area(&clip_convex(&h, &far)).abs() < 1e-9);
         assert!(contains_convex(&h, Vec2::new(1.0, 1.5)));
         assert!(!contains_convex(&h, Vec2::new(2.5, 1.0)));
+    }
+
+    /// Whenever [`apart`] says a cell is apart from a convex polygon, clipping it by that
+    /// polygon leaves nothing (so skipping the clip changes no result), on cells around random
+    /// triangles and rotated rectangles, at coordinates up to 200 m; and it says so for most
+    /// cells that are clearly away.
+    #[test]
+    fn apart_cells_clip_to_nothing() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut apart_n, mut far) = (0, 0);
+        for _ in 0..400 {
+            let o = Vec2::new(rng.random_range(0.0..200.0), rng.random_range(0.0..200.0));
+            let poly: Vec<Vec2> = if rng.random_bool(0.5) {
+                convex_hull(
+                    &(0..3)
+                        .map(|_| {
+                            o + Vec2::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0))
+                        })
+                        .collect::<Vec<_>>(),
+                )
+            } else {
+                let (h, a) = (
+                    Vec2::new(rng.random_range(0.05..2.0), rng.random_range(0.05..2.0)),
+                    rng.random_range(0.0..6.3f32),
+                );
+                rect(-h, h)
+                    .iter()
+                    .map(|&p| o + Vec2::from_angle(a).rotate(p))
+                    .collect()
+            };
+            if poly.len() < 3 {
+                continue;
+            }
+            for _ in 0..50 {
+                let res = rng.random_range(0.02..0.3);
+                let cmin = o + Vec2::new(rng.random_range(-2.5..2.5), rng.random_range(-2.5..2.5));
+                let cell = rect(cmin, cmin + Vec2::splat(res));
+                let clipped = clip_convex(&cell, &poly);
+                if apart(&cell, &poly) {
+                    apart_n += 1;
+                    assert!(clipped.is_empty(), "{cell:?} by {poly:?}: {clipped:?}");
+                }
+                if clipped.is_empty()
+                    && cell
+                        .iter()
+                        .all(|&c| poly.iter().all(|&p| p.distance(c) > 0.5))
+                {
+                    far += 1;
+                }
+            }
+        }
+        assert!(
+            apart_n > 2000 && apart_n >= far,
+            "{apart_n} apart, {far} far"
+        );
     }
 }

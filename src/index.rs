@@ -9,7 +9,7 @@
 use glam::{Vec2, Vec3};
 
 use crate::geometry::tolerance::{DEGENERATE, FLOOR_CONTACT, ON_EDGE, OVERLAP_AREA, SLIVER_AREA};
-use crate::geometry::{area, bounds, clip_convex, contains_convex, rect};
+use crate::geometry::{apart, area, bounds, clip_convex, contains_convex, rect};
 use crate::solid::{Aabb, Shape, Solid, Tag};
 use crate::terrain::Terrain;
 
@@ -258,12 +258,15 @@ impl<'a> SolidIndex<'a> {
             }
             match &solid.shape {
                 Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
-                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
-                    if area(&clipped) > OVERLAP_AREA {
+                    let r = rect(bb.min.truncate(), bb.max.truncate());
+                    if !apart(poly, &r) && area(&clip_convex(poly, &r)) > OVERLAP_AREA {
                         raise(&mut best, bb.max.z);
                     }
                 }
                 Shape::Prism { footprint, top, .. } => {
+                    if apart(poly, footprint) {
+                        continue;
+                    }
                     let clipped = clip_convex(poly, footprint);
                     if area(&clipped) > OVERLAP_AREA {
                         let plane = prism_plane(footprint, top);
@@ -297,7 +300,7 @@ impl<'a> SolidIndex<'a> {
                                 let z = tri.map(|(a, b)| hf.height(a, b));
                                 if fp.iter().all(|&q| contains_convex(poly, q)) {
                                     z.iter().for_each(|&h| raise(&mut best, h));
-                                } else {
+                                } else if !apart(&clipped, &fp) {
                                     let part = clip_convex(&clipped, &fp);
                                     if area(&part) > SLIVER_AREA {
                                         let pl = prism_plane(&fp, &z);

@@ -14,15 +14,16 @@ use glam::{Quat, Vec2, Vec3};
 use parry3d::math::Pose;
 use parry3d::shape::Cuboid;
 use rand::Rng;
+use rayon::prelude::*;
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{at_most, non_negative, positive, range, Error, Result};
 use crate::geometry::tolerance::{CELL_SNAP, ON_EDGE, SLIVER_AREA, SPAWN_OVERLAP_AREA};
-use crate::geometry::{area, bounds, clip_convex, contains_convex, convex_hull, rect};
+use crate::geometry::{apart, area, bounds, clip_convex, contains_convex, convex_hull, rect};
 use crate::index::{prism_plane, SolidIndex};
 use crate::rng;
-use crate::solid::{Aabb, Shape};
+use crate::solid::{Aabb, Shape, Solid};
 use crate::terrain::{Overhang, OverhangKind, Terrain};
 
 /// Relative frequencies of overhang kinds.
@@ -379,8 +380,9 @@ pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) -> 
                 let inside = fp
                     .iter()
                     .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= extent.x && p.y <= extent.y);
-                let over_spawn =
-                    area(&clip_convex(&fp, &rect(spawn[0], spawn[1]))) > SPAWN_OVERLAP_AREA;
+                let spawn_area = rect(spawn[0], spawn[1]);
+                let over_spawn = !apart(&fp, &spawn_area)
+                    && area(&clip_convex(&fp, &spawn_area)) > SPAWN_OVERLAP_AREA;
                 let ground = if inside && !over_spawn {
                     index.max_under(&fp)
                 } else {
@@ -575,6 +577,124 @@ fn draw(rng: &mut impl Rng, cfg: &OverhangConfig, extent: Vec2) -> Vec<Candidate
     }
 }
 
+/// Rows of the ground raster one task fills ([`ground_raster`]).
+const RASTER_BAND: usize = 16;
+
+/// The highest ground top over each `res`-square cell of an `nx × ny` raster (`−∞` where no
+/// ground solid covers the cell), filled in bands of [`RASTER_BAND`] rows in parallel: each
+/// cell takes the maximum over the same solids whatever the band, so the raster is the same
+/// on any number of threads.
+fn ground_raster(index: &SolidIndex, nx: usize, ny: usize, res: f32) -> Vec<f32> {
+    let mut ground = vec![f32::NEG_INFINITY; nx * ny];
+    if nx == 0 {
+        return ground;
+    }
+    // each solid's cell range, once: [i0, i1) × [j0, j1)
+    let solids: Vec<(&Solid, &Aabb, [usize; 4])> = index
+        .ground()
+        .map(|(solid, bb)| {
+            let i0 = (bb.min.x / res).floor().max(0.0) as usize;
+            let i1 = ((bb.max.x / res).ceil() as usize).min(nx);
+            let j0 = (bb.min.y / res).floor().max(0.0) as usize;
+            let j1 = ((bb.max.y / res).ceil() as usize).min(ny);
+            (solid, bb, [i0, i1, j0, j1])
+        })
+        .collect();
+    ground
+        .par_chunks_mut(nx * RASTER_BAND)
+        .enumerate()
+        .for_each(|(band, rows)| {
+            let b0 = band * RASTER_BAND;
+            let b1 = b0 + rows.len() / nx;
+            for &(solid, bb, [i0, i1, j0, j1]) in &solids {
+                let (j0, j1) = (j0.max(b0), j1.min(b1));
+                if j0 < j1 && i0 < i1 {
+                    raster_solid(solid, bb, res, (i0..i1, j0..j1), |i, j, z| {
+                        let g = &mut rows[(j - b0) * nx + i];
+                        *g = g.max(z);
+                    });
+                }
+            }
+        });
+    ground
+}
+
+/// Calls `put(i, j, z)` with the highest top `z` of ground `solid` (bounding box `bb`) over
+/// each `res`-square cell `(i, j)` of `cells` that it covers by more than a touch.
+fn raster_solid(
+    solid: &Solid,
+    bb: &Aabb,
+    res: f32,
+    (is, js): (std::ops::Range<usize>, std::ops::Range<usize>),
+    mut put: impl FnMut(usize, usize, f32),
+) {
+    let corner = |i: usize, j: usize| Vec2::new(i as f32, j as f32) * res;
+    match &solid.shape {
+        Shape::Prism { footprint, top, .. } => {
+            let pl = prism_plane(footprint, top);
+            let plane = |q: &Vec2| pl.x * q.x + pl.y * q.y + pl.z;
+            for j in js {
+                for i in is.clone() {
+                    let cmin = corner(i, j);
+                    let cell = rect(cmin, cmin + Vec2::splat(res));
+                    let z = if cell.iter().all(|&q| contains_convex(footprint, q)) {
+                        cell.iter().map(plane).fold(f32::NEG_INFINITY, f32::max)
+                    } else if apart(&cell, footprint) {
+                        continue;
+                    } else {
+                        let clipped = clip_convex(&cell, footprint);
+                        if area(&clipped) <= SLIVER_AREA {
+                            continue;
+                        }
+                        clipped.iter().map(plane).fold(f32::NEG_INFINITY, f32::max)
+                    };
+                    put(i, j, z);
+                }
+            }
+        }
+        Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
+            // the overlap test is one per axis, so the covered cells are a rectangle
+            let over = |c: f32, lo: f32, hi: f32| c < hi - ON_EDGE && c + res > lo + ON_EDGE;
+            let cols: Vec<usize> = is
+                .filter(|&i| over(corner(i, 0).x, bb.min.x, bb.max.x))
+                .collect();
+            for j in js.filter(|&j| over(corner(0, j).y, bb.min.y, bb.max.y)) {
+                for &i in &cols {
+                    put(i, j, bb.max.z);
+                }
+            }
+        }
+        Shape::Heightfield(hf) => {
+            // highest vertex of the heightfield cells overlapping this cell: exact when the
+            // grids align, an upper bound otherwise
+            let (min, hx, hy) = (hf.min(), hf.nx(), hf.ny());
+            let size = hf.cell_size();
+            for j in js {
+                for i in is.clone() {
+                    let cmin = corner(i, j);
+                    let lo = ((cmin - min) / size + Vec2::splat(CELL_SNAP))
+                        .floor()
+                        .max(Vec2::ZERO);
+                    let hi =
+                        ((cmin + Vec2::splat(res) - min) / size - Vec2::splat(CELL_SNAP)).ceil();
+                    let (i0, j0) = ((lo.x as usize).min(hx), (lo.y as usize).min(hy));
+                    let (i1, j1) = (
+                        (hi.x.max(0.0) as usize).min(hx),
+                        (hi.y.max(0.0) as usize).min(hy),
+                    );
+                    let mut z = f32::NEG_INFINITY;
+                    for vj in j0..=j1 {
+                        for vi in i0..=i1 {
+                            z = z.max(hf.height(vi, vj));
+                        }
+                    }
+                    put(i, j, z);
+                }
+            }
+        }
+    }
+}
+
 /// Highest ground and lowest overhang per cell, and a current spawn-to-far-side path.
 struct ClearanceGrid {
     p: Passability,
@@ -603,70 +723,7 @@ impl ClearanceGrid {
         let ext = terrain.extent();
         let res = p.resolution as f32;
         let (nx, ny) = ((ext.x / res).ceil() as usize, (ext.y / res).ceil() as usize);
-        let mut ground = vec![f32::NEG_INFINITY; nx * ny];
-        for (solid, bb) in index.ground() {
-            let i0 = (bb.min.x / res).floor().max(0.0) as usize;
-            let i1 = ((bb.max.x / res).ceil() as usize).min(nx);
-            let j0 = (bb.min.y / res).floor().max(0.0) as usize;
-            let j1 = ((bb.max.y / res).ceil() as usize).min(ny);
-            for j in j0..j1 {
-                for i in i0..i1 {
-                    let cmin = Vec2::new(i as f32, j as f32) * res;
-                    let cell = rect(cmin, cmin + Vec2::splat(res));
-                    let z = match &solid.shape {
-                        Shape::Prism { footprint, top, .. } => {
-                            let pl = prism_plane(footprint, top);
-                            let plane = |q: &Vec2| pl.x * q.x + pl.y * q.y + pl.z;
-                            if cell.iter().all(|&q| contains_convex(footprint, q)) {
-                                cell.iter().map(plane).fold(f32::NEG_INFINITY, f32::max)
-                            } else {
-                                let clipped = clip_convex(&cell, footprint);
-                                if area(&clipped) <= SLIVER_AREA {
-                                    continue;
-                                }
-                                clipped.iter().map(plane).fold(f32::NEG_INFINITY, f32::max)
-                            }
-                        }
-                        Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
-                            let ov = cmin.x < bb.max.x - ON_EDGE
-                                && cmin.x + res > bb.min.x + ON_EDGE
-                                && cmin.y < bb.max.y - ON_EDGE
-                                && cmin.y + res > bb.min.y + ON_EDGE;
-                            if !ov {
-                                continue;
-                            }
-                            bb.max.z
-                        }
-                        Shape::Heightfield(hf) => {
-                            // highest vertex of the heightfield cells overlapping this cell:
-                            // exact when the grids align, an upper bound otherwise
-                            let (min, hx, hy) = (hf.min(), hf.nx(), hf.ny());
-                            let size = hf.cell_size();
-                            let lo = ((cmin - min) / size + Vec2::splat(CELL_SNAP))
-                                .floor()
-                                .max(Vec2::ZERO);
-                            let hi = ((cmin + Vec2::splat(res) - min) / size
-                                - Vec2::splat(CELL_SNAP))
-                            .ceil();
-                            let (i0, j0) = ((lo.x as usize).min(hx), (lo.y as usize).min(hy));
-                            let (i1, j1) = (
-                                (hi.x.max(0.0) as usize).min(hx),
-                                (hi.y.max(0.0) as usize).min(hy),
-                            );
-                            let mut z = f32::NEG_INFINITY;
-                            for vj in j0..=j1 {
-                                for vi in i0..=i1 {
-                                    z = z.max(hf.height(vi, vj));
-                                }
-                            }
-                            z
-                        }
-                    };
-                    let g = &mut ground[j * nx + i];
-                    *g = g.max(z);
-                }
-            }
-        }
+        let ground = ground_raster(index, nx, ny, res);
         let cell_of = |v: Vec2| {
             (
                 ((v.x / res) as usize).min(nx - 1),
@@ -833,7 +890,7 @@ impl ClearanceGrid {
                 let cmin = Vec2::new(i as f32, j as f32) * res;
                 let cell = rect(cmin, cmin + Vec2::splat(res));
                 if contains_convex(poly, cmin + Vec2::splat(res * 0.5))
-                    || area(&clip_convex(&cell, poly)) > SLIVER_AREA
+                    || (!apart(&cell, poly) && area(&clip_convex(&cell, poly)) > SLIVER_AREA)
                 {
                     out.push(j * self.nx + i);
                 }
@@ -982,5 +1039,93 @@ mod tests {
             }
         }
         assert!(kept > 50 && refused > 20, "{kept} kept, {refused} refused");
+    }
+
+    /// The banded, parallel ground raster is, bit for bit and on 1 or 2 threads, the raster
+    /// of a cell-by-cell pass over every ground solid (the pass this module made before: each
+    /// cell's overlap tested and, off a prism's interior, clipped), on rough and stepped
+    /// terrains whose extent is not a whole number of bands.
+    #[test]
+    fn the_banded_ground_raster_is_the_cell_by_cell_one_on_any_thread_count() {
+        let library = TileLibrary::default();
+        let mut prisms = 0;
+        for (seed, grid, tile, res) in [
+            (1, (7, 5), 2.0, 0.1),
+            (2, (6, 9), 1.5, 0.07),
+            (3, (3, 3), 2.0, 0.13),
+        ] {
+            let config = Config {
+                grid,
+                tile_size: tile,
+                overhangs: None,
+                ..Config::default()
+            };
+            let terrain = generate(&library, &config, seed).unwrap();
+            let index = SolidIndex::new(&terrain);
+            let ext = terrain.extent();
+            let (nx, ny) = ((ext.x / res).ceil() as usize, (ext.y / res).ceil() as usize);
+            assert!(ny % RASTER_BAND != 0);
+            let mut want = vec![f32::NEG_INFINITY; nx * ny];
+            for (solid, bb) in index.ground() {
+                let i0 = (bb.min.x / res).floor().max(0.0) as usize;
+                let i1 = ((bb.max.x / res).ceil() as usize).min(nx);
+                let j0 = (bb.min.y / res).floor().max(0.0) as usize;
+                let j1 = ((bb.max.y / res).ceil() as usize).min(ny);
+                for j in j0..j1 {
+                    for i in i0..i1 {
+                        let cmin = Vec2::new(i as f32, j as f32) * res;
+                        let cell = rect(cmin, cmin + Vec2::splat(res));
+                        let z = match &solid.shape {
+                            Shape::Prism { footprint, top, .. } => {
+                                prisms += 1;
+                                let pl = prism_plane(footprint, top);
+                                let inside = cell.iter().all(|&q| contains_convex(footprint, q));
+                                let part = if inside {
+                                    cell.to_vec()
+                                } else {
+                                    clip_convex(&cell, footprint)
+                                };
+                                if !inside && area(&part) <= SLIVER_AREA {
+                                    continue;
+                                }
+                                part.iter()
+                                    .map(|q| pl.x * q.x + pl.y * q.y + pl.z)
+                                    .fold(f32::NEG_INFINITY, f32::max)
+                            }
+                            Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
+                                let ov = cmin.x < bb.max.x - ON_EDGE
+                                    && cmin.x + res > bb.min.x + ON_EDGE
+                                    && cmin.y < bb.max.y - ON_EDGE
+                                    && cmin.y + res > bb.min.y + ON_EDGE;
+                                if !ov {
+                                    continue;
+                                }
+                                bb.max.z
+                            }
+                            // unchanged by the banding: the same per-cell code
+                            Shape::Heightfield(_) => {
+                                let mut z = f32::NEG_INFINITY;
+                                raster_solid(solid, bb, res, (i..i + 1, j..j + 1), |_, _, h| z = h);
+                                z
+                            }
+                        };
+                        want[j * nx + i] = want[j * nx + i].max(z);
+                    }
+                }
+            }
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let got = pool.install(|| ground_raster(&index, nx, ny, res));
+                let same = got
+                    .iter()
+                    .zip(&want)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "seed {seed}, {threads} threads");
+            }
+        }
+        assert!(prisms > 1000, "{prisms} prism cells");
     }
 }

@@ -2,7 +2,7 @@
 MjSpec -> MjModel (terraingen.mujoco), and mjlab's rough terrain (ROUGH_TERRAINS_CFG: 10 x 20
 tiles of 8 m, 12 800 m^2) generated and compiled, for the same area (80 x 40 tiles of 2 m).
 
-    python python/bench/bench_mujoco_load.py [--repeat 3]
+    python python/bench/bench_mujoco_load.py [--repeat 9]
 
 Then mj_step's rate with 50 free boxes dropped on each model (the merged file against the
 unmerged `--mjcf-names` one, and mjlab's). Needs mujoco and the terraingen package; the mjlab row needs mjlab, installed as lightly as
@@ -10,7 +10,9 @@ it goes: `pip install --no-deps mjlab scipy` (its terrain generator needs only m
 and scipy; its package __init__ imports its whole RL stack, which this script skips by loading
 mjlab's modules without it, and torch, whose `torch.jit.script` mjlab's math module calls at
 import and which torch 2.16 no longer has: a no-op stands in for it). Without mjlab the row says
-so. Prints a table of medians and each row's ratio to mjlab's.
+so. The rows are timed in rounds, each round calling every row once in turn (the host's speed
+drifts over seconds); prints each row's median over the rounds and its ratio to mjlab's, and our
+generate + write + load over mjlab's round by round.
 """
 
 import argparse
@@ -90,13 +92,23 @@ def step_rate(spec, steps):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=9, help="rounds")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--steps", type=int, default=2000, help="mj_step calls per stepping row")
     args = ap.parse_args()
     rows = []
     rates = []  # (label, mj_step/s)
     mj, why = mjlab_rough()
+    area = 160.0 * 80.0
+    tmp = tempfile.TemporaryDirectory()
+    d = tmp.name
+    paths = {names: os.path.join(d, f"t{int(names)}.xml") for names in (False, True)}
+    terrain = terraingen.generate(seed=args.seed, grid=(80, 40), tile_size=2.0)
+
+    # The host's speed drifts over seconds, so the rows are timed in rounds, one call of each
+    # per round in turn, and each row's median is taken over the rounds: every ratio compares
+    # calls made at the same moments.
+    steps = {}
     if mj:
         gen, cfg = mj
 
@@ -105,29 +117,53 @@ def main():
             gen(cfg).compile(spec)
             return spec.compile()
 
-        t, m = timed(mjlab_model, args.repeat)
-        area = cfg.size[0] * cfg.size[1] * cfg.num_rows * cfg.num_cols
-        rows.append(("mjlab ROUGH_TERRAINS_CFG: generate + compile", t, m.ngeom, area))
+        steps["mjlab"] = mjlab_model
+    for names in (False, True):
+        steps[("generate", names)] = lambda: terraingen.generate(seed=args.seed, grid=(80, 40),
+                                                                  tile_size=2.0)
+        steps[("write", names)] = (lambda n: lambda: terrain.save(paths[n], mjcf_names=n))(names)
+        steps[("load", names)] = (lambda n: lambda: mujoco.MjModel.from_xml_path(paths[n]))(names)
+    steps["to_model"] = lambda: to_model(terrain)
+    times = {k: [] for k in steps}
+    outs = {}
+    for _ in range(args.repeat):
+        for k, f in steps.items():
+            t = time.perf_counter()
+            outs[k] = f()
+            times[k].append(time.perf_counter() - t)
+    rounds = times
+    med = {k: statistics.median(v) for k, v in times.items()}
+    if mj:
+        area_mj = cfg.size[0] * cfg.size[1] * cfg.num_rows * cfg.num_cols
+        rows.append(("mjlab ROUGH_TERRAINS_CFG: generate + compile", med["mjlab"],
+                     outs["mjlab"].ngeom, area_mj))
         spec = mujoco.MjSpec()
         gen(cfg).compile(spec)
         rates.append(("mjlab ROUGH_TERRAINS_CFG", step_rate(spec, args.steps)))
-    t_gen, terrain = timed(lambda: terraingen.generate(seed=args.seed, grid=(80, 40),
-                                                       tile_size=2.0), args.repeat)
-    area = 160.0 * 80.0
-    with tempfile.TemporaryDirectory() as d:
-        for names in (False, True):
-            path = os.path.join(d, f"t{int(names)}.xml")
-            t_write, _ = timed(lambda: terrain.save(path, mjcf_names=names), args.repeat)
-            t, m = timed(lambda: mujoco.MjModel.from_xml_path(path), args.repeat)
-            label = "--mjcf-names (one named geom per solid)" if names else "default (merged)"
-            rows.append((f"terraingen MJCF {label}: from_xml_path", t, m.ngeom, area))
-            rows.append((f"  + generate ({t_gen:.2f} s) + write ({t_write:.2f} s)",
-                         t + t_gen + t_write, m.ngeom, area))
-            rates.append((f"terraingen MJCF {label}", step_rate(mujoco.MjSpec.from_file(path), args.steps)))
-    t, m = timed(lambda: to_model(terrain), args.repeat)
-    rows.append(("terraingen.mujoco.to_model (MjSpec, no file)", t, m.ngeom, area))
+    for names in (False, True):
+        label = "--mjcf-names (one named geom per solid)" if names else "default (merged)"
+        m = outs[("load", names)]
+        rows.append((f"terraingen MJCF {label}: from_xml_path", med[("load", names)], m.ngeom,
+                     area))
+        # per round: generate + write + load of that round, then the median over rounds
+        total = statistics.median(sum(rounds[(k, names)][r] for k in ("generate", "write", "load"))
+                                  for r in range(args.repeat))
+        rows.append((f"  + generate ({med[('generate', names)]:.2f} s) + write "
+                     f"({med[('write', names)]:.2f} s)", total, m.ngeom, area))
+        rates.append((f"terraingen MJCF {label}",
+                      step_rate(mujoco.MjSpec.from_file(paths[names]), args.steps)))
+    rows.append(("terraingen.mujoco.to_model (MjSpec, no file)", med["to_model"],
+                 outs["to_model"].ngeom, area))
+    if mj:
+        # the ratio round by round (each against mjlab's call of the same round)
+        per_round = [sum(rounds[(k, False)][r] for k in ("generate", "write", "load"))
+                     / rounds["mjlab"][r] for r in range(args.repeat)]
+        print(f"generate + write + load ÷ mjlab, round by round: "
+              f"{', '.join(f'{x:.2f}' for x in per_round)} (median "
+              f"{statistics.median(per_round):.2f}, {sum(x < 1 for x in per_round)} of "
+              f"{args.repeat} under 1)")
     base = rows[0][1] if mj else None
-    print(f"MuJoCo {mujoco.__version__}, medians of {args.repeat}")
+    print(f"MuJoCo {mujoco.__version__}, medians of {args.repeat} rounds (each round calls every row once, in turn)")
     print(f"| {'what':<62} | {'s':>6} | {'geoms':>6} | {'m²':>6} | {'÷ mjlab':>7} |")
     print(f"| {'-' * 62} | {'-' * 6} | {'-' * 6} | {'-' * 6} | {'-' * 7} |")
     for label, t, n, a in rows:
@@ -143,6 +179,7 @@ def main():
         print(f"| {label:<62} | {r:8.0f} | {r / ref:7.2f} |")
     if why:
         print(f"(no mjlab row: {why})")
+    tmp.cleanup()
 
 
 if __name__ == "__main__":

@@ -5,12 +5,12 @@
 //! formats and difficulty levels.
 
 use std::path::PathBuf;
-use std::sync::{Arc, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use terraingen::export::bundle::{Artifact, Format};
-use terraingen::{Config, TileLibrary};
+use terraingen::{Config, Generator, TileLibrary};
 
 use crate::errors::{config_error, IntoPyResult};
 
@@ -26,6 +26,34 @@ pub fn library(tiles: Option<&PathBuf>) -> terraingen::Result<Arc<TileLibrary>> 
             .get_or_init(|| Arc::new(TileLibrary::default()))
             .clone()),
     }
+}
+
+/// The last generator made for the built-in library: its edge labels and rules depend only on
+/// the connectivity settings, tile size and ground bottom, so the next call with the same ones
+/// reuses them ([`Generator::for_config`]) instead of labelling every tile again.
+static LAST_GENERATOR: Mutex<Option<Generator<'static>>> = Mutex::new(None);
+
+/// A generator of `config` for the tile folder `tiles`, or for the built-in library reusing
+/// the rules of the previous call's where they agree ([`LAST_GENERATOR`]): the same generator
+/// [`Generator::new`] makes. Call without the GIL held.
+pub fn generator(
+    tiles: Option<&PathBuf>,
+    config: &Config,
+) -> terraingen::Result<(Arc<TileLibrary>, Option<Generator<'static>>)> {
+    let library = library(tiles)?;
+    if tiles.is_some() {
+        return Ok((library, None));
+    }
+    let builtin: &'static TileLibrary = DEFAULT_LIBRARY
+        .get()
+        .expect("library() initialised the built-in library");
+    let mut last = LAST_GENERATOR.lock().unwrap_or_else(|e| e.into_inner());
+    let g = match last.as_ref() {
+        Some(g) => g.for_config(config)?,
+        None => Generator::new(builtin, config)?,
+    };
+    *last = Some(g.clone());
+    Ok((library, Some(g)))
 }
 
 /// The `config=` argument: a path to a RON file, a dict with the RON config's fields, or

@@ -76,6 +76,9 @@ def _xd(values) -> list[float]:
     path, not just equal to f32 precision.
     """
     a = np.asarray(values, dtype=np.float32).ravel()
+    if a.size <= 8:
+        # a solid's few numbers: numpy's per-call cost would dominate (the same shortest text)
+        return [float(str(v)) for v in a]
     # terrains repeat a few numbers (tile edges, half sizes): convert each distinct one once
     distinct, inverse = np.unique(a, return_inverse=True)
     return distinct.astype(str).astype(np.float64)[inverse.ravel()].tolist()
@@ -213,6 +216,7 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
     if body is None:
         body = spec.worldbody
     offset = np.asarray(pos, dtype=np.float64).reshape(3)
+    offset_xyz = offset.tolist()
     classes = {tag: _class(spec, f"{class_prefix}{tag}", tag) for tag in _TAGS}
     solids = terrain.solids(merged=not names)
     BOX = mujoco.mjtGeom.mjGEOM_BOX
@@ -227,12 +231,15 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
         centres = np.asarray(_xd(boxes["center"])).reshape(-1, 3) + offset
         sizes = np.asarray(_xd(boxes["half_extents"])).reshape(-1, 3)
         quats = np.asarray(_xd(boxes["quat"])).reshape(-1, 4)
-        rotated = ~np.all(boxes["quat"] == identity, axis=1)
-        for k, row in enumerate(boxes):
-            kw = {"type": BOX, "pos": centres[k].tolist(), "size": sizes[k].tolist()}
+        rotated = (~np.all(boxes["quat"] == identity, axis=1)).tolist()
+        # plain lists: indexing numpy records box by box would cost more than the geoms
+        centres, sizes, quats = centres.tolist(), sizes.tolist(), quats.tolist()
+        tag_names = {t: _tag_name(t) for t in set(boxes["tag"].tolist())}
+        for k, (index, tag) in enumerate(zip(boxes["index"].tolist(), boxes["tag"].tolist())):
+            kw = {"type": BOX, "pos": centres[k], "size": sizes[k]}
             if rotated[k]:
-                kw["quat"] = quats[k].tolist()
-            jobs.append((int(row["index"]), (_tag_name(row["tag"]), None, kw)))
+                kw["quat"] = quats[k]
+            jobs.append((index, (tag_names[tag], None, kw)))
 
     for prism in solids.get("convex", ()):
         index, tag = int(prism["index"]), _tag_name(prism["tag"])
@@ -265,7 +272,7 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
             asset = ("hfield", {"name": name, "nrow": nrow, "ncol": ncol, "size": size,
                                 "userdata": data.astype(np.float64).tolist()})
         kw = {"type": mujoco.mjtGeom.mjGEOM_HFIELD, "hfieldname": name,
-              "pos": (np.asarray(_xd([cx, cy, z])) + offset).tolist()}
+              "pos": [v + o for v, o in zip(_xd([cx, cy, z]), offset_xyz)]}
         if quat is not None:
             kw["quat"] = quat
         jobs.append((index, (tag, asset, kw)))

@@ -188,6 +188,28 @@ def test_no_overhangs_equals_the_cli(cli, tmp_path):
     assert files_of(tmp_path / "py") == files_of(tmp_path / "cli")
 
 
+def test_calls_that_change_the_rules_between_them_each_equal_the_cli(cli, tmp_path):
+    """`generate` reuses the previous call's edge rules for the built-in library when the
+    connectivity settings, tile size and ground bottom agree: calls alternating between tile
+    sizes and connectivity settings each give the CLI's files."""
+    cases = [
+        ("a", 4, ["--tile-size", "2.0"], {"tile_size": 2.0}),
+        ("b", 4, ["--tile-size", "1.5"], {"tile_size": 1.5}),
+        ("c", 4, ["--config", "q.ron"], {"config": tmp_path / "q.ron"}),
+        ("d", 4, ["--tile-size", "2.0"], {"tile_size": 2.0}),
+        ("e", 7, ["--tile-size", "2.0"], {"tile_size": 2.0}),
+    ]
+    (tmp_path / "q.ron").write_text("(connectivity: (quantum: 0.02))\n")
+    for name, seed, flags, kwargs in cases:
+        cli("--seed", seed, "--grid", "5x4", *flags, "--formats", "obj,meta",
+            "--out", f"cli-{name}/", cwd=tmp_path)
+        terraingen.generate(seed=seed, grid=(5, 4), **kwargs).save(
+            tmp_path / f"py-{name}", formats=["obj", "meta"])
+        assert files_of(tmp_path / f"py-{name}") == files_of(tmp_path / f"cli-{name}"), name
+    assert files_of(tmp_path / "py-a") == files_of(tmp_path / "py-d")
+    assert files_of(tmp_path / "py-a") != files_of(tmp_path / "py-b")
+
+
 def test_config_dict_round_trips_through_the_metadata(small):
     cfg = small.metadata["config"]
     assert cfg == small.config

@@ -252,13 +252,17 @@ fn stack(boxes: Vec<MergedBox>) -> Vec<MergedBox> {
         let (ga, ia, ja) = grow(true);
         let (gb, ib, jb) = grow(false);
         let (i1, j1) = if gb > ga { (ib, jb) } else { (ia, ja) };
-        let mut sources = Vec::new();
+        // each owner's sources once per run of its cells (the caller sorts and dedups)
+        let (mut sources, mut last) = (Vec::new(), u32::MAX);
         for a in i..=i1 {
             for b in j..=j1 {
                 let d = a * ny + b;
                 if level[d] == l {
                     covered[d] = true;
-                    sources.extend_from_slice(&boxes[owner[d] as usize].sources);
+                    if owner[d] != last {
+                        last = owner[d];
+                        sources.extend_from_slice(&boxes[last as usize].sources);
+                    }
                 }
             }
         }

@@ -155,8 +155,13 @@ pub(super) fn solve_prepared(
     let mut budget = options.backtrack_budget.max(1) as f64;
     let mut total_backtracks = 0;
     let attempts = options.max_attempts.max(1);
+    // every attempt starts from the propagated start: the first finds it in place, the others
+    // once the failed attempt is undone (no copy of the state is made)
+    let mut st = base;
     for attempt in 0..attempts {
-        let mut st = base.clone();
+        if attempt > 0 {
+            st.restart();
+        }
         let attempt_seed = rng::derive(seed, &[rng::tag::WFC, attempt as u64]);
         let outcome = st.search(problem, attempt_seed, budget as u64);
         total_backtracks += st.backtracks;
@@ -196,8 +201,8 @@ enum Outcome {
     Exhausted,
 }
 
-/// Most bytes the solver's tables and its two search states (the propagated start and the
-/// attempt's working copy) may take: 4 GiB. Per cell a state holds a domain bitset (one bit
+/// Most bytes the solver's tables, its search state and the trail that undoes it (budgeted
+/// as a second state) may take: 4 GiB. Per cell a state holds a domain bitset (one bit
 /// per tile) and a 16-bit support count per side and label, so the size grows with
 /// cells × (tiles / 8 + 8 × labels); it is checked before anything is allocated.
 pub const MAX_SOLVER_BYTES: u64 = 4 << 30;
@@ -633,6 +638,17 @@ impl<'r> State<'r> {
         }
     }
 
+    /// Undoes a search back to the propagated start it began from, with its counters at 0.
+    fn restart(&mut self) {
+        self.undo_to(0);
+        self.events.clear();
+        self.heap.clear();
+        self.flush_dirty(false);
+        self.logging = false;
+        self.backtracks = 0;
+        self.decisions = 0;
+    }
+
     fn pick_cell(&mut self) -> Option<usize> {
         while let Some(Reverse((cnt, _, cell))) = self.heap.pop() {
             let cell = cell as usize;
@@ -753,6 +769,54 @@ pub(crate) mod tests {
                 }
             }
         }
+    }
+
+    /// A search undone by `restart` is the propagated start again (domains, counts, support
+    /// counts, an empty trail, counters at 0), and searching from it gives what searching from
+    /// a fresh copy of the start gives: the attempts after a failed one (which reuse the state
+    /// instead of copying the start) are the attempts of a copy.
+    #[test]
+    fn a_restarted_state_is_the_propagated_start_again() {
+        // the built-in library's rules: large grids run into contradictions now and then
+        let library = crate::TileLibrary::default();
+        let config = crate::Config::default();
+        let c =
+            crate::connectivity::Connectivity::new(&library, &config.connectivity, 2.0).unwrap();
+        let rules = c.rules.clone();
+        let p = Problem {
+            rules: &rules,
+            width: 60,
+            height: 40,
+            weights: library.tiles().iter().map(|t| t.weight).collect(),
+            restrictions: vec![],
+            excluded: vec![],
+        };
+        let tables = Tables::new(&rules);
+        let mut base = State::new(&p, &tables);
+        base.initial_propagation(&p).unwrap();
+        let mut failed = 0;
+        for seed in 0..6 {
+            let mut st = base.clone();
+            if matches!(st.search(&p, seed, 0), Outcome::OutOfBudget) {
+                failed += 1;
+            }
+            st.restart();
+            assert!(st.dom == base.dom && st.count == base.count && st.sc == base.sc);
+            assert!(st.trail.is_empty() && st.events.is_empty());
+            assert_eq!((st.backtracks, st.decisions), (0, 0));
+            let mut fresh = base.clone();
+            let (a, b) = (
+                st.search(&p, seed + 100, 50),
+                fresh.search(&p, seed + 100, 50),
+            );
+            assert_eq!(matches!(a, Outcome::Solved), matches!(b, Outcome::Solved));
+            assert!(st.dom == fresh.dom && st.sc == fresh.sc);
+            assert_eq!(
+                (st.backtracks, st.decisions),
+                (fresh.backtracks, fresh.decisions)
+            );
+        }
+        assert!(failed >= 2, "{failed} searches ran out of their budget");
     }
 
     #[test]
