@@ -589,7 +589,7 @@ fn ground_raster(index: &SolidIndex, nx: usize, ny: usize, res: f32) -> Vec<f32>
     if nx == 0 {
         return ground;
     }
-    // each solid's cell range, once: [i0, i1) × [j0, j1)
+    // each solid's cell range, once: [i0, i1) × [j0, j1), listed in every band it meets
     let solids: Vec<(&Solid, &Aabb, [usize; 4])> = index
         .ground()
         .map(|(solid, bb)| {
@@ -600,15 +600,25 @@ fn ground_raster(index: &SolidIndex, nx: usize, ny: usize, res: f32) -> Vec<f32>
             (solid, bb, [i0, i1, j0, j1])
         })
         .collect();
+    let mut in_band = vec![Vec::new(); ny.div_ceil(RASTER_BAND)];
+    for (k, &(_, _, [i0, i1, j0, j1])) in solids.iter().enumerate() {
+        if i0 < i1 && j0 < j1 {
+            for list in &mut in_band[j0 / RASTER_BAND..=(j1 - 1) / RASTER_BAND] {
+                list.push(k);
+            }
+        }
+    }
     ground
         .par_chunks_mut(nx * RASTER_BAND)
+        .zip(&in_band)
         .enumerate()
-        .for_each(|(band, rows)| {
+        .for_each(|(band, (rows, listed))| {
             let b0 = band * RASTER_BAND;
             let b1 = b0 + rows.len() / nx;
-            for &(solid, bb, [i0, i1, j0, j1]) in &solids {
+            for &k in listed {
+                let (solid, bb, [i0, i1, j0, j1]) = solids[k];
                 let (j0, j1) = (j0.max(b0), j1.min(b1));
-                if j0 < j1 && i0 < i1 {
+                if j0 < j1 {
                     raster_solid(solid, bb, res, (i0..i1, j0..j1), |i, j, z| {
                         let g = &mut rows[(j - b0) * nx + i];
                         *g = g.max(z);
@@ -620,7 +630,8 @@ fn ground_raster(index: &SolidIndex, nx: usize, ny: usize, res: f32) -> Vec<f32>
 }
 
 /// Calls `put(i, j, z)` with the highest top `z` of ground `solid` (bounding box `bb`) over
-/// each `res`-square cell `(i, j)` of `cells` that it covers by more than a touch.
+/// each `res`-square cell `(i, j)`, `i` in `is` and `j` in `js`, that it covers by more than a
+/// touch.
 fn raster_solid(
     solid: &Solid,
     bb: &Aabb,
