@@ -593,11 +593,8 @@ fn ground_raster(index: &SolidIndex, nx: usize, ny: usize, res: f32) -> Vec<f32>
     let solids: Vec<(&Solid, &Aabb, [usize; 4])> = index
         .ground()
         .map(|(solid, bb)| {
-            let i0 = (bb.min.x / res).floor().max(0.0) as usize;
-            let i1 = ((bb.max.x / res).ceil() as usize).min(nx);
-            let j0 = (bb.min.y / res).floor().max(0.0) as usize;
-            let j1 = ((bb.max.y / res).ceil() as usize).min(ny);
-            (solid, bb, [i0, i1, j0, j1])
+            let span = cell_span(bb.min.truncate(), bb.max.truncate(), res, nx, ny);
+            (solid, bb, span)
         })
         .collect();
     let mut in_band = vec![Vec::new(); ny.div_ceil(RASTER_BAND)];
@@ -627,6 +624,17 @@ fn ground_raster(index: &SolidIndex, nx: usize, ny: usize, res: f32) -> Vec<f32>
             }
         });
     ground
+}
+
+/// The cells `[i0, i1) × [j0, j1)` of an `nx × ny` grid of `res`-square cells that the
+/// rectangle `[lo, hi]` reaches into, clamped to the grid.
+fn cell_span(lo: Vec2, hi: Vec2, res: f32, nx: usize, ny: usize) -> [usize; 4] {
+    [
+        (lo.x / res).floor().max(0.0) as usize,
+        ((hi.x / res).ceil() as usize).min(nx),
+        (lo.y / res).floor().max(0.0) as usize,
+        ((hi.y / res).ceil() as usize).min(ny),
+    ]
 }
 
 /// Calls `put(i, j, z)` with the highest top `z` of ground `solid` (bounding box `bb`) over
@@ -890,10 +898,7 @@ impl ClearanceGrid {
     fn cells_under(&self, poly: &[Vec2]) -> Vec<usize> {
         let res = self.p.resolution as f32;
         let (lo, hi) = bounds(poly);
-        let i0 = (lo.x / res).floor().max(0.0) as usize;
-        let i1 = ((hi.x / res).ceil() as usize).min(self.nx);
-        let j0 = (lo.y / res).floor().max(0.0) as usize;
-        let j1 = ((hi.y / res).ceil() as usize).min(self.ny);
+        let [i0, i1, j0, j1] = cell_span(lo, hi, res, self.nx, self.ny);
         let mut out = Vec::new();
         for j in j0..j1 {
             for i in i0..i1 {
