@@ -22,10 +22,13 @@ static DEFAULT_LIBRARY: OnceLock<Arc<TileLibrary>> = OnceLock::new();
 pub fn library(tiles: Option<&PathBuf>) -> terraingen::Result<Arc<TileLibrary>> {
     match tiles {
         Some(dir) => Ok(Arc::new(TileLibrary::load(dir)?)),
-        None => Ok(DEFAULT_LIBRARY
-            .get_or_init(|| Arc::new(TileLibrary::default()))
-            .clone()),
+        None => Ok(builtin().clone()),
     }
+}
+
+/// The built-in library, parsed at first use.
+fn builtin() -> &'static Arc<TileLibrary> {
+    DEFAULT_LIBRARY.get_or_init(|| Arc::new(TileLibrary::default()))
 }
 
 /// The last generator made for the built-in library: its edge labels and rules depend only on
@@ -33,27 +36,17 @@ pub fn library(tiles: Option<&PathBuf>) -> terraingen::Result<Arc<TileLibrary>> 
 /// reuses them ([`Generator::for_config`]) instead of labelling every tile again.
 static LAST_GENERATOR: Mutex<Option<Generator<'static>>> = Mutex::new(None);
 
-/// A generator of `config` for the tile folder `tiles`, or for the built-in library reusing
-/// the rules of the previous call's where they agree ([`LAST_GENERATOR`]): the same generator
-/// [`Generator::new`] makes. Call without the GIL held.
-pub fn generator(
-    tiles: Option<&PathBuf>,
-    config: &Config,
-) -> terraingen::Result<(Arc<TileLibrary>, Option<Generator<'static>>)> {
-    let library = library(tiles)?;
-    if tiles.is_some() {
-        return Ok((library, None));
-    }
-    let builtin: &'static TileLibrary = DEFAULT_LIBRARY
-        .get()
-        .expect("library() initialised the built-in library");
+/// A generator of `config` for the built-in library, reusing the rules of the previous call's
+/// where they agree ([`LAST_GENERATOR`]): the same generator [`Generator::new`] makes. Call
+/// without the GIL held.
+pub fn builtin_generator(config: &Config) -> terraingen::Result<Generator<'static>> {
     let mut last = LAST_GENERATOR.lock().unwrap_or_else(|e| e.into_inner());
     let g = match last.as_ref() {
         Some(g) => g.for_config(config)?,
-        None => Generator::new(builtin, config)?,
+        None => Generator::new(builtin(), config)?,
     };
     *last = Some(g.clone());
-    Ok((library, Some(g)))
+    Ok(g)
 }
 
 /// The `config=` argument: a path to a RON file, a dict with the RON config's fields, or

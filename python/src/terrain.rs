@@ -662,10 +662,10 @@ pub fn generate(
     let config = overrides.apply(source.load()?)?;
     let (terrain, config) = py
         .detach(|| -> terraingen::Result<(terraingen::Terrain, Config)> {
-            let (library, builtin) = inputs::generator(tiles.as_ref(), &config)?;
-            let top = match builtin {
-                Some(g) => g,
-                None => Generator::new(&library, &config)?,
+            let library = inputs::library(tiles.as_ref())?;
+            let top = match tiles {
+                None => inputs::builtin_generator(&config)?,
+                Some(_) => Generator::new(&library, &config)?,
             };
             match level {
                 None => Ok((top.generate(seed)?, config)),

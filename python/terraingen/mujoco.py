@@ -234,8 +234,9 @@ def add_to_spec(spec, terrain, prefix: str = "terrain/", pos: Sequence[float] = 
         rotated = (~np.all(boxes["quat"] == identity, axis=1)).tolist()
         # plain lists: indexing numpy records box by box would cost more than the geoms
         centres, sizes, quats = centres.tolist(), sizes.tolist(), quats.tolist()
-        tag_names = {t: _tag_name(t) for t in set(boxes["tag"].tolist())}
-        for k, (index, tag) in enumerate(zip(boxes["index"].tolist(), boxes["tag"].tolist())):
+        tags = boxes["tag"].tolist()
+        tag_names = {t: _tag_name(t) for t in set(tags)}
+        for k, (index, tag) in enumerate(zip(boxes["index"].tolist(), tags)):
             kw = {"type": BOX, "pos": centres[k], "size": sizes[k]}
             if rotated[k]:
                 kw["quat"] = quats[k]
