@@ -691,7 +691,7 @@ fn every_config_number_has_a_finite_bound() {
 
 #[test]
 fn a_solver_state_over_its_budget_is_refused_before_allocating() {
-    // 2000 flat tiles at distinct heights: 2000 edge labels, so 16 kB of state per cell
+    // 2000 flat tiles at distinct heights: 2000 edge labels, so 17 kB of state per cell
     let heights: Vec<String> = (0..2000).map(|k| format!("{}", k as f64 * 0.01)).collect();
     let family = format!(
         r#"Family(name: "flat", params: {{"h": [{}]}}, ground: Raster(cells: 1, height: "h"))"#,
@@ -715,7 +715,7 @@ fn a_solver_state_over_its_budget_is_refused_before_allocating() {
     );
     assert!(
         s.contains("grid = 400x400 with 2000 tiles and 2000 edge labels")
-            && s.contains("5206896000")
+            && s.contains("5534608000")
             && s.contains("4294967296"),
         "{s}"
     );

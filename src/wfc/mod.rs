@@ -8,7 +8,10 @@
 //! - propagation is AC-4 on *labels*: for every (cell, side, label) the solver counts the
 //!   cell's remaining tiles that carry that label on that side. When a count drops to zero, the
 //!   neighbour's tiles whose facing label is no longer supported are removed with one mask
-//!   operation per word, instead of checking tiles pair by pair;
+//!   operation per word, instead of checking tiles pair by pair; the labels each `ban` made a
+//!   cell lose are kept as bitsets per side, and where the labels pair up one to one (as tile
+//!   libraries' edge labels do) a side's lost labels meet the neighbour's present ones in a
+//!   few word operations;
 //! - the next cell to collapse comes from a min-heap keyed on (remaining count, hashed per-cell
 //!   tie-break), with lazy deletion;
 //! - a contradiction undoes the last decision from an undo log of changed domain words (support

@@ -203,8 +203,9 @@ enum Outcome {
 
 /// Most bytes the solver's tables, its search state and the trail that undoes it (budgeted
 /// as a second state) may take: 4 GiB. Per cell a state holds a domain bitset (one bit
-/// per tile) and a 16-bit support count per side and label, so the size grows with
-/// cells × (tiles / 8 + 8 × labels); it is checked before anything is allocated.
+/// per tile), a 16-bit support count per side and label and a bit per side and label (the
+/// labels present), so the size grows with cells × (tiles / 8 + 8.5 × labels); it is
+/// checked before anything is allocated.
 pub const MAX_SOLVER_BYTES: u64 = 4 << 30;
 
 /// Bytes [`solve`] needs for `problem` (see [`MAX_SOLVER_BYTES`]), in `f64` so that no size
@@ -213,8 +214,9 @@ pub fn solver_bytes(problem: &Problem) -> f64 {
     let (t, nl) = (problem.rules.n_tiles as f64, problem.rules.n_labels as f64);
     let words = (t / 64.0).ceil();
     let cells = problem.width as f64 * problem.height as f64;
-    let per_cell = words * 8.0 + SIDES as f64 * nl * 2.0 + 9.0;
-    let tables = SIDES as f64 * nl * (words * 8.0 + 2.0) + t * 16.0;
+    let label_words = (nl / 64.0).ceil();
+    let per_cell = words * 8.0 + SIDES as f64 * (nl * 2.0 + label_words * 8.0) + 9.0;
+    let tables = SIDES as f64 * nl * (words * 8.0 + 2.0) + t * 32.0;
     2.0 * cells * per_cell + tables
 }
 
@@ -243,39 +245,122 @@ struct Contradiction(usize);
 /// restarts, 2 needed 1, 3 needed 4, 4 needed 46.
 const BACKJUMP_RADIUS: usize = 2;
 
-/// Per-rules lookup tables shared by every attempt.
+/// Per-rules lookup tables shared by every attempt, in the solver's own label numbering.
+///
+/// When every label faces exactly one label (the rules of tile libraries, whose edge labels
+/// pair up one to one), the labels of sides 2 and 3 are renumbered so that label `l` faces
+/// label `l`: a cell side's lost labels and its neighbour's present ones are then compared as
+/// bitsets. The renumbering is internal; the search is the same either way.
 pub(super) struct Tables {
     words: usize,
+    labels: usize,
+    /// words of a label bitset (`n_labels / 64`, rounded up)
+    label_words: usize,
     /// label masks: `masks[(d * n_labels + l) * words ..][..words]`
     masks: Vec<u64>,
     /// per tile and side: offset `d * n_labels + label` into a cell's support counts
     offsets: Vec<[u32; SIDES]>,
+    /// per tile and side: bit `d * label_words * 64 + label` of a cell's label bitsets
+    bits: Vec<[u32; SIDES]>,
     /// tiles per (side, label), the initial support count of every cell
     totals: Vec<u16>,
+    /// `compat` in the solver's numbering: the labels facing label `l` on side `d`
+    compat: [Vec<Vec<u32>>; SIDES],
+    /// whether label `l` faces exactly label `l` on every side (the renumbering applied)
+    identity: bool,
 }
 
 impl Tables {
     pub(super) fn new(rules: &Rules) -> Tables {
+        Tables::build(rules, true)
+    }
+
+    /// The tables of `rules`, renumbered (type docs) if `renumber` and the labels pair up one
+    /// to one.
+    fn build(rules: &Rules, renumber: bool) -> Tables {
         let (t, nl) = (rules.n_tiles, rules.n_labels);
         let words = t.div_ceil(64);
+        let label_words = nl.div_ceil(64);
+        let one_to_one =
+            renumber && (0..SIDES).all(|d| rules.compat[d].iter().all(|c| c.len() == 1));
+        // renumbering per side: sides 0 and 1 keep theirs, the label facing `l` becomes `l`
+        let mut renumber: [Vec<u32>; SIDES] = std::array::from_fn(|_| (0..nl as u32).collect());
+        if one_to_one {
+            for d in 0..2 {
+                for l in 0..nl {
+                    renumber[opposite(d)][rules.compat[d][l][0] as usize] = l as u32;
+                }
+            }
+        }
+        let compat: [Vec<Vec<u32>>; SIDES] = std::array::from_fn(|d| {
+            let mut c = vec![Vec::new(); nl];
+            for (l, list) in rules.compat[d].iter().enumerate() {
+                c[renumber[d][l] as usize] = list
+                    .iter()
+                    .map(|&m| renumber[opposite(d)][m as usize])
+                    .collect();
+            }
+            c
+        });
+        let identity = (0..SIDES).all(|d| {
+            compat[d]
+                .iter()
+                .enumerate()
+                .all(|(l, c)| c.as_slice() == [l as u32])
+        });
         let mut masks = vec![0u64; SIDES * nl * words];
         let mut totals = vec![0u16; SIDES * nl];
         let mut offsets = vec![[0u32; SIDES]; t];
-        for (tile, off) in offsets.iter_mut().enumerate() {
-            for (d, o) in off.iter_mut().enumerate() {
-                let l = rules.label[d][tile] as usize;
+        let mut bits = vec![[0u32; SIDES]; t];
+        for tile in 0..t {
+            for d in 0..SIDES {
+                let l = renumber[d][rules.label[d][tile] as usize] as usize;
                 masks[(d * nl + l) * words + tile / 64] |= 1 << (tile % 64);
                 totals[d * nl + l] += 1;
-                *o = (d * nl + l) as u32;
+                offsets[tile][d] = (d * nl + l) as u32;
+                bits[tile][d] = (d * label_words * 64 + l) as u32;
             }
         }
         Tables {
             words,
+            labels: nl,
+            label_words,
             masks,
             offsets,
+            bits,
             totals,
+            compat,
+            identity,
         }
     }
+
+    fn mask(&self, d: usize, l: usize) -> &[u64] {
+        &self.masks[(d * self.labels + l) * self.words..][..self.words]
+    }
+}
+
+/// Sets bit `b` of `bits`.
+fn set_bit(bits: &mut [u64], b: usize) {
+    bits[b / 64] |= 1 << (b % 64);
+}
+
+/// The indices of the set bits of a bitset given word by word, in increasing order.
+fn ones(words: impl Iterator<Item = u64>) -> impl Iterator<Item = usize> {
+    words.enumerate().flat_map(|(w, bits)| {
+        let mut b = bits;
+        std::iter::from_fn(move || {
+            (b != 0).then(|| {
+                let i = w * 64 + b.trailing_zeros() as usize;
+                b &= b - 1;
+                i
+            })
+        })
+    })
+}
+
+/// Whether bit `b` of `bits` is set.
+fn bit(bits: &[u64], b: usize) -> bool {
+    bits[b / 64] >> (b % 64) & 1 == 1
 }
 
 #[derive(Clone)]
@@ -292,9 +377,16 @@ struct State<'r> {
     count: Vec<u32>,
     /// support counts: `sc[(cell * SIDES + d) * n_labels + l]`
     sc: Vec<u16>,
+    /// the labels with a non-zero support count, as bitsets: `present[(cell * SIDES + d) *
+    /// label_words ..][..label_words]`
+    present: Vec<u64>,
     trail: Vec<(u32, u64)>,
     logging: bool,
-    events: Vec<(u32, u8, u32)>,
+    /// Pending propagation, one block per `ban` call that ran a label's count to zero (or
+    /// per run of such calls on one cell): the cell, and its lost labels per side as bitsets
+    /// (`lost[k * SIDES * label_words ..]` for block `k`). Processed last in, first out.
+    blocks: Vec<u32>,
+    lost: Vec<u64>,
     heap: BinaryHeap<Reverse<(u32, u32, u32)>>,
     dirty: Vec<bool>,
     dirty_list: Vec<u32>,
@@ -302,6 +394,8 @@ struct State<'r> {
     acc: Vec<u64>,
     /// scratch: support counts before a recount
     old_sc: Vec<u16>,
+    /// scratch: the lost labels of the block being propagated
+    lost_scratch: Vec<u64>,
     tie: Vec<u32>,
     backtracks: u64,
     decisions: u64,
@@ -327,14 +421,28 @@ impl<'r> State<'r> {
             dom: full.repeat(cells),
             count: vec![t as u32; cells],
             sc: tables.totals.repeat(cells),
+            present: {
+                let mut row = vec![0u64; SIDES * tables.label_words];
+                let nl = problem.rules.n_labels;
+                for d in 0..SIDES {
+                    for l in 0..nl {
+                        if tables.totals[d * nl + l] > 0 {
+                            set_bit(&mut row, d * tables.label_words * 64 + l);
+                        }
+                    }
+                }
+                row.repeat(cells)
+            },
             trail: Vec::new(),
             logging: false,
-            events: Vec::new(),
+            blocks: Vec::new(),
+            lost: Vec::new(),
             heap: BinaryHeap::new(),
             dirty: vec![false; cells],
             dirty_list: Vec::new(),
             acc: Vec::new(),
             old_sc: Vec::new(),
+            lost_scratch: Vec::new(),
             tie: vec![0; cells],
             backtracks: 0,
             decisions: 0,
@@ -367,10 +475,21 @@ impl<'r> State<'r> {
         )
     }
 
+    /// The lost-label bitsets of the pending block for `cell`: the top block if it is that
+    /// cell's (a run of bans on one cell propagates as one block), else a new one.
+    fn block_for(&mut self, cell: usize) -> usize {
+        let stride = SIDES * self.tables.label_words;
+        if self.blocks.last() != Some(&(cell as u32)) {
+            self.blocks.push(cell as u32);
+            self.lost.resize(self.lost.len() + stride, 0);
+        }
+        (self.blocks.len() - 1) * stride
+    }
+
     /// Bans the tiles in `mask` (one slice of `words` words) from `cell`.
     fn ban(&mut self, cell: usize, mask: &[u64]) -> Result<(), Contradiction> {
         let nl = self.rules.n_labels;
-        let words = self.words;
+        let (words, lw) = (self.words, self.tables.label_words);
         let row = cell * words;
         let removed_total: u32 = (0..words)
             .map(|w| (self.dom[row + w] & mask[w]).count_ones())
@@ -379,10 +498,9 @@ impl<'r> State<'r> {
             return Ok(());
         }
         let remaining = self.count[cell] - removed_total;
-        let offsets = &self.tables.offsets;
-        let sc = &mut self.sc[cell * SIDES * nl..(cell + 1) * SIDES * nl];
         // Removing most of a domain (a decision) is cheaper as a recount of what is left.
         let recount = removed_total as usize > remaining as usize + SIDES * nl / 4;
+        let mut block = None;
         for (w, &m) in mask.iter().enumerate() {
             let old = self.dom[row + w];
             let removed = old & m;
@@ -394,16 +512,21 @@ impl<'r> State<'r> {
             }
             self.dom[row + w] = old & !m;
             if !recount {
+                let base = cell * SIDES * nl;
                 let mut bits = removed;
                 while bits != 0 {
                     let tile = w * 64 + bits.trailing_zeros() as usize;
                     bits &= bits - 1;
-                    for &o in &offsets[tile] {
-                        let k = o as usize;
-                        sc[k] -= 1;
-                        if sc[k] == 0 {
-                            let (d, l) = (k / nl, (k % nl) as u32);
-                            self.events.push((cell as u32, d as u8, l));
+                    for d in 0..SIDES {
+                        let k = base + self.tables.offsets[tile][d] as usize;
+                        self.sc[k] -= 1;
+                        if self.sc[k] == 0 {
+                            let b = self.tables.bits[tile][d] as usize;
+                            let at = match block {
+                                Some(at) => at,
+                                None => *block.insert(self.block_for(cell)),
+                            };
+                            self.lost[at + b / 64] |= 1 << (b % 64);
                         }
                     }
                 }
@@ -411,6 +534,7 @@ impl<'r> State<'r> {
         }
         if recount {
             let mut old_sc = std::mem::take(&mut self.old_sc);
+            let sc = &mut self.sc[cell * SIDES * nl..(cell + 1) * SIDES * nl];
             old_sc.clear();
             old_sc.extend_from_slice(sc);
             sc.iter_mut().for_each(|c| *c = 0);
@@ -419,18 +543,33 @@ impl<'r> State<'r> {
                 while bits != 0 {
                     let tile = w * 64 + bits.trailing_zeros() as usize;
                     bits &= bits - 1;
-                    for &o in &offsets[tile] {
+                    for &o in &self.tables.offsets[tile] {
                         sc[o as usize] += 1;
                     }
                 }
             }
-            for (k, (&before, &now)) in old_sc.iter().zip(sc.iter()).enumerate() {
-                if before > 0 && now == 0 {
-                    self.events
-                        .push((cell as u32, (k / nl) as u8, (k % nl) as u32));
+            for d in 0..SIDES {
+                for l in 0..nl {
+                    let k = d * nl + l;
+                    if old_sc[k] > 0 && self.sc[cell * SIDES * nl + k] == 0 {
+                        let b = d * lw * 64 + l;
+                        let at = match block {
+                            Some(at) => at,
+                            None => *block.insert(self.block_for(cell)),
+                        };
+                        self.lost[at + b / 64] |= 1 << (b % 64);
+                    }
                 }
             }
             self.old_sc = old_sc;
+        }
+        if let Some(at) = block {
+            // the labels lost by this call, and by the calls on this cell merged into its
+            // block (already gone), are the labels the cell no longer has
+            let present = &mut self.present[cell * SIDES * lw..][..SIDES * lw];
+            for (p, &l) in present.iter_mut().zip(&self.lost[at..at + SIDES * lw]) {
+                *p &= !l;
+            }
         }
         self.count[cell] = remaining;
         if remaining == 0 {
@@ -455,44 +594,34 @@ impl<'r> State<'r> {
         }
     }
 
+    /// Drops every pending block.
+    fn clear_blocks(&mut self) {
+        self.blocks.clear();
+        self.lost.clear();
+    }
+
     fn propagate(&mut self) -> Result<(), Contradiction> {
-        let (nl, words) = (self.rules.n_labels, self.words);
+        let (words, lw) = (self.words, self.tables.label_words);
+        let stride = SIDES * lw;
         let mut acc = std::mem::take(&mut self.acc);
         acc.clear();
         acc.resize(SIDES * words, 0);
-        // Events come in blocks, one block per `ban` call, all for the same cell. Each block is
-        // turned into at most one combined ban per neighbour.
-        while let Some(&(c, _, _)) = self.events.last() {
+        let mut lost = std::mem::take(&mut self.lost_scratch);
+        // Each block becomes at most one combined ban per neighbour: on side `d` the
+        // neighbour loses the labels facing a label the cell lost, that it still has, and
+        // that no label the cell still has faces.
+        while let Some(c) = self.blocks.pop() {
             let c = c as usize;
-            let mut any = [false; SIDES];
+            let at = self.blocks.len() * stride;
+            lost.clear();
+            lost.extend_from_slice(&self.lost[at..at + stride]);
+            self.lost.truncate(at);
             let nbr: [Option<usize>; SIDES] = std::array::from_fn(|d| self.neighbour(c, d));
-            while let Some(&(c2, d, l)) = self.events.last() {
-                if c2 as usize != c {
-                    break;
-                }
-                self.events.pop();
-                let d = d as usize;
-                let Some(n) = nbr[d] else {
-                    continue;
-                };
-                let od = opposite(d);
-                let base = (c * SIDES + d) * nl;
-                for &l2 in &self.rules.compat[d][l as usize] {
-                    let l2 = l2 as usize;
-                    // skip when the neighbour has no tile with that label left, or when
-                    // another label of this cell still supports it
-                    if self.sc[(n * SIDES + od) * nl + l2] == 0
-                        || self.rules.compat[od][l2]
-                            .iter()
-                            .any(|&l3| self.sc[base + l3 as usize] > 0)
-                    {
-                        continue;
-                    }
-                    let m = &self.tables.masks[(od * nl + l2) * words..][..words];
-                    for (a, &b) in acc[d * words..(d + 1) * words].iter_mut().zip(m) {
-                        *a |= b;
-                    }
-                    any[d] = true;
+            let mut any = [false; SIDES];
+            for d in 0..SIDES {
+                if let Some(n) = nbr[d] {
+                    let acc_d = &mut acc[d * words..(d + 1) * words];
+                    any[d] = self.faced_loss(c, n, d, &lost[d * lw..(d + 1) * lw], acc_d);
                 }
             }
             for d in 0..SIDES {
@@ -505,14 +634,70 @@ impl<'r> State<'r> {
                     .iter_mut()
                     .for_each(|a| *a = 0);
                 if let Err(e) = result {
-                    self.events.clear();
+                    self.clear_blocks();
                     self.acc = acc;
+                    self.lost_scratch = lost;
                     return Err(e);
                 }
             }
         }
         self.acc = acc;
+        self.lost_scratch = lost;
         Ok(())
+    }
+
+    /// Sets `acc` (all zero) to a ban of neighbour `n` of cell `c` on side `d` that removes
+    /// exactly the neighbour's tiles whose label on the facing side faces a label in `lost`
+    /// (labels `c` lost on side `d`) and no label `c` still has there; returns whether there
+    /// are any.
+    fn faced_loss(&self, c: usize, n: usize, d: usize, lost: &[u64], acc: &mut [u64]) -> bool {
+        let lw = self.tables.label_words;
+        let od = opposite(d);
+        let theirs = &self.present[(n * SIDES + od) * lw..][..lw];
+        if self.tables.identity {
+            // label l faces only label l: the neighbour loses the lost labels it still has.
+            // Its tiles all carry labels it has, so banning the complement of the labels it
+            // keeps removes the same tiles: whichever takes fewer masks is used.
+            let lose = |w: usize| lost[w] & theirs[w];
+            let (n_lose, n_have) = (0..lw).fold((0, 0), |(a, b), w| {
+                (a + lose(w).count_ones(), b + theirs[w].count_ones())
+            });
+            if n_lose == 0 {
+                return false;
+            }
+            let keep = n_lose * 2 > n_have;
+            let labels = (0..lw).map(|w| if keep { theirs[w] & !lost[w] } else { lose(w) });
+            for l in ones(labels) {
+                acc.iter_mut()
+                    .zip(self.tables.mask(od, l))
+                    .for_each(|(a, &m)| *a |= m);
+            }
+            if keep {
+                acc.iter_mut().for_each(|a| *a = !*a);
+            }
+            return true;
+        }
+        let own = &self.present[(c * SIDES + d) * lw..][..lw];
+        let mut any = false;
+        for l in ones(lost.iter().copied()) {
+            for &l2 in &self.tables.compat[d][l] {
+                let l2 = l2 as usize;
+                // skip when the neighbour has no tile with that label left, or when another
+                // label of this cell still faces it
+                if !bit(theirs, l2)
+                    || self.tables.compat[od][l2]
+                        .iter()
+                        .any(|&l3| bit(own, l3 as usize))
+                {
+                    continue;
+                }
+                acc.iter_mut()
+                    .zip(self.tables.mask(od, l2))
+                    .for_each(|(a, &m)| *a |= m);
+                any = true;
+            }
+        }
+        any
     }
 
     fn initial_propagation(&mut self, problem: &Problem) -> Result<(), WfcError> {
@@ -523,7 +708,7 @@ impl<'r> State<'r> {
             let od = opposite(d);
             let mut unsupported = vec![0u64; words];
             for l in 0..nl {
-                let ok = self.rules.compat[d][l]
+                let ok = self.tables.compat[d][l]
                     .iter()
                     .any(|&m| totals[od * nl + m as usize] > 0);
                 if !ok {
@@ -608,7 +793,7 @@ impl<'r> State<'r> {
     }
 
     fn undo_to(&mut self, len: usize) {
-        let nl = self.rules.n_labels;
+        let (nl, lw) = (self.rules.n_labels, self.tables.label_words);
         let mut touched = Vec::new();
         while self.trail.len() > len {
             let (idx, old) = self.trail.pop().expect("trail longer than len");
@@ -622,8 +807,13 @@ impl<'r> State<'r> {
             while bits != 0 {
                 let tile = w * 64 + bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                for &o in &self.tables.offsets[tile] {
-                    self.sc[cell * SIDES * nl + o as usize] += 1;
+                for d in 0..SIDES {
+                    let k = cell * SIDES * nl + self.tables.offsets[tile][d] as usize;
+                    if self.sc[k] == 0 {
+                        let b = self.tables.bits[tile][d] as usize;
+                        set_bit(&mut self.present[cell * SIDES * lw..], b);
+                    }
+                    self.sc[k] += 1;
                 }
             }
             touched.push(cell);
@@ -641,7 +831,7 @@ impl<'r> State<'r> {
     /// Undoes a search back to the propagated start it began from, with its counters at 0.
     fn restart(&mut self) {
         self.undo_to(0);
-        self.events.clear();
+        self.clear_blocks();
         self.heap.clear();
         self.flush_dirty(false);
         self.logging = false;
@@ -661,18 +851,7 @@ impl<'r> State<'r> {
 
     fn pick_tile(&self, cell: usize, weights: &[f64], rng: &mut impl Rng) -> usize {
         let row = &self.dom[cell * self.words..(cell + 1) * self.words];
-        let tiles = || {
-            row.iter().enumerate().flat_map(|(w, &bits)| {
-                let mut b = bits;
-                std::iter::from_fn(move || {
-                    (b != 0).then(|| {
-                        let t = w * 64 + b.trailing_zeros() as usize;
-                        b &= b - 1;
-                        t
-                    })
-                })
-            })
-        };
+        let tiles = || ones(row.iter().copied());
         let total: f64 = tiles().map(|t| weights[t]).sum();
         if total > 0.0 {
             let mut r = rng.random::<f64>() * total;
@@ -718,7 +897,7 @@ impl<'r> State<'r> {
             single[tile / 64] &= !(1 << (tile % 64));
             let mut result = self.ban(cell, &single).and_then(|_| self.propagate());
             while let Err(Contradiction(empty)) = result {
-                self.events.clear();
+                self.clear_blocks();
                 self.flush_dirty(false);
                 self.backtracks += 1;
                 if self.backtracks > budget {
@@ -802,7 +981,8 @@ pub(crate) mod tests {
             }
             st.restart();
             assert!(st.dom == base.dom && st.count == base.count && st.sc == base.sc);
-            assert!(st.trail.is_empty() && st.events.is_empty());
+            assert!(st.present == base.present);
+            assert!(st.trail.is_empty() && st.blocks.is_empty() && st.lost.is_empty());
             assert_eq!((st.backtracks, st.decisions), (0, 0));
             let mut fresh = base.clone();
             let (a, b) = (
@@ -817,6 +997,50 @@ pub(crate) mod tests {
             );
         }
         assert!(failed >= 2, "{failed} searches ran out of their budget");
+    }
+
+    /// Propagating by label bitsets in the renumbered labels (the built-in library's edge
+    /// labels pair up one to one) makes the same search as walking each lost label's
+    /// compatibility list in the original numbering: the same grids, backtracks and decisions,
+    /// and the same contradiction cells (the backjumps, and so the grids, depend on them), on
+    /// grids and budgets that run into contradictions and restarts.
+    #[test]
+    fn renumbered_bitset_propagation_is_the_list_walk() {
+        let library = crate::TileLibrary::default();
+        let config = crate::Config::default();
+        let c =
+            crate::connectivity::Connectivity::new(&library, &config.connectivity, 2.0).unwrap();
+        let rules = c.rules.clone();
+        let (fast, plain) = (Tables::build(&rules, true), Tables::build(&rules, false));
+        assert!(fast.identity && !plain.identity);
+        let mut backtracks = 0;
+        for (seed, (w, h), budget) in [(0, (40, 30), 1000), (1, (60, 40), 2), (5, (70, 30), 0)] {
+            let p = Problem {
+                rules: &rules,
+                width: w,
+                height: h,
+                weights: library.tiles().iter().map(|t| t.weight).collect(),
+                restrictions: vec![(w * h / 2, vec![7])],
+                excluded: vec![],
+            };
+            let options = SolveOptions {
+                backtrack_budget: budget,
+                ..SolveOptions::default()
+            };
+            let a = solve_prepared(&p, seed, &options, &fast, (0, 0));
+            let b = solve_prepared(&p, seed, &options, &plain, (0, 0));
+            assert_eq!(format!("{a:?}"), format!("{b:?}"));
+            backtracks += a.map_or(0, |s| s.stats.backtracks);
+            // one search, contradiction by contradiction
+            let (mut x, mut y) = (State::new(&p, &fast), State::new(&p, &plain));
+            x.initial_propagation(&p).unwrap();
+            y.initial_propagation(&p).unwrap();
+            assert!(x.dom == y.dom && x.count == y.count);
+            let (ox, oy) = (x.search(&p, seed, 3), y.search(&p, seed, 3));
+            assert_eq!(matches!(ox, Outcome::Solved), matches!(oy, Outcome::Solved));
+            assert!(x.dom == y.dom && (x.backtracks, x.decisions) == (y.backtracks, y.decisions));
+        }
+        assert!(backtracks > 0, "no search ran into a contradiction");
     }
 
     #[test]
