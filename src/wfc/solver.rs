@@ -950,6 +950,15 @@ pub(crate) mod tests {
         }
     }
 
+    /// The built-in library and its rules at the default connectivity, 2 m tiles.
+    fn builtin_rules() -> (crate::TileLibrary, Rules) {
+        let library = crate::TileLibrary::default();
+        let config = crate::Config::default();
+        let c =
+            crate::connectivity::Connectivity::new(&library, &config.connectivity, 2.0).unwrap();
+        (library, c.rules)
+    }
+
     /// A search undone by `restart` is the propagated start again (domains, counts, support
     /// counts, an empty trail, counters at 0), and searching from it gives what searching from
     /// a fresh copy of the start gives: the attempts after a failed one (which reuse the state
@@ -957,11 +966,7 @@ pub(crate) mod tests {
     #[test]
     fn a_restarted_state_is_the_propagated_start_again() {
         // the built-in library's rules: large grids run into contradictions now and then
-        let library = crate::TileLibrary::default();
-        let config = crate::Config::default();
-        let c =
-            crate::connectivity::Connectivity::new(&library, &config.connectivity, 2.0).unwrap();
-        let rules = c.rules.clone();
+        let (library, rules) = builtin_rules();
         let p = Problem {
             rules: &rules,
             width: 60,
@@ -1006,11 +1011,7 @@ pub(crate) mod tests {
     /// grids and budgets that run into contradictions and restarts.
     #[test]
     fn renumbered_bitset_propagation_is_the_list_walk() {
-        let library = crate::TileLibrary::default();
-        let config = crate::Config::default();
-        let c =
-            crate::connectivity::Connectivity::new(&library, &config.connectivity, 2.0).unwrap();
-        let rules = c.rules.clone();
+        let (library, rules) = builtin_rules();
         let (fast, plain) = (Tables::build(&rules, true), Tables::build(&rules, false));
         assert!(fast.identity && !plain.identity);
         let mut backtracks = 0;
