@@ -258,6 +258,10 @@ impl<'a> SolidIndex<'a> {
             }
             match &solid.shape {
                 Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
+                    // a top already inside the range cannot change it: no clip needed
+                    if best.is_some_and(|(a, b)| a <= bb.max.z && bb.max.z <= b) {
+                        continue;
+                    }
                     let r = rect(bb.min.truncate(), bb.max.truncate());
                     if !apart(poly, &r) && area(&clip_convex(poly, &r)) > OVERLAP_AREA {
                         raise(&mut best, bb.max.z);
