@@ -264,6 +264,8 @@ pub(super) struct Tables {
     bits: Vec<[u32; SIDES]>,
     /// tiles per (side, label), the initial support count of every cell
     totals: Vec<u16>,
+    /// the labels some tile has, per side (bits of `bits`), every cell's initial presence
+    present: Vec<u64>,
     /// `compat` in the solver's numbering: the labels facing label `l` on side `d`
     compat: [Vec<Vec<u32>>; SIDES],
     /// whether label `l` faces exactly label `l` on every side (the renumbering applied)
@@ -312,6 +314,7 @@ impl Tables {
         let mut totals = vec![0u16; SIDES * nl];
         let mut offsets = vec![[0u32; SIDES]; t];
         let mut bits = vec![[0u32; SIDES]; t];
+        let mut present = vec![0u64; SIDES * label_words];
         for tile in 0..t {
             for d in 0..SIDES {
                 let l = renumber[d][rules.label[d][tile] as usize] as usize;
@@ -319,6 +322,7 @@ impl Tables {
                 totals[d * nl + l] += 1;
                 offsets[tile][d] = (d * nl + l) as u32;
                 bits[tile][d] = (d * label_words * 64 + l) as u32;
+                set_bit(&mut present, bits[tile][d] as usize);
             }
         }
         Tables {
@@ -329,11 +333,13 @@ impl Tables {
             offsets,
             bits,
             totals,
+            present,
             compat,
             identity,
         }
     }
 
+    /// The tiles with label `l` on side `d`.
     fn mask(&self, d: usize, l: usize) -> &[u64] {
         &self.masks[(d * self.labels + l) * self.words..][..self.words]
     }
@@ -421,18 +427,7 @@ impl<'r> State<'r> {
             dom: full.repeat(cells),
             count: vec![t as u32; cells],
             sc: tables.totals.repeat(cells),
-            present: {
-                let mut row = vec![0u64; SIDES * tables.label_words];
-                let nl = problem.rules.n_labels;
-                for d in 0..SIDES {
-                    for l in 0..nl {
-                        if tables.totals[d * nl + l] > 0 {
-                            set_bit(&mut row, d * tables.label_words * 64 + l);
-                        }
-                    }
-                }
-                row.repeat(cells)
-            },
+            present: tables.present.repeat(cells),
             trail: Vec::new(),
             logging: false,
             blocks: Vec::new(),
@@ -486,6 +481,16 @@ impl<'r> State<'r> {
         (self.blocks.len() - 1) * stride
     }
 
+    /// Sets bit `b` (side `d`, label `l` as `d * label_words * 64 + l`) of the lost labels
+    /// of `cell`'s pending block, `block` (pushed by the first call of a `ban`).
+    fn mark_lost(&mut self, block: &mut Option<usize>, cell: usize, b: usize) {
+        let at = match *block {
+            Some(at) => at,
+            None => *block.insert(self.block_for(cell)),
+        };
+        self.lost[at + b / 64] |= 1 << (b % 64);
+    }
+
     /// Bans the tiles in `mask` (one slice of `words` words) from `cell`.
     fn ban(&mut self, cell: usize, mask: &[u64]) -> Result<(), Contradiction> {
         let nl = self.rules.n_labels;
@@ -521,12 +526,7 @@ impl<'r> State<'r> {
                         let k = base + self.tables.offsets[tile][d] as usize;
                         self.sc[k] -= 1;
                         if self.sc[k] == 0 {
-                            let b = self.tables.bits[tile][d] as usize;
-                            let at = match block {
-                                Some(at) => at,
-                                None => *block.insert(self.block_for(cell)),
-                            };
-                            self.lost[at + b / 64] |= 1 << (b % 64);
+                            self.mark_lost(&mut block, cell, self.tables.bits[tile][d] as usize);
                         }
                     }
                 }
@@ -552,12 +552,7 @@ impl<'r> State<'r> {
                 for l in 0..nl {
                     let k = d * nl + l;
                     if old_sc[k] > 0 && self.sc[cell * SIDES * nl + k] == 0 {
-                        let b = d * lw * 64 + l;
-                        let at = match block {
-                            Some(at) => at,
-                            None => *block.insert(self.block_for(cell)),
-                        };
-                        self.lost[at + b / 64] |= 1 << (b % 64);
+                        self.mark_lost(&mut block, cell, d * lw * 64 + l);
                     }
                 }
             }
