@@ -224,9 +224,28 @@ impl<'a> SolidIndex<'a> {
             .filter(|(s, _)| s.tag == Tag::Ground)
     }
 
-    /// Highest ground top over the convex polygon `poly` (see [`SolidIndex::range_under`]).
+    /// Highest ground top over the convex polygon `poly`: bit for bit the high end of
+    /// [`SolidIndex::range_under`], found with less clipping. The pieces are taken from the
+    /// highest bounding-box top down, and none is clipped once the highest top found so far
+    /// is above every remaining piece's box top by more than [`top_slack`] (a piece's clipped
+    /// tops exceed its box top by rounding only); a maximum does not depend on the order in
+    /// which its values come.
     pub(crate) fn max_under(&self, poly: &[Vec2]) -> Option<f32> {
-        self.range_under(poly).map(|r| r.1)
+        let (lo, hi) = bounds(poly);
+        let mut pieces: Vec<(&Solid, &Aabb)> = self
+            .ground_in(lo, hi)
+            .filter(|(_, bb)| overlaps(bb, lo, hi))
+            .collect();
+        pieces.sort_by(|a, b| b.1.max.z.total_cmp(&a.1.max.z));
+        let slack = top_slack(lo, hi);
+        let mut best: Option<(f32, f32)> = None;
+        for (solid, bb) in pieces {
+            if best.is_some_and(|(_, m)| bb.max.z + slack <= m) {
+                break;
+            }
+            piece_range(poly, solid, bb, &mut best, Fold::Max(slack));
+        }
+        best.map(|r| r.1)
     }
 
     /// Lowest and highest ground top over the convex polygon `poly`, exact for every solid
@@ -248,85 +267,134 @@ impl<'a> SolidIndex<'a> {
         // infinite limit: range_under)
         let (lo, hi) = bounds(poly);
         let mut best: Option<(f32, f32)> = None;
-        let wide = |best: Option<(f32, f32)>| best.is_some_and(|(a, b)| b - a > limit);
-        let raise = |best: &mut Option<(f32, f32)>, z: f32| {
-            *best = Some(best.map_or((z, z), |(a, b)| (a.min(z), b.max(z))));
-        };
         for (solid, bb) in self.ground_in(lo, hi) {
-            if bb.max.x <= lo.x || bb.min.x >= hi.x || bb.max.y <= lo.y || bb.min.y >= hi.y {
-                continue;
-            }
-            match &solid.shape {
-                Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
-                    // a top already inside the range cannot change it: no clip needed
-                    if best.is_some_and(|(a, b)| a <= bb.max.z && bb.max.z <= b) {
-                        continue;
-                    }
-                    let r = rect(bb.min.truncate(), bb.max.truncate());
-                    if !apart(poly, &r) && area(&clip_convex(poly, &r)) > OVERLAP_AREA {
-                        raise(&mut best, bb.max.z);
-                    }
-                }
-                Shape::Prism { footprint, top, .. } => {
-                    if apart(poly, footprint) {
-                        continue;
-                    }
-                    let clipped = clip_convex(poly, footprint);
-                    if area(&clipped) > OVERLAP_AREA {
-                        let plane = prism_plane(footprint, top);
-                        for p in clipped {
-                            raise(&mut best, plane.x * p.x + plane.y * p.y + plane.z);
-                        }
-                    }
-                }
-                Shape::Heightfield(hf) => {
-                    let (min, nx, ny) = (hf.min(), hf.nx(), hf.ny());
-                    let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
-                    if area(&clipped) <= OVERLAP_AREA {
-                        continue;
-                    }
-                    let (clo, chi) = bounds(&clipped);
-                    let cell = hf.cell_size();
-                    let idx =
-                        |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
-                    let (i0, i1) = (
-                        idx(clo.x - min.x, cell.x, nx),
-                        idx(chi.x - min.x, cell.x, nx),
-                    );
-                    let (j0, j1) = (
-                        idx(clo.y - min.y, cell.y, ny),
-                        idx(chi.y - min.y, cell.y, ny),
-                    );
-                    for j in j0..=j1 {
-                        for i in i0..=i1 {
-                            for tri in hf.cell_triangles(i, j) {
-                                let fp = tri.map(|(a, b)| hf.point(a, b));
-                                let z = tri.map(|(a, b)| hf.height(a, b));
-                                if fp.iter().all(|&q| contains_convex(poly, q)) {
-                                    z.iter().for_each(|&h| raise(&mut best, h));
-                                } else if !apart(&clipped, &fp) {
-                                    let part = clip_convex(&clipped, &fp);
-                                    if area(&part) > SLIVER_AREA {
-                                        let pl = prism_plane(&fp, &z);
-                                        for q in part {
-                                            raise(&mut best, pl.x * q.x + pl.y * q.y + pl.z);
-                                        }
-                                    }
-                                }
-                                if wide(best) {
-                                    return best;
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-            if wide(best) {
+            if overlaps(bb, lo, hi) && piece_range(poly, solid, bb, &mut best, Fold::Within(limit))
+            {
                 return best;
             }
         }
         best
     }
+}
+
+/// How far, metres, a piece's clipped top over the rectangle `[lo, hi]` may exceed its
+/// bounding box's top through `f32` rounding (a prism's or heightfield triangle's plane
+/// evaluated at a clipped vertex: a few units of `f32::EPSILON` times the coordinates for
+/// slopes up to 1, here a centimetre plus `1e-5` times the largest coordinate, a margin for
+/// slopes up to about 20): [`SolidIndex::max_under`] clips no piece whose box top is this far
+/// below the highest top found.
+fn top_slack(lo: Vec2, hi: Vec2) -> f32 {
+    0.01 + 1e-5 * lo.abs().max(hi.abs()).max_element()
+}
+
+/// Whether a bounding box overlaps the open rectangle `(lo, hi)` in x and y.
+fn overlaps(bb: &Aabb, lo: Vec2, hi: Vec2) -> bool {
+    !(bb.max.x <= lo.x || bb.min.x >= hi.x || bb.max.y <= lo.y || bb.min.y >= hi.y)
+}
+
+/// What a query folds the ground tops under a polygon into.
+#[derive(Clone, Copy)]
+enum Fold {
+    /// The range, stopping once it is wider than the limit.
+    Within(f32),
+    /// Only its high end: a value that cannot raise it need not be computed (a heightfield
+    /// triangle whose vertices are this slack below it is skipped).
+    Max(f32),
+}
+
+/// Folds the tops of ground `solid` (bounding box `bb`) over the convex polygon `poly` into
+/// the range `best`; true once the range is wider than a [`Fold::Within`] limit (the query
+/// stops).
+fn piece_range(
+    poly: &[Vec2],
+    solid: &Solid,
+    bb: &Aabb,
+    best: &mut Option<(f32, f32)>,
+    fold: Fold,
+) -> bool {
+    let wide = |best: &Option<(f32, f32)>| match fold {
+        Fold::Within(limit) => best.is_some_and(|(a, b)| b - a > limit),
+        Fold::Max(_) => false,
+    };
+    // a value inside the range (or, for the maximum, not above it) cannot change it
+    let changes = |best: &Option<(f32, f32)>, z: f32| match (fold, *best) {
+        (_, None) => true,
+        (Fold::Within(_), Some((a, b))) => z < a || z > b,
+        (Fold::Max(_), Some((_, b))) => z > b,
+    };
+    let raise = |best: &mut Option<(f32, f32)>, z: f32| {
+        *best = Some(best.map_or((z, z), |(a, b)| (a.min(z), b.max(z))));
+    };
+    match &solid.shape {
+        Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
+            // a top already inside the range cannot change it: no clip needed
+            if !changes(best, bb.max.z) {
+                return false;
+            }
+            let r = rect(bb.min.truncate(), bb.max.truncate());
+            if !apart(poly, &r) && area(&clip_convex(poly, &r)) > OVERLAP_AREA {
+                raise(best, bb.max.z);
+            }
+        }
+        Shape::Prism { footprint, top, .. } => {
+            if apart(poly, footprint) {
+                return false;
+            }
+            let clipped = clip_convex(poly, footprint);
+            if area(&clipped) > OVERLAP_AREA {
+                let plane = prism_plane(footprint, top);
+                for p in clipped {
+                    raise(best, plane.x * p.x + plane.y * p.y + plane.z);
+                }
+            }
+        }
+        Shape::Heightfield(hf) => {
+            let (min, nx, ny) = (hf.min(), hf.nx(), hf.ny());
+            let clipped = clip_convex(poly, &rect(bb.min.truncate(), bb.max.truncate()));
+            if area(&clipped) <= OVERLAP_AREA {
+                return false;
+            }
+            let (clo, chi) = bounds(&clipped);
+            let cell = hf.cell_size();
+            let idx = |x: f32, c: f32, n: usize| ((x / c).floor().max(0.0) as usize).min(n - 1);
+            let (i0, i1) = (
+                idx(clo.x - min.x, cell.x, nx),
+                idx(chi.x - min.x, cell.x, nx),
+            );
+            let (j0, j1) = (
+                idx(clo.y - min.y, cell.y, ny),
+                idx(chi.y - min.y, cell.y, ny),
+            );
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    for tri in hf.cell_triangles(i, j) {
+                        let z = tri.map(|(a, b)| hf.height(a, b));
+                        if let Fold::Max(slack) = fold {
+                            if !changes(best, z[0].max(z[1]).max(z[2]) + slack) {
+                                continue;
+                            }
+                        }
+                        let fp = tri.map(|(a, b)| hf.point(a, b));
+                        if fp.iter().all(|&q| contains_convex(poly, q)) {
+                            z.iter().for_each(|&h| raise(best, h));
+                        } else if !apart(&clipped, &fp) {
+                            let part = clip_convex(&clipped, &fp);
+                            if area(&part) > SLIVER_AREA {
+                                let pl = prism_plane(&fp, &z);
+                                for q in part {
+                                    raise(best, pl.x * q.x + pl.y * q.y + pl.z);
+                                }
+                            }
+                        }
+                        if wide(best) {
+                            return true;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    wide(best)
 }
 
 /// Plane `z = a x + b y + c` through a prism's top, as `(a, b, c)`.
@@ -388,5 +456,51 @@ mod range_within_tests {
             }
         }
         assert!(exact > 0 && cut > 0, "exact {exact}, cut {cut}");
+    }
+
+    #[test]
+    fn max_under_is_the_high_end_of_range_under_bit_for_bit() {
+        let library = TileLibrary::default();
+        let (mut some, mut pruned) = (0, 0);
+        for seed in 0..6 {
+            let config = Config {
+                grid: (6, 5),
+                tile_size: [1.5, 2.0, 3.0][seed as usize % 3],
+                spawn: None,
+                ..Config::default()
+            };
+            let t = crate::generate::generate(&library, &config, seed).unwrap();
+            let index = SolidIndex::new(&t);
+            let ext = t.extent();
+            for k in 0..400 {
+                // rotated rectangles from 0.1 m to several tiles, as overhang footprints are
+                let c = Vec2::new(
+                    (k % 20) as f32 / 19.0 * ext.x,
+                    (k / 20) as f32 / 19.0 * ext.y,
+                );
+                let half = Vec2::new(0.05 + (k % 7) as f32 * 0.6, 0.05 + (k % 5) as f32 * 0.9);
+                let (s, co) = (k as f32 * 0.37).sin_cos();
+                let poly: Vec<Vec2> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                    .iter()
+                    .map(|&(a, b)| {
+                        let q = Vec2::new(a * half.x, b * half.y);
+                        c + Vec2::new(co * q.x - s * q.y, s * q.x + co * q.y)
+                    })
+                    .collect();
+                let want = index.range_under(&poly).map(|r| r.1);
+                let got = index.max_under(&poly);
+                assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{poly:?}");
+                some += usize::from(got.is_some());
+                // the pruning had something to skip: pieces with lower box tops
+                let (lo, hi) = bounds(&poly);
+                pruned += usize::from(
+                    got.is_some_and(|m| index.ground_in(lo, hi).any(|(_, bb)| bb.max.z < m)),
+                );
+            }
+        }
+        assert!(
+            some > 1000 && pruned > 500,
+            "{some} with ground, {pruned} prunable"
+        );
     }
 }
