@@ -473,12 +473,12 @@ impl<'r> State<'r> {
     /// The lost-label bitsets of the pending block for `cell`: the top block if it is that
     /// cell's (a run of bans on one cell propagates as one block), else a new one.
     fn block_for(&mut self, cell: usize) -> usize {
-        let stride = SIDES * self.tables.label_words;
-        if self.blocks.last() != Some(&(cell as u32)) {
-            self.blocks.push(cell as u32);
-            self.lost.resize(self.lost.len() + stride, 0);
-        }
-        (self.blocks.len() - 1) * stride
+        block_in(
+            &mut self.blocks,
+            &mut self.lost,
+            cell,
+            SIDES * self.tables.label_words,
+        )
     }
 
     /// Sets bit `b` (side `d`, label `l` as `d * label_words * 64 + l`) of the lost labels
@@ -506,27 +506,36 @@ impl<'r> State<'r> {
         // Removing most of a domain (a decision) is cheaper as a recount of what is left.
         let recount = removed_total as usize > remaining as usize + SIDES * nl / 4;
         let mut block = None;
-        for (w, &m) in mask.iter().enumerate() {
-            let old = self.dom[row + w];
-            let removed = old & m;
-            if removed == 0 {
-                continue;
-            }
-            if self.logging {
-                self.trail.push(((row + w) as u32, old));
-            }
-            self.dom[row + w] = old & !m;
-            if !recount {
-                let base = cell * SIDES * nl;
+        {
+            // the fields this loop touches, borrowed apart (the hot loop of the solver)
+            let tables = self.tables;
+            let dom = &mut self.dom[row..row + words];
+            let sc = &mut self.sc[cell * SIDES * nl..(cell + 1) * SIDES * nl];
+            let (blocks, lost, trail) = (&mut self.blocks, &mut self.lost, &mut self.trail);
+            for (w, (&m, d)) in mask.iter().zip(dom.iter_mut()).enumerate() {
+                let old = *d;
+                let removed = old & m;
+                if removed == 0 {
+                    continue;
+                }
+                if self.logging {
+                    trail.push(((row + w) as u32, old));
+                }
+                *d = old & !m;
+                if recount {
+                    continue;
+                }
                 let mut bits = removed;
                 while bits != 0 {
                     let tile = w * 64 + bits.trailing_zeros() as usize;
                     bits &= bits - 1;
-                    for d in 0..SIDES {
-                        let k = base + self.tables.offsets[tile][d] as usize;
-                        self.sc[k] -= 1;
-                        if self.sc[k] == 0 {
-                            self.mark_lost(&mut block, cell, self.tables.bits[tile][d] as usize);
+                    for (&o, &b) in tables.offsets[tile].iter().zip(&tables.bits[tile]) {
+                        let c = &mut sc[o as usize];
+                        *c -= 1;
+                        if *c == 0 {
+                            let at = *block
+                                .get_or_insert_with(|| block_in(blocks, lost, cell, SIDES * lw));
+                            lost[at + b as usize / 64] |= 1 << (b % 64);
                         }
                     }
                 }
@@ -923,6 +932,16 @@ impl<'r> State<'r> {
         }
         Outcome::Solved
     }
+}
+
+/// The pending block of lost labels of `cell` (`stride` words), pushed onto `blocks` and
+/// `lost` unless it is the last one already: its offset in `lost`.
+fn block_in(blocks: &mut Vec<u32>, lost: &mut Vec<u64>, cell: usize, stride: usize) -> usize {
+    if blocks.last() != Some(&(cell as u32)) {
+        blocks.push(cell as u32);
+        lost.resize(lost.len() + stride, 0);
+    }
+    (blocks.len() - 1) * stride
 }
 
 #[cfg(test)]
