@@ -25,10 +25,15 @@
 //!
 //! Ramp corners, two triangular prisms that split a tile along its diagonal, are written as one
 //! heightfield cell with the same surface ([`Written::Field`]): MuJoCo's `mj_ray` falls
-//! through the vertical face the two prisms share. Rotated boxes, other prisms and
-//! heightfields are left as they are.
+//! through the vertical face the two prisms share. So is every ramp, a prism over an
+//! axis-aligned rectangle with a planar top: MuJoCo builds the convex hull of every mesh when
+//! it compiles a model (about a tenth of a millisecond each), a heightfield cell needs none.
+//! Rotated boxes, other prisms and heightfields are left as they are.
+
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use crate::solid::{Heightfield, Shape, Solid, Tag};
 
@@ -60,8 +65,9 @@ pub struct BoxMerge {
     /// For every solid: the range of `boxes` whose first source it is (empty if none).
     first: Vec<std::ops::Range<usize>>,
     merged: Vec<bool>,
-    /// Ramp corners: solid `k` → the heightfield cell written for it and solid `k + 1`.
-    fields: std::collections::BTreeMap<usize, Heightfield>,
+    /// Ramps and ramp corners: solid `k` → the heightfield cell written for it and, for a
+    /// corner (`true`), solid `k + 1`.
+    fields: std::collections::BTreeMap<usize, (Heightfield, bool)>,
 }
 
 /// What a writer puts at a solid's place ([`BoxMerge::at`]).
@@ -71,7 +77,8 @@ pub enum Written<'a> {
     Solid,
     /// Merged boxes (the solid is the first source of each; at least one).
     Boxes(&'a [MergedBox]),
-    /// One heightfield cell for this prism and the next (a ramp corner).
+    /// One heightfield cell for this prism (a ramp), or this prism and the next (a ramp
+    /// corner).
     Field(&'a Heightfield),
     /// Nothing: covered by what other solids' places hold.
     Nothing,
@@ -128,13 +135,19 @@ impl BoxMerge {
         }
         let mut fields = std::collections::BTreeMap::new();
         let mut k = 0;
-        while k + 1 < solids.len() {
-            match corner_field(&solids[k], &solids[k + 1]) {
+        while k < solids.len() {
+            let pair = solids.get(k + 1).and_then(|b| corner_field(&solids[k], b));
+            match pair {
                 Some(f) => {
-                    fields.insert(k, f);
+                    fields.insert(k, (f, true));
                     k += 2;
                 }
-                None => k += 1,
+                None => {
+                    if let Some(f) = ramp_field(&solids[k]) {
+                        fields.insert(k, (f, false));
+                    }
+                    k += 1;
+                }
             }
         }
         BoxMerge {
@@ -150,8 +163,8 @@ impl BoxMerge {
         &self.boxes
     }
 
-    /// Number of geoms a writer emits: the merged boxes, a heightfield cell per ramp corner,
-    /// and every other solid that is not an axis box.
+    /// Number of geoms a writer emits: the merged boxes, a heightfield cell per ramp and ramp
+    /// corner, and every other solid that is not an axis box.
     pub fn geom_count(&self) -> usize {
         (0..self.first.len())
             .map(|k| match self.at(k) {
@@ -162,12 +175,18 @@ impl BoxMerge {
             .sum()
     }
 
+    /// Whether the heightfield cell written at solid `k` ([`Written::Field`]) stands for
+    /// solid `k + 1` as well (a ramp corner; a ramp's cell stands for its own prism only).
+    pub fn field_pairs_next(&self, k: usize) -> bool {
+        self.fields.get(&k).is_some_and(|(_, pair)| *pair)
+    }
+
     /// What to write at solid `k`.
     pub fn at(&self, k: usize) -> Written<'_> {
-        if let Some(f) = self.fields.get(&k) {
+        if let Some((f, _)) = self.fields.get(&k) {
             return Written::Field(f);
         }
-        if k > 0 && self.fields.contains_key(&(k - 1)) {
+        if k > 0 && self.field_pairs_next(k - 1) {
             return Written::Nothing;
         }
         if !self.merged.get(k).copied().unwrap_or(false) {
@@ -220,66 +239,126 @@ fn stack(boxes: Vec<MergedBox>) -> Vec<MergedBox> {
         next[l as usize] += 1;
     }
     let (tag, bottom) = (boxes[0].tag, boxes[0].min.z);
-    let mut covered = vec![false; nx * ny];
-    let mut out = Vec::new();
-    for c in order {
-        let c = c as usize;
-        if covered[c] {
-            continue;
-        }
-        let l = level[c];
-        let (i, j) = (c / ny, c % ny);
-        let ok = |i: usize, j: usize| level[i * ny + j] != EMPTY && level[i * ny + j] >= l;
-        let grow = |y_first: bool| {
-            let (mut i1, mut j1) = (i, j);
-            for pass in [y_first, !y_first] {
-                if pass {
-                    while j1 + 1 < ny && (i..=i1).all(|a| ok(a, j1 + 1)) {
-                        j1 += 1;
-                    }
-                } else {
-                    while i1 + 1 < nx && (j..=j1).all(|b| ok(i1 + 1, b)) {
-                        i1 += 1;
-                    }
-                }
-            }
-            let gain = (i..=i1)
-                .flat_map(|a| (j..=j1).map(move |b| a * ny + b))
-                .filter(|&d| level[d] == l && !covered[d])
-                .count();
-            (gain, i1, j1)
-        };
-        let (ga, ia, ja) = grow(true);
-        let (gb, ib, jb) = grow(false);
-        let (i1, j1) = if gb > ga { (ib, jb) } else { (ia, ja) };
-        // each owner's sources once per run of its cells (the caller sorts and dedups)
-        let (mut sources, mut last) = (Vec::new(), u32::MAX);
-        for a in i..=i1 {
-            for b in j..=j1 {
-                let d = a * ny + b;
-                if level[d] == l {
-                    covered[d] = true;
-                    if owner[d] != last {
-                        last = owner[d];
-                        sources.extend_from_slice(&boxes[last as usize].sources);
-                    }
-                }
-            }
-        }
-        out.push(MergedBox {
-            tag,
-            min: Vec3::new(xs[i], ys[j], bottom),
-            max: Vec3::new(xs[i1 + 1], ys[j1 + 1], tops[l as usize]),
-            sources,
-        });
+    // Each level's rectangles read the levels and the covered marks of that level's cells
+    // only, so the levels are covered independently, in parallel (a mark per cell, set by the
+    // one level that owns the cell), and joined in level order.
+    let covered: Vec<AtomicBool> = (0..nx * ny).map(|_| AtomicBool::new(false)).collect();
+    let mut starts = vec![0usize; tops.len() + 1];
+    for (l, s) in starts.iter_mut().enumerate().skip(1) {
+        *s = next[l - 1];
     }
-    out
+    let per_level: Vec<Vec<MergedBox>> = (0..tops.len())
+        .into_par_iter()
+        .map(|l| {
+            let cells = &order[starts[l]..next[l]];
+            let l = l as u32;
+            let is_covered = |d: usize| covered[d].load(Ordering::Relaxed);
+            let mut out = Vec::new();
+            for &c in cells {
+                let c = c as usize;
+                if is_covered(c) {
+                    continue;
+                }
+                let (i, j) = (c / ny, c % ny);
+                let ok = |i: usize, j: usize| level[i * ny + j] != EMPTY && level[i * ny + j] >= l;
+                let grow = |y_first: bool| {
+                    let (mut i1, mut j1) = (i, j);
+                    for pass in [y_first, !y_first] {
+                        if pass {
+                            while j1 + 1 < ny && (i..=i1).all(|a| ok(a, j1 + 1)) {
+                                j1 += 1;
+                            }
+                        } else {
+                            while i1 + 1 < nx && (j..=j1).all(|b| ok(i1 + 1, b)) {
+                                i1 += 1;
+                            }
+                        }
+                    }
+                    let gain = (i..=i1)
+                        .flat_map(|a| (j..=j1).map(move |b| a * ny + b))
+                        .filter(|&d| level[d] == l && !is_covered(d))
+                        .count();
+                    (gain, i1, j1)
+                };
+                let (ga, ia, ja) = grow(true);
+                let (gb, ib, jb) = grow(false);
+                let (i1, j1) = if gb > ga { (ib, jb) } else { (ia, ja) };
+                // each owner's sources once per run of its cells (the caller sorts and dedups)
+                let (mut sources, mut last) = (Vec::new(), u32::MAX);
+                for a in i..=i1 {
+                    for b in j..=j1 {
+                        let d = a * ny + b;
+                        if level[d] == l {
+                            covered[d].store(true, Ordering::Relaxed);
+                            if owner[d] != last {
+                                last = owner[d];
+                                sources.extend_from_slice(&boxes[last as usize].sources);
+                            }
+                        }
+                    }
+                }
+                out.push(MergedBox {
+                    tag,
+                    min: Vec3::new(xs[i], ys[j], bottom),
+                    max: Vec3::new(xs[i1 + 1], ys[j1 + 1], tops[l as usize]),
+                    sources,
+                });
+            }
+            out
+        })
+        .collect();
+    per_level.into_iter().flatten().collect()
 }
 
 /// Merges boxes that share whole side faces and agree on tag and heights, along x then y
 /// (module docs); the results are disjoint.
 fn strips(boxes: Vec<MergedBox>) -> Vec<MergedBox> {
     merge_runs(merge_runs(boxes, Axis::X), Axis::Y)
+}
+
+/// A prism over an axis-aligned rectangle whose top is planar (its corners' heights agree with
+/// a plane to 1e-6 m: `h00 + h11 = h10 + h01`) as one heightfield cell with the same surface;
+/// the cell's diagonal then makes no difference.
+fn ramp_field(a: &Solid) -> Option<Heightfield> {
+    let Shape::Prism {
+        footprint,
+        top,
+        bottom,
+    } = &a.shape
+    else {
+        return None;
+    };
+    if footprint.len() != 4 {
+        return None;
+    }
+    let xs = distinct(footprint.iter().map(|p| p.x));
+    let ys = distinct(footprint.iter().map(|p| p.y));
+    let [x0, x1]: [f32; 2] = xs.as_slice().try_into().ok()?;
+    let [y0, y1]: [f32; 2] = ys.as_slice().try_into().ok()?;
+    let mut heights = [None::<f32>; 4];
+    for (p, &z) in footprint.iter().zip(top) {
+        let i = usize::from(p.x == x1) + 2 * usize::from(p.y == y1);
+        if heights[i].replace(z).is_some() {
+            return None;
+        }
+    }
+    let [Some(h00), Some(h10), Some(h01), Some(h11)] = heights else {
+        return None;
+    };
+    let twist = (h00 as f64 + h11 as f64) - (h10 as f64 + h01 as f64);
+    if twist.abs() > 1e-6 {
+        return None;
+    }
+    Heightfield::new(
+        glam::Vec2::new(x0, y0),
+        glam::Vec2::new(x1, y1),
+        1,
+        1,
+        vec![h00, h10, h01, h11],
+        *bottom,
+        false,
+    )
+    .ok()
 }
 
 /// Two consecutive prisms that are the two triangles of a ramp corner (same tag and bottom,
@@ -562,10 +641,10 @@ mod tests {
     }
 
     #[test]
-    fn ramp_corners_become_heightfield_cells_with_the_prisms_surface() {
+    fn ramps_and_ramp_corners_become_heightfield_cells_with_the_prisms_surface() {
         use crate::index::vertical_extent;
         let library = TileLibrary::default();
-        let mut found = 0;
+        let (mut found, mut ramps) = (0, 0);
         for seed in 0..4 {
             let config = Config {
                 grid: (10, 10),
@@ -579,17 +658,26 @@ mod tests {
                 let Written::Field(f) = merge.at(k) else {
                     continue;
                 };
-                found += 1;
-                assert_eq!(merge.at(k + 1), Written::Nothing);
+                let sources = if merge.field_pairs_next(k) {
+                    found += 1;
+                    assert_eq!(merge.at(k + 1), Written::Nothing);
+                    &solids[k..k + 2]
+                } else {
+                    ramps += 1;
+                    &solids[k..k + 1]
+                };
+                assert!(sources
+                    .iter()
+                    .all(|s| matches!(s.shape, Shape::Prism { .. })));
                 let cell = Shape::Heightfield(f.clone());
                 // the same top and bottom as the prism holding each sample point
                 for a in 0..=8 {
                     for b in 0..=8 {
                         let p = f.min()
                             + (f.max() - f.min()) * glam::Vec2::new(a as f32, b as f32) / 8.0;
-                        let want = [&solids[k].shape, &solids[k + 1].shape]
+                        let want = sources
                             .iter()
-                            .filter_map(|s| vertical_extent(s, p))
+                            .filter_map(|s| vertical_extent(&s.shape, p))
                             .map(|(_, hi)| hi)
                             .fold(f32::NEG_INFINITY, f32::max);
                         let (lo, hi) = vertical_extent(&cell, p).unwrap();
@@ -600,5 +688,6 @@ mod tests {
             }
         }
         assert!(found > 5, "only {found} ramp corners");
+        assert!(ramps > 5, "only {ramps} ramps");
     }
 }

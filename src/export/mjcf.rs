@@ -22,7 +22,12 @@
 //!   are welded and no face thinner than [`MIN_FACE_HEIGHT`] or smaller than
 //!   [`MIN_FACE_AREA`] is written (MuJoCo documents a compile error for faces below
 //!   1e-14 m²; a dropped sliver changes the hull by at most its thickness). Meshes carry `inertia="shell"`, which never
-//!   fails on thin solids; static geoms need no inertia anyway.
+//!   fails on thin solids; static geoms need no inertia anyway. By default (without `names`)
+//!   a ramp, a prism over an axis-aligned rectangle with a planar top, and a ramp corner, two
+//!   triangular prisms splitting a rectangle, are written as one heightfield cell each
+//!   instead ([`super::merge`]): the same surface, without the convex hull MuJoCo computes
+//!   for every mesh when it compiles (on an 80 × 40-tile terrain its 107 ramps took about a
+//!   tenth of the compile time), and without the internal face of a corner.
 //! - [`Shape::Heightfield`] → an `<hfield>` asset `hfield_k` with `nrow = ny + 1`,
 //!   `ncol = nx + 1`, the solid's vertex heights above its lowest one, `h − zmin` (computed in
 //!   `f64`), as `elevation`, and `size = "rx ry (zmax − zmin) (zmin − bottom)"`; its geom stands
@@ -79,8 +84,9 @@ pub const FLAT_HFIELD_ELEVATION: f32 = 1e-3;
 /// Writes `terrain` as an MJCF model named `model` to `w`: by default (`names` false) with
 /// unnamed geoms, the ground's axis-aligned boxes merged ([`BoxMerge`]), each merged box
 /// written where its first source solid would be, and each ramp corner (two triangular prisms
-/// sharing a vertical diagonal face, which MuJoCo's rays fall through) as one heightfield cell
-/// `hfield_K` with the same surface; with `names`, one geom per solid, named by its index
+/// sharing a vertical diagonal face, which MuJoCo's rays fall through) and each ramp (a prism
+/// over a rectangle with a planar top, whose mesh MuJoCo would take the hull of) as one
+/// heightfield cell `hfield_K` with the same surface; with `names`, one geom per solid, named by its index
 /// (`ground_K`, `overhang_K`).
 ///
 /// Fails with [`std::io::ErrorKind::InvalidData`] if a solid cannot be represented (a prism
@@ -192,13 +198,16 @@ fn header(out: &mut String, model: &str, names: bool) -> std::fmt::Result {
     Ok(())
 }
 
-/// The hfield assets written so far: each asset's text after its name (grid, size and
-/// elevation) and the solid index `K` of its name `hfield_K`. A map lookup only: nothing is
-/// ever written in the map's order.
+/// The hfield assets written so far, keyed by the bits of the numbers of their text after the
+/// name (grid, size and elevation; shortest round-trip `f32` text is one-to-one with the bits,
+/// `-0` included, so equal keys are equal texts), with the solid index `K` of the name
+/// `hfield_K`. Only new assets are formatted. A map lookup only: nothing is ever written in
+/// the map's order.
 #[derive(Default)]
 struct Hfields {
-    written: std::collections::HashMap<String, usize>,
-    text: String,
+    written: std::collections::HashMap<Vec<u32>, usize>,
+    key: Vec<u32>,
+    elevation: Vec<f32>,
 }
 
 /// Appends solid `k`'s asset (if it needs one and no identical one is written) to `assets` and
@@ -288,13 +297,8 @@ fn solid_xml(
             } else {
                 (ny + 1, nx + 1, h.x, h.y)
             };
-            let text = &mut hfields.text;
-            text.clear();
-            write!(
-                text,
-                "nrow=\"{nrow}\" ncol=\"{ncol}\" size=\"{rx} {ry} {elevation} {base}\" elevation=\""
-            )
-            .map_err(fmt_error)?;
+            let es = &mut hfields.elevation;
+            es.clear();
             for r in 0..nrow {
                 for col in 0..ncol {
                     // XML row 0 is local +y: world j = ny (unflipped) or world i = 0 (flipped)
@@ -303,22 +307,33 @@ fn solid_xml(
                     } else {
                         (col, ny - r)
                     };
-                    let sep = match (r, col) {
-                        (0, 0) => "",
-                        (_, 0) => "  ",
-                        _ => " ",
-                    };
-                    let e = (hf.height(i, j) as f64 - lo as f64) as f32;
-                    write!(text, "{sep}{e}").map_err(fmt_error)?;
+                    es.push((hf.height(i, j) as f64 - lo as f64) as f32);
                 }
             }
-            text.push('"');
-            let asset = match hfields.written.get(text.as_str()) {
+            let key = &mut hfields.key;
+            key.clear();
+            key.extend([nrow as u32, ncol as u32]);
+            key.extend([rx, ry, elevation, base].map(f32::to_bits));
+            key.extend(es.iter().map(|e| e.to_bits()));
+            let asset = match hfields.written.get(key.as_slice()) {
                 Some(&first) => first,
                 None => {
-                    writeln!(assets, "    <hfield name=\"hfield_{k}\" {text}/>")
-                        .map_err(fmt_error)?;
-                    hfields.written.insert(text.clone(), k);
+                    write!(
+                        assets,
+                        "    <hfield name=\"hfield_{k}\" nrow=\"{nrow}\" ncol=\"{ncol}\" \
+                         size=\"{rx} {ry} {elevation} {base}\" elevation=\""
+                    )
+                    .map_err(fmt_error)?;
+                    for (n, e) in es.iter().enumerate() {
+                        let sep = match (n / ncol, n % ncol) {
+                            (0, 0) => "",
+                            (_, 0) => "  ",
+                            _ => " ",
+                        };
+                        write!(assets, "{sep}{e}").map_err(fmt_error)?;
+                    }
+                    assets.push_str("\"/>\n");
+                    hfields.written.insert(key.clone(), k);
                     k
                 }
             };
@@ -917,9 +932,16 @@ mod tests {
                 "{} of {axis}",
                 merge.boxes().len()
             );
-            let corners: Vec<usize> = (0..t.solids().len())
+            let fields: Vec<usize> = (0..t.solids().len())
                 .filter(|&k| matches!(merge.at(k), Written::Field(_)))
                 .collect();
+            // a corner's second prism is written as nothing, a ramp's prism is its cell
+            let corners: Vec<usize> = fields
+                .iter()
+                .copied()
+                .filter(|&k| merge.field_pairs_next(k))
+                .collect();
+            assert!(fields.len() > corners.len(), "no ramp in {fields:?}");
             assert_eq!(
                 all.len(),
                 t.solids().len() - axis + merge.boxes().len() - corners.len()
@@ -938,8 +960,8 @@ mod tests {
                 assert_eq!(g.attr("class"), Some(class_name(b.tag)));
             }
             // every other geom and every asset is the named file's, without the name (but
-            // for ramp corners: two prism meshes there, one hfield cell here)
-            let corner_names: Vec<String> = corners
+            // for ramps and ramp corners: one or two prism meshes there, one hfield cell here)
+            let corner_names: Vec<String> = fields
                 .iter()
                 .flat_map(|k| {
                     [
