@@ -112,7 +112,7 @@ struct Ctx<'p, 'r> {
     c: usize,
     nx: usize,
     ny: usize,
-    tables: Tables,
+    tables: std::sync::Arc<Tables>,
     /// `(cell, index into p.restrictions)`, sorted by cell
     by_cell: Vec<(usize, usize)>,
     /// per `d * n_labels + m`: the tiles whose side `d` may face a neighbour's label `m`
@@ -170,7 +170,7 @@ impl<'p, 'r> Ctx<'p, 'r> {
             c: chunk,
             nx: p.width.div_ceil(chunk),
             ny: p.height.div_ceil(chunk),
-            tables: Tables::new(p.rules),
+            tables: p.rules.tables().clone(),
             by_cell,
             facing: (0..SIDES * p.rules.n_labels)
                 .map(|_| OnceLock::new())

@@ -1,5 +1,6 @@
 //! Adjacency rules: a label per (tile, side) and which labels may face each other.
 
+use super::solver::Tables;
 use super::WfcError;
 pub use crate::geometry::Side;
 
@@ -22,6 +23,24 @@ pub struct Rules {
     pub(super) n_labels: usize,
     pub(super) label: [Vec<u32>; SIDES],
     pub(super) compat: [Vec<Vec<u32>>; SIDES],
+    /// the solver's lookup tables of these rules, built at the first solve and shared by
+    /// every later one (and by clones)
+    pub(super) tables: TablesCache,
+}
+
+/// The solver's tables of a [`Rules`], made once ([`Rules::tables`]).
+#[derive(Clone, Default)]
+pub(super) struct TablesCache(std::sync::OnceLock<std::sync::Arc<Tables>>);
+
+impl std::fmt::Debug for TablesCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let built = if self.0.get().is_some() {
+            "built"
+        } else {
+            "not built"
+        };
+        write!(f, "TablesCache({built})")
+    }
 }
 
 impl Rules {
@@ -84,6 +103,7 @@ impl Rules {
             n_labels,
             label,
             compat,
+            tables: TablesCache::default(),
         })
     }
 
@@ -118,7 +138,15 @@ impl Rules {
             n_labels: n_tiles,
             label,
             compat,
+            tables: TablesCache::default(),
         }
+    }
+
+    /// The solver's lookup tables of these rules, built on first use.
+    pub(super) fn tables(&self) -> &std::sync::Arc<Tables> {
+        self.tables
+            .0
+            .get_or_init(|| std::sync::Arc::new(Tables::new(self)))
     }
 
     /// Number of tiles.

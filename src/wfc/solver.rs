@@ -107,8 +107,7 @@ pub struct Solution {
 pub fn solve(problem: &Problem, seed: u64, options: &SolveOptions) -> Result<Solution, WfcError> {
     validate(problem)?;
     check_memory(problem)?;
-    let tables = Tables::new(problem.rules);
-    solve_prepared(problem, seed, options, &tables, (0, 0))
+    solve_prepared(problem, seed, options, problem.rules.tables(), (0, 0))
 }
 
 /// Checks the tile count, the grid and the weights of `problem`.
