@@ -14,7 +14,9 @@ use crate::geometry::tolerance::HEIGHT_SLACK;
 use crate::geometry::Side;
 use crate::overhangs::add_overhangs;
 use crate::rng;
-use crate::terrain::{ground_bytes, ground_solids, Terrain, TileGrid, MAX_GROUND_BYTES};
+use crate::terrain::{
+    ground_bytes, ground_solids, max_tile_bytes, Terrain, TileGrid, MAX_GROUND_BYTES,
+};
 use crate::tiles::TileLibrary;
 use crate::wfc::{self, Problem};
 
@@ -27,6 +29,8 @@ pub struct Generator<'a> {
     weights: Vec<f64>,
     restrictions: Vec<(usize, Vec<usize>)>,
     excluded: Vec<usize>,
+    /// the most bytes any tile's ground solids take (measured at the first generation)
+    max_tile_bytes: std::sync::OnceLock<u64>,
 }
 
 /// The spawn cell of a grid `height` tiles tall: the middle of the west (x = 0) column.
@@ -155,6 +159,7 @@ impl<'a> Generator<'a> {
             weights,
             restrictions,
             excluded,
+            max_tile_bytes: std::sync::OnceLock::new(),
         })
     }
 
@@ -203,7 +208,16 @@ impl<'a> Generator<'a> {
                 .collect(),
             tiles: solution.tiles,
         };
-        let bytes = ground_bytes(self.library, &grid);
+        // the exact count only where the most any grid of this size could take is too much
+        let most = *self
+            .max_tile_bytes
+            .get_or_init(|| max_tile_bytes(self.library));
+        let bound = (grid.tiles.len() as u64).saturating_mul(most);
+        let bytes = if bound > MAX_GROUND_BYTES {
+            ground_bytes(self.library, &grid)
+        } else {
+            bound
+        };
         if bytes > MAX_GROUND_BYTES {
             return Err(Error::too_large(
                 "grid",

@@ -365,14 +365,26 @@ pub const MAX_GROUND_BYTES: u64 = 2 << 30;
 pub fn ground_bytes(library: &TileLibrary, grid: &TileGrid) -> u64 {
     let mut per_tile: std::collections::HashMap<usize, u64> = std::collections::HashMap::new();
     grid.tiles.iter().fold(0u64, |sum, &t| {
-        let bytes = *per_tile.entry(t).or_insert_with(|| {
-            // only the sizes count here, so any bottom below the heights does; a tile whose
-            // solids cannot be built fails in `ground_solids`
-            tile_solids(&library.tiles()[t].shape, 0, 0, 1.0, f32::MIN)
-                .map_or(0, |solids| solids.iter().map(Solid::heap_bytes).sum())
-        });
+        let bytes = *per_tile.entry(t).or_insert_with(|| tile_bytes(library, t));
         sum.saturating_add(bytes)
     })
+}
+
+/// The most bytes the ground solids of one tile of `library` take (as [`ground_bytes`]
+/// counts them).
+pub fn max_tile_bytes(library: &TileLibrary) -> u64 {
+    (0..library.tiles().len())
+        .map(|t| tile_bytes(library, t))
+        .max()
+        .unwrap_or(0)
+}
+
+/// Bytes the ground solids of tile `t` take; 0 for a tile whose solids cannot be built (it
+/// fails in [`ground_solids`]).
+fn tile_bytes(library: &TileLibrary, t: usize) -> u64 {
+    // only the sizes count here, so any bottom below the heights does
+    tile_solids(&library.tiles()[t].shape, 0, 0, 1.0, f32::MIN)
+        .map_or(0, |solids| solids.iter().map(Solid::heap_bytes).sum())
 }
 
 /// Builds the ground solids of a whole grid (tiles row-major, each tile's solids in order);
