@@ -365,6 +365,21 @@ fn piece_range(
                 idx(clo.y - min.y, cell.y, ny),
                 idx(chi.y - min.y, cell.y, ny),
             );
+            // the triangles wholly under the polygon first (their vertices are their
+            // extremes), then the clipped ones: rough ground is found too wide by the cheap
+            // ones, mostly, and the range does not depend on the order
+            let mut partial = Vec::new();
+            // whether each grid vertex of the cells lies under the polygon, tested once,
+            // when first asked (0 not yet, 1 outside, 2 inside)
+            let (vi, vj) = (i1 - i0 + 2, j1 - j0 + 2);
+            let mut seen = vec![0u8; vi * vj];
+            let mut inside = |(a, b): (usize, usize)| {
+                let v = &mut seen[(b - j0) * vi + a - i0];
+                if *v == 0 {
+                    *v = 1 + u8::from(contains_convex(poly, hf.point(a, b)));
+                }
+                *v == 2
+            };
             for j in j0..=j1 {
                 for i in i0..=i1 {
                     for tri in hf.cell_triangles(i, j) {
@@ -374,22 +389,34 @@ fn piece_range(
                                 continue;
                             }
                         }
-                        let fp = tri.map(|(a, b)| hf.point(a, b));
-                        if fp.iter().all(|&q| contains_convex(poly, q)) {
+                        if tri.iter().all(|&v| inside(v)) {
                             z.iter().for_each(|&h| raise(best, h));
-                        } else if !apart(&clipped, &fp) {
-                            let part = clip_convex(&clipped, &fp);
-                            if area(&part) > SLIVER_AREA {
-                                let pl = prism_plane(&fp, &z);
-                                for q in part {
-                                    raise(best, pl.x * q.x + pl.y * q.y + pl.z);
-                                }
+                            if wide(best) {
+                                return true;
                             }
-                        }
-                        if wide(best) {
-                            return true;
+                        } else {
+                            partial.push((tri.map(|(a, b)| hf.point(a, b)), z));
                         }
                     }
+                }
+            }
+            for (fp, z) in partial {
+                if let Fold::Max(slack) = fold {
+                    if !changes(best, z[0].max(z[1]).max(z[2]) + slack) {
+                        continue;
+                    }
+                }
+                if !apart(&clipped, &fp) {
+                    let part = clip_convex(&clipped, &fp);
+                    if area(&part) > SLIVER_AREA {
+                        let pl = prism_plane(&fp, &z);
+                        for q in part {
+                            raise(best, pl.x * q.x + pl.y * q.y + pl.z);
+                        }
+                    }
+                }
+                if wide(best) {
+                    return true;
                 }
             }
         }
