@@ -277,6 +277,23 @@ impl KindWeights {
     }
 }
 
+/// Overhang counts from which placement prepares its draws in parallel batches.
+const PARALLEL_TARGET: usize = 32;
+
+/// Draws prepared per batch on large terrains (a few per thread; at most this many less one
+/// are prepared and never used).
+const PREPARE_BATCH: usize = 8;
+
+/// A drawn box prepared for placement: its centre lifted above the ground under its
+/// footprint (`None` if the footprint leaves the terrain, covers the spawn area or has no
+/// ground under it) and the clearance cells under its footprint (empty without a clearance
+/// grid or a centre).
+struct Lift {
+    c: Candidate,
+    center: Option<Vec3>,
+    cells: Vec<usize>,
+}
+
 /// A box candidate before lifting: kind, xy centre, size, rotation, roll-pitch-yaw.
 struct Candidate {
     kind: OverhangKind,
@@ -354,6 +371,17 @@ impl Placed {
 /// terrain would need more than [`MAX_OVERHANGS`] overhangs or [`MAX_PASSABILITY_CELLS`]
 /// clearance cells.
 pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) -> Result<()> {
+    place(terrain, cfg, seed, None)
+}
+
+/// [`add_overhangs`], preparing `batch` draws at a time (by default [`PREPARE_BATCH`] from
+/// [`PARALLEL_TARGET`] overhangs, else 1).
+fn place(
+    terrain: &mut Terrain,
+    cfg: &OverhangConfig,
+    seed: u64,
+    batch: Option<usize>,
+) -> Result<()> {
     cfg.validate()?;
     let extent = terrain.extent();
     let target = cfg.check_size(extent)?;
@@ -368,32 +396,64 @@ pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) -> 
     let mut rejected = 0;
     let spawn = terrain.spawn;
     let gap = cfg.gap as f32;
+    // Draws come from the stream alone, whatever became of the earlier ones, and lifting a
+    // box and finding its clearance cells read only the ground: that part of each draw is
+    // prepared ahead, a batch at a time (in parallel on large terrains), and the placement
+    // below takes the draws in order, as if it had made them one by one.
+    let raster = clear.as_ref().map(ClearanceGrid::raster);
+    let prepare = |c: Candidate| {
+        let fp = c.footprint();
+        let inside = fp
+            .iter()
+            .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= extent.x && p.y <= extent.y);
+        let spawn_area = rect(spawn[0], spawn[1]);
+        let over_spawn =
+            !apart(&fp, &spawn_area) && area(&clip_convex(&fp, &spawn_area)) > SPAWN_OVERLAP_AREA;
+        let ground = if inside && !over_spawn {
+            index.max_under(&fp)
+        } else {
+            None
+        };
+        let cells = match (raster, ground) {
+            (Some(r), Some(_)) => r.cells_under(&fp),
+            _ => Vec::new(),
+        };
+        Lift {
+            center: ground.map(|g| c.xy.extend(g + c.clearance + c.depth_below_center())),
+            c,
+            cells,
+        }
+    };
+    let batch = batch.unwrap_or(if target >= PARALLEL_TARGET {
+        PREPARE_BATCH
+    } else {
+        1
+    });
+    let mut ready: std::collections::VecDeque<Vec<Lift>> = std::collections::VecDeque::new();
     for _ in 0..target {
         for _try in 0..cfg.tries.max(1) {
-            let group = draw(&mut rng, cfg, extent);
-            // lift each box above the ground under its own footprint
+            if ready.is_empty() {
+                let groups: Vec<Vec<Candidate>> =
+                    (0..batch).map(|_| draw(&mut rng, cfg, extent)).collect();
+                let prep = |g: Vec<Candidate>| g.into_iter().map(prepare).collect::<Vec<_>>();
+                if batch > 1 {
+                    ready.extend(groups.into_par_iter().map(prep).collect::<Vec<_>>());
+                } else {
+                    ready.extend(groups.into_iter().map(prep));
+                }
+            }
+            let Some(group) = ready.pop_front() else {
+                break;
+            };
+            // each box stands above the ground under its own footprint
             let mut lifted = Vec::new();
             let mut pending = Placed { boxes: Vec::new() };
             let mut ok = true;
-            for c in &group {
-                let fp = c.footprint();
-                let inside = fp
-                    .iter()
-                    .all(|p| p.x >= 0.0 && p.y >= 0.0 && p.x <= extent.x && p.y <= extent.y);
-                let spawn_area = rect(spawn[0], spawn[1]);
-                let over_spawn = !apart(&fp, &spawn_area)
-                    && area(&clip_convex(&fp, &spawn_area)) > SPAWN_OVERLAP_AREA;
-                let ground = if inside && !over_spawn {
-                    index.max_under(&fp)
-                } else {
-                    None
-                };
-                let Some(g) = ground else {
+            for lift in &group {
+                let (c, Some(center)) = (&lift.c, lift.center) else {
                     ok = false;
                     break;
                 };
-                let z = g + c.clearance + c.depth_below_center();
-                let center = c.xy.extend(z);
                 if placed.collides(center, c.half(), c.rotation, gap)
                     || pending.collides(center, c.half(), c.rotation, gap)
                 {
@@ -401,16 +461,16 @@ pub fn add_overhangs(terrain: &mut Terrain, cfg: &OverhangConfig, seed: u64) -> 
                     break;
                 }
                 pending.add(center, c.half(), c.rotation, gap);
-                lifted.push((c, center, fp));
+                lifted.push((c, center, &lift.cells));
             }
             if !ok {
                 rejected += 1;
                 continue;
             }
             if let Some(grid) = clear.as_mut() {
-                let lows: Vec<(Vec<Vec2>, f32)> = lifted
+                let lows: Vec<(&[usize], f32)> = lifted
                     .iter()
-                    .map(|(c, center, fp)| (fp.clone(), center.z - c.depth_below_center()))
+                    .map(|(c, center, cells)| (cells.as_slice(), center.z - c.depth_below_center()))
                     .collect();
                 if !grid.try_add(&lows) {
                     rejected += 1;
@@ -894,9 +954,33 @@ impl ClearanceGrid {
         None
     }
 
-    /// Cells whose centre lies under the polygon, with the overhang's lowest height.
+    /// The grid's cells, for [`CellRaster::cells_under`].
+    fn raster(&self) -> CellRaster {
+        CellRaster {
+            res: self.p.resolution as f32,
+            nx: self.nx,
+            ny: self.ny,
+        }
+    }
+
+    /// [`CellRaster::cells_under`] of this grid.
     fn cells_under(&self, poly: &[Vec2]) -> Vec<usize> {
-        let res = self.p.resolution as f32;
+        self.raster().cells_under(poly)
+    }
+}
+
+/// The `nx × ny` cells of a clearance grid, `res` metres square.
+#[derive(Clone, Copy)]
+struct CellRaster {
+    res: f32,
+    nx: usize,
+    ny: usize,
+}
+
+impl CellRaster {
+    /// Cells of which any part lies under the polygon (its centre, or more than a sliver).
+    fn cells_under(&self, poly: &[Vec2]) -> Vec<usize> {
+        let res = self.res;
         let (lo, hi) = bounds(poly);
         let [i0, i1, j0, j1] = cell_span(lo, hi, res, self.nx, self.ny);
         let mut out = Vec::new();
@@ -914,16 +998,19 @@ impl ClearanceGrid {
         }
         out
     }
+}
 
-    /// Adds the overhangs (footprint, lowest height) if the robot can still cross; returns
-    /// whether they were added.
-    fn try_add(&mut self, lows: &[(Vec<Vec2>, f32)]) -> bool {
+impl ClearanceGrid {
+    /// Adds the overhangs (the cells under each, [`ClearanceGrid::cells_under`] of its
+    /// footprint, and its lowest height) if the robot can still cross; returns whether they
+    /// were added.
+    fn try_add(&mut self, lows: &[(&[usize], f32)]) -> bool {
         let need = self.p.clearance as f32;
         let mut changes = Vec::new();
-        for (fp, low) in lows {
-            for c in self.cells_under(fp) {
-                if *low < self.ceiling[c] {
-                    changes.push((c, *low));
+        for &(cells, low) in lows {
+            for &c in cells {
+                if low < self.ceiling[c] {
+                    changes.push((c, low));
                 }
             }
         }
@@ -1020,7 +1107,8 @@ mod tests {
                 let low = rng.random_range(-0.5f32..1.5);
                 let before = (g.ceiling.clone(), g.blocked_near.clone());
                 let exists_before = g.path.is_some();
-                let added = g.try_add(&[(rect(c - h, c + h).to_vec(), low)]);
+                let cells = g.cells_under(&rect(c - h, c + h));
+                let added = g.try_add(&[(&cells, low)]);
                 if added {
                     kept += 1;
                 } else {
@@ -1055,6 +1143,40 @@ mod tests {
             }
         }
         assert!(kept > 50 && refused > 20, "{kept} kept, {refused} refused");
+    }
+
+    /// Preparing the draws in batches (in parallel) places the same overhangs as preparing
+    /// them one by one, on terrains above and below the batching threshold.
+    #[test]
+    fn batched_placement_is_the_one_by_one_placement() {
+        let library = TileLibrary::default();
+        for (seed, grid) in [(1, (24, 16)), (2, (30, 20)), (3, (6, 4))] {
+            let config = Config {
+                grid,
+                overhangs: None,
+                ..Config::default()
+            };
+            let ground = generate(&library, &config, seed).unwrap();
+            let cfg = OverhangConfig::default();
+            let placed = |batch| {
+                let mut t = ground.clone();
+                place(&mut t, &cfg, seed, batch).unwrap();
+                t
+            };
+            let one = placed(Some(1));
+            assert!(
+                one.overhangs().len() > 2,
+                "{seed}: {}",
+                one.overhangs().len()
+            );
+            assert!(one.stats.overhangs_rejected > 0);
+            for batch in [None, Some(3), Some(8)] {
+                let t = placed(batch);
+                assert_eq!(t.overhangs(), one.overhangs(), "{seed} {batch:?}");
+                assert_eq!(t.solids(), one.solids());
+                assert_eq!(t.stats.overhangs_rejected, one.stats.overhangs_rejected);
+            }
+        }
     }
 
     /// The banded, parallel ground raster is, bit for bit and on 1 or 2 threads, the raster
