@@ -11,7 +11,8 @@ the same model as the crate's MJCF export (``src/export/mjcf.rs``), solid for so
   laid out exactly as the MJCF export does (cell diagonals included, a ``flipped`` field transposed and its geom turned 90°
   about z), so the surface is ours, not just at the vertices;
 - every geom gets the default class ``<class_prefix>ground`` or ``<class_prefix>overhang``, which
-  set ``group`` 0 / 1 and the export's colours and nothing else: friction, ``contype``,
+  set ``group`` 0 / 1, ``type`` box (geoms of other types name theirs) and the export's
+  colours and nothing else: friction, ``contype``,
   ``conaffinity`` and ``solref`` are MuJoCo's defaults, as in the MJCF file, and are changed in
   one place by editing those classes.
 
@@ -133,6 +134,7 @@ def _class(spec, name: str, tag: str):
         return existing
     cls = spec.add_default(name, spec.default)
     cls.geom.group = _GROUPS[tag]
+    cls.geom.type = _import_mujoco().mjtGeom.mjGEOM_BOX
     cls.geom.rgba = list(_RGBA[tag])
     return cls
 

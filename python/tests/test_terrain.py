@@ -324,7 +324,7 @@ def check_solids_against_mjcf(terrain, path, merged):
         k = int(b["index"])
         tag_of[k] = terraingen.TAGS[b["tag"]]
         g = geoms[k]
-        assert g.get("type") == "box"
+        assert g.get("type", "box") == "box"  # the classes' default type
         np.testing.assert_array_equal(floats(g.get("pos")), b["center"])
         np.testing.assert_array_equal(floats(g.get("size")), b["half_extents"])
         quat = floats(g.get("quat")) if g.get("quat") else np.float32([1, 0, 0, 0])

@@ -14,8 +14,10 @@
 //! is its own geom named `ground_k` or `overhang_k`. Assets (`prism_k`, `hfield_k`) are always
 //! named, since their geoms refer to them.
 //!
-//! - [`Shape::AxisBox`] → `type="box"`, `pos` its centre, `size` its half extents.
-//! - [`Shape::Cuboid`] → `type="box"` with `quat` in MuJoCo's order, **w x y z**.
+//! - [`Shape::AxisBox`] → a box geom, `pos` its centre, `size` its half extents. Both default
+//!   classes set `type="box"`, so box geoms carry no `type` (one attribute fewer for MuJoCo
+//!   to read on each of thousands of geoms) and every other geom names its own.
+//! - [`Shape::Cuboid`] → a box geom with `quat` in MuJoCo's order, **w x y z**.
 //! - [`Shape::Prism`] → a `<mesh>` asset `prism_k` with inline `vertex` (world coordinates, so
 //!   the geom needs no `pos`: MuJoCo centres the mesh and composes the offset back into the
 //!   geom frame) and `face`. Prisms are convex, so MuJoCo's hull is exact. Coincident vertices
@@ -151,7 +153,7 @@ fn box_xml(bodies: &mut String, tag: Tag, min: Vec3, max: Vec3) -> std::fmt::Res
     let class = class_name(tag);
     writeln!(
         bodies,
-        "    <geom class=\"{class}\" type=\"box\" pos=\"{} {} {}\" size=\"{} {} {}\"/>",
+        "    <geom class=\"{class}\" pos=\"{} {} {}\" size=\"{} {} {}\"/>",
         c.x, c.y, c.z, h.x, h.y, h.z
     )
 }
@@ -191,8 +193,8 @@ fn header(out: &mut String, model: &str, names: bool) -> std::fmt::Result {
     writeln!(out, "<mujoco model=\"{}\">", xml_escape(model))?;
     out.push_str(
         "  <default>\n    \
-         <default class=\"ground\">\n      <geom group=\"0\" rgba=\"0.62 0.6 0.55 1\"/>\n    </default>\n    \
-         <default class=\"overhang\">\n      <geom group=\"1\" rgba=\"0.85 0.45 0.2 1\"/>\n    </default>\n  \
+         <default class=\"ground\">\n      <geom group=\"0\" type=\"box\" rgba=\"0.62 0.6 0.55 1\"/>\n    </default>\n    \
+         <default class=\"overhang\">\n      <geom group=\"1\" type=\"box\" rgba=\"0.85 0.45 0.2 1\"/>\n    </default>\n  \
          </default>\n",
     );
     Ok(())
@@ -231,7 +233,7 @@ fn solid_xml(
             geom(bodies).map_err(fmt_error)?;
             writeln!(
                 bodies,
-                " type=\"box\" pos=\"{} {} {}\" size=\"{} {} {}\"/>",
+                " pos=\"{} {} {}\" size=\"{} {} {}\"/>",
                 c.x, c.y, c.z, h.x, h.y, h.z
             )
             .map_err(fmt_error)?;
@@ -244,7 +246,7 @@ fn solid_xml(
             geom(bodies).map_err(fmt_error)?;
             writeln!(
                 bodies,
-                " type=\"box\" pos=\"{} {} {}\" size=\"{} {} {}\" quat=\"{} {} {} {}\"/>",
+                " pos=\"{} {} {}\" size=\"{} {} {}\" quat=\"{} {} {} {}\"/>",
                 center.x, center.y, center.z, h.x, h.y, h.z, q.w, q.x, q.y, q.z
             )
             .map_err(fmt_error)?;
@@ -562,6 +564,11 @@ mod tests {
         Terrain::new(t.seed, t.grid.clone(), solids, t.spawn, t.bottom)
     }
 
+    /// A geom's type: its own, or its class's default (`box` for both classes).
+    fn kind(geom: &Element) -> &str {
+        geom.attr("type").unwrap_or("box")
+    }
+
     fn geoms(doc: &Element) -> Vec<&Element> {
         doc.child("worldbody").unwrap().all("geom").collect()
     }
@@ -638,7 +645,7 @@ mod tests {
                 Shape::Prism { .. } => "mesh",
                 Shape::Heightfield(_) => "hfield",
             };
-            assert_eq!(geom.attr("type"), Some(ty), "solid {k}");
+            assert_eq!(kind(geom), ty, "solid {k}");
         }
         // the classes exist and differ in group
         let classes: Vec<_> = doc.child("default").unwrap().all("default").collect();
@@ -652,6 +659,14 @@ mod tests {
         };
         assert!(group("ground").is_some() && group("overhang").is_some());
         assert_ne!(group("ground"), group("overhang"));
+        // both classes make their geoms boxes unless a geom says otherwise
+        for c in ["ground", "overhang"] {
+            let geom = classes
+                .iter()
+                .find(|d| d.attr("class") == Some(c))
+                .and_then(|d| d.child("geom"));
+            assert_eq!(geom.and_then(|g| g.attr("type")), Some("box"), "{c}");
+        }
     }
 
     #[test]
@@ -950,7 +965,7 @@ mod tests {
             // the merged boxes, as written
             let boxes: Vec<_> = all
                 .iter()
-                .filter(|g| g.attr("type") == Some("box") && g.attr("quat").is_none())
+                .filter(|g| kind(g) == "box" && g.attr("quat").is_none())
                 .collect();
             assert_eq!(boxes.len(), merge.boxes().len());
             for (g, b) in boxes.iter().zip(merge.boxes()) {
@@ -984,7 +999,7 @@ mod tests {
                     .filter(|l| {
                         l.contains("<geom") || l.contains("<mesh ") || l.contains("<hfield ")
                     })
-                    .filter(|l| !l.contains("type=\"box\"") || l.contains("quat="))
+                    .filter(|l| !l.contains("<geom") || l.contains("type=") || l.contains("quat="))
                     .filter(|l| !corner_names.iter().any(|n| l.contains(n.as_str())))
                     .map(unnamed)
                     .collect()
