@@ -1,6 +1,7 @@
 """MuJoCo end to end for a large world, in one run: our MJCF file -> MjModel, our terrain ->
 MjSpec -> MjModel (terraingen.mujoco), and mjlab's rough terrain (ROUGH_TERRAINS_CFG: 10 x 20
-tiles of 8 m, 12 800 m^2) generated and compiled, for the same area (80 x 40 tiles of 2 m).
+tiles of 8 m, 12 800 m^2, its seed set to --seed so that every round makes the same terrain)
+generated and compiled, for the same area (80 x 40 tiles of 2 m).
 
     python python/bench/bench_mujoco_load.py [--repeat 9]
 
@@ -16,6 +17,7 @@ generate + write + load over mjlab's round by round.
 """
 
 import argparse
+import copy
 import importlib.util
 import os
 import statistics
@@ -111,6 +113,11 @@ def main():
     steps = {}
     if mj:
         gen, cfg = mj
+        # mjlab draws a new random terrain per call unless its config has a seed: fixed here
+        # (to --seed), so every round times the same terrain (its geom count varied by a
+        # third between calls otherwise)
+        cfg = copy.copy(cfg)
+        cfg.seed = args.seed
 
         def mjlab_model():
             spec = mujoco.MjSpec()
