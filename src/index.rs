@@ -458,10 +458,7 @@ mod range_within_tests {
             let index = SolidIndex::new(&t);
             let ext = t.extent();
             for k in 0..150 {
-                let p = Vec2::new(
-                    (k % 15) as f32 / 14.0 * ext.x,
-                    (k / 15) as f32 / 9.0 * ext.y,
-                );
+                let p = lattice_point(k, (15, 10), ext);
                 let poly: Vec<Vec2> = (0..16)
                     .map(|i| p + Vec2::from_angle(i as f32 * std::f32::consts::TAU / 16.0) * 0.5)
                     .collect();
@@ -485,6 +482,14 @@ mod range_within_tests {
         assert!(exact > 0 && cut > 0, "exact {exact}, cut {cut}");
     }
 
+    /// Point `k` of a `cols × rows` lattice spanning `[0, ext]` corner to corner, row by row.
+    fn lattice_point(k: usize, (cols, rows): (usize, usize), ext: Vec2) -> Vec2 {
+        Vec2::new(
+            (k % cols) as f32 / (cols - 1) as f32 * ext.x,
+            (k / cols) as f32 / (rows - 1) as f32 * ext.y,
+        )
+    }
+
     #[test]
     fn max_under_is_the_high_end_of_range_under_bit_for_bit() {
         let library = TileLibrary::default();
@@ -501,10 +506,7 @@ mod range_within_tests {
             let ext = t.extent();
             for k in 0..400 {
                 // rotated rectangles from 0.1 m to several tiles, as overhang footprints are
-                let c = Vec2::new(
-                    (k % 20) as f32 / 19.0 * ext.x,
-                    (k / 20) as f32 / 19.0 * ext.y,
-                );
+                let c = lattice_point(k, (20, 20), ext);
                 let half = Vec2::new(0.05 + (k % 7) as f32 * 0.6, 0.05 + (k % 5) as f32 * 0.9);
                 let (s, co) = (k as f32 * 0.37).sin_cos();
                 let poly: Vec<Vec2> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]

@@ -746,8 +746,10 @@ const MAIN_PAPER_GRID_HASH: u64 = 0x34c0_29a9_c190_5a65;
 /// merged its boxes: today's MJCF with `--mjcf-names`; the metadata now lists other file
 /// sizes). Since 5549dc8 the MJCF writes each hfield's heights above its lowest vertex (and
 /// shares identical hfields): compared with 43c7003's files, the OBJ is the same bytes and the
-/// MJCF differs only in its 5 `<hfield>` lines.
-const MAIN_ROUGH_COMBINED_HASH: u64 = 0x0eaa_86ea_fd48_5d74;
+/// MJCF differs only in its 5 `<hfield>` lines. Since 5834ff6 the classes default their geoms
+/// to `type="box"` and box geoms leave it out: compared with 570f5e4's files, the OBJ is the
+/// same bytes and the MJCF is the same once every ` type="box"` is deleted from both.
+const MAIN_ROUGH_COMBINED_HASH: u64 = 0x88cf_dabe_832d_563e;
 
 #[test]
 fn a_rough_paper_course_is_byte_for_byte_mains() {
