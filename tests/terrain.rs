@@ -776,3 +776,20 @@ fn site_search_over_its_budget_is_refused() {
         "{s}"
     );
 }
+
+/// Far from the origin (an 80 × 40-tile terrain reaches 160 m), `f32` areas of small clipped
+/// polygons carry errors of about 1e-3 m² (the shoelace sums products of large coordinates), so
+/// the placement's sliver tests are coarse there; the boxes must still keep their clearance
+/// above the ground everywhere under them.
+#[test]
+fn overhangs_clear_the_ground_far_from_the_origin() {
+    for seed in [1, 4] {
+        let config = Config {
+            grid: (80, 40),
+            ..Config::default()
+        };
+        let t = generate(library(), &config, seed).unwrap();
+        assert!(t.overhangs().len() > 200);
+        check_overhangs(&t, OverhangConfig::default().clearance);
+    }
+}
