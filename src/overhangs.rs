@@ -286,12 +286,13 @@ const PREPARE_BATCH: usize = 8;
 
 /// A drawn box prepared for placement: its centre lifted above the ground under its
 /// footprint (`None` if the footprint leaves the terrain, covers the spawn area or has no
-/// ground under it) and the clearance cells under its footprint (empty without a clearance
-/// grid or a centre).
+/// ground under it) and, when prepared in a parallel batch, the clearance cells under its
+/// footprint (`None` without a clearance grid or a centre, or when prepared one by one: then
+/// placement finds them only for a draw that passes the collision tests).
 struct Lift {
     c: Candidate,
     center: Option<Vec3>,
-    cells: Vec<usize>,
+    cells: Option<Vec<usize>>,
 }
 
 /// A box candidate before lifting: kind, xy centre, size, rotation, roll-pitch-yaw.
@@ -401,6 +402,11 @@ fn place(
     // prepared ahead, a batch at a time (in parallel on large terrains), and the placement
     // below takes the draws in order, as if it had made them one by one.
     let raster = clear.as_ref().map(ClearanceGrid::raster);
+    let batch = batch.unwrap_or(if target >= PARALLEL_TARGET {
+        PREPARE_BATCH
+    } else {
+        1
+    });
     let prepare = |c: Candidate| {
         let fp = c.footprint();
         let inside = fp
@@ -415,8 +421,8 @@ fn place(
             None
         };
         let cells = match (raster, ground) {
-            (Some(r), Some(_)) => r.cells_under(&fp),
-            _ => Vec::new(),
+            (Some(r), Some(_)) if batch > 1 => Some(r.cells_under(&fp)),
+            _ => None,
         };
         Lift {
             center: ground.map(|g| c.xy.extend(g + c.clearance + c.depth_below_center())),
@@ -424,11 +430,6 @@ fn place(
             cells,
         }
     };
-    let batch = batch.unwrap_or(if target >= PARALLEL_TARGET {
-        PREPARE_BATCH
-    } else {
-        1
-    });
     let mut ready: std::collections::VecDeque<Vec<Lift>> = std::collections::VecDeque::new();
     for _ in 0..target {
         for _try in 0..cfg.tries.max(1) {
@@ -468,9 +469,17 @@ fn place(
                 continue;
             }
             if let Some(grid) = clear.as_mut() {
+                let cells: Vec<std::borrow::Cow<[usize]>> = lifted
+                    .iter()
+                    .map(|(c, _, cells)| match cells {
+                        Some(v) => v.as_slice().into(),
+                        None => grid.cells_under(&c.footprint()).into(),
+                    })
+                    .collect();
                 let lows: Vec<(&[usize], f32)> = lifted
                     .iter()
-                    .map(|(c, center, cells)| (cells.as_slice(), center.z - c.depth_below_center()))
+                    .zip(&cells)
+                    .map(|((c, center, _), cells)| (&cells[..], center.z - c.depth_below_center()))
                     .collect();
                 if !grid.try_add(&lows) {
                     rejected += 1;
