@@ -325,6 +325,11 @@ fn piece_range(
     let raise = |best: &mut Option<(f32, f32)>, z: f32| {
         *best = Some(best.map_or((z, z), |(a, b)| (a.min(z), b.max(z))));
     };
+    // for the maximum, a heightfield triangle whose vertices are all `slack` below it
+    let below = |best: &Option<(f32, f32)>, z: [f32; 3]| match fold {
+        Fold::Max(slack) => !changes(best, z[0].max(z[1]).max(z[2]) + slack),
+        Fold::Within(_) => false,
+    };
     match &solid.shape {
         Shape::AxisBox { .. } | Shape::Cuboid { .. } => {
             // a top already inside the range cannot change it: no clip needed
@@ -384,10 +389,8 @@ fn piece_range(
                 for i in i0..=i1 {
                     for tri in hf.cell_triangles(i, j) {
                         let z = tri.map(|(a, b)| hf.height(a, b));
-                        if let Fold::Max(slack) = fold {
-                            if !changes(best, z[0].max(z[1]).max(z[2]) + slack) {
-                                continue;
-                            }
+                        if below(best, z) {
+                            continue;
                         }
                         if tri.iter().all(|&v| inside(v)) {
                             z.iter().for_each(|&h| raise(best, h));
@@ -401,10 +404,8 @@ fn piece_range(
                 }
             }
             for (fp, z) in partial {
-                if let Fold::Max(slack) = fold {
-                    if !changes(best, z[0].max(z[1]).max(z[2]) + slack) {
-                        continue;
-                    }
+                if below(best, z) {
+                    continue;
                 }
                 if !apart(&clipped, &fp) {
                     let part = clip_convex(&clipped, &fp);
