@@ -487,7 +487,7 @@ impl<'r> State<'r> {
             Some(at) => at,
             None => *block.insert(self.block_for(cell)),
         };
-        self.lost[at + b / 64] |= 1 << (b % 64);
+        set_bit(&mut self.lost[at..], b);
     }
 
     /// Bans the tiles in `mask` (one slice of `words` words) from `cell`.
@@ -534,7 +534,7 @@ impl<'r> State<'r> {
                         if *c == 0 {
                             let at = *block
                                 .get_or_insert_with(|| block_in(blocks, lost, cell, SIDES * lw));
-                            lost[at + b as usize / 64] |= 1 << (b % 64);
+                            set_bit(&mut lost[at..], b as usize);
                         }
                     }
                 }
