@@ -331,34 +331,69 @@ fn ramp_field(a: &Solid) -> Option<Heightfield> {
     if footprint.len() != 4 {
         return None;
     }
-    let xs = distinct(footprint.iter().map(|p| p.x));
-    let ys = distinct(footprint.iter().map(|p| p.y));
-    let [x0, x1]: [f32; 2] = xs.as_slice().try_into().ok()?;
-    let [y0, y1]: [f32; 2] = ys.as_slice().try_into().ok()?;
-    let mut heights = [None::<f32>; 4];
-    for (p, &z) in footprint.iter().zip(top) {
-        let i = usize::from(p.x == x1) + 2 * usize::from(p.y == y1);
-        if heights[i].replace(z).is_some() {
-            return None;
-        }
+    let points: Vec<(glam::Vec2, f32)> =
+        footprint.iter().copied().zip(top.iter().copied()).collect();
+    let c = RectCorners::of(&points)?;
+    if c.count != [1; 4] {
+        return None;
     }
-    let [Some(h00), Some(h10), Some(h01), Some(h11)] = heights else {
+    let [Some(h00), Some(h10), Some(h01), Some(h11)] = c.heights else {
         return None;
     };
     let twist = (h00 as f64 + h11 as f64) - (h10 as f64 + h01 as f64);
     if twist.abs() > 1e-6 {
         return None;
     }
-    Heightfield::new(
-        glam::Vec2::new(x0, y0),
-        glam::Vec2::new(x1, y1),
-        1,
-        1,
-        vec![h00, h10, h01, h11],
-        *bottom,
-        false,
-    )
-    .ok()
+    c.cell([h00, h10, h01, h11], *bottom, false)
+}
+
+/// The corners of the axis-aligned rectangle that some points (xy and height) span: its x and
+/// y ranges, each corner's height (corner `(i, j)`, `i`, `j` in 0..2, at `i + 2 j`) and how
+/// many points lie on it.
+struct RectCorners {
+    x: [f32; 2],
+    y: [f32; 2],
+    heights: [Option<f32>; 4],
+    count: [usize; 4],
+}
+
+impl RectCorners {
+    /// The corners of `points`; `None` unless the points take exactly two x and two y values
+    /// and the points on one corner agree on its height (to the bit).
+    fn of(points: &[(glam::Vec2, f32)]) -> Option<RectCorners> {
+        let xs = distinct(points.iter().map(|(p, _)| p.x));
+        let ys = distinct(points.iter().map(|(p, _)| p.y));
+        let mut c = RectCorners {
+            x: xs.as_slice().try_into().ok()?,
+            y: ys.as_slice().try_into().ok()?,
+            heights: [None; 4],
+            count: [0; 4],
+        };
+        for (p, z) in points {
+            let i = usize::from(p.x == c.x[1]) + 2 * usize::from(p.y == c.y[1]);
+            if c.heights[i].is_some_and(|h: f32| h.to_bits() != z.to_bits()) {
+                return None;
+            }
+            c.heights[i] = Some(*z);
+            c.count[i] += 1;
+        }
+        Some(c)
+    }
+
+    /// The rectangle as one heightfield cell with corner heights `h` (in corner order) over
+    /// `bottom`, its diagonal flipped or not.
+    fn cell(&self, h: [f32; 4], bottom: f32, flipped: bool) -> Option<Heightfield> {
+        Heightfield::new(
+            glam::Vec2::new(self.x[0], self.y[0]),
+            glam::Vec2::new(self.x[1], self.y[1]),
+            1,
+            1,
+            h.to_vec(),
+            bottom,
+            flipped,
+        )
+        .ok()
+    }
 }
 
 /// Two consecutive prisms that are the two triangles of a ramp corner (same tag and bottom,
@@ -392,37 +427,14 @@ fn corner_field(a: &Solid, b: &Solid) -> Option<Heightfield> {
         .chain(fb.iter().zip(tb))
         .map(|(p, &z)| (*p, z))
         .collect();
-    let xs = distinct(points.iter().map(|(p, _)| p.x));
-    let ys = distinct(points.iter().map(|(p, _)| p.y));
-    let [x0, x1]: [f32; 2] = xs.as_slice().try_into().ok()?;
-    let [y0, y1]: [f32; 2] = ys.as_slice().try_into().ok()?;
     // corner (i, j) of the rectangle: its height, and in how many triangles it is
-    let mut heights = [None::<f32>; 4];
-    let mut count = [0usize; 4];
-    for (p, z) in &points {
-        let i = usize::from(p.x == x1) + 2 * usize::from(p.y == y1);
-        if heights[i].is_some_and(|h: f32| h.to_bits() != z.to_bits()) {
-            return None;
-        }
-        heights[i] = Some(*z);
-        count[i] += 1;
-    }
-    let flipped = match count {
+    let c = RectCorners::of(&points)?;
+    let flipped = match c.count {
         [2, 1, 1, 2] => false,
         [1, 2, 2, 1] => true,
         _ => return None,
     };
-    let h = heights.map(|h| h.unwrap_or(f32::NAN));
-    Heightfield::new(
-        glam::Vec2::new(x0, y0),
-        glam::Vec2::new(x1, y1),
-        1,
-        1,
-        h.to_vec(),
-        *ba,
-        flipped,
-    )
-    .ok()
+    c.cell(c.heights.map(|h| h.unwrap_or(f32::NAN)), *ba, flipped)
 }
 
 /// The distinct values of `v`, ascending (bit-exact).
