@@ -422,7 +422,9 @@ impl PyTerrain {
     /// writes them (stacked across tiles: a box may reach under higher neighbours on the same
     /// bottom, so merged boxes can overlap inside the ground; the union and every surface are
     /// unchanged): each merged box is one row, whose `index` is its first source solid
-    /// (several rows may share one).
+    /// (several rows may share one); and each ramp (a prism over a rectangle with a planar
+    /// top) and ramp corner (two such triangular prisms) comes as one 1 × 1 heightfield row
+    /// with the same surface, indexed by its (first) prism, as that file writes them.
     #[pyo3(signature = (merged = false))]
     fn solids<'py>(&self, py: Python<'py>, merged: bool) -> PyResult<Bound<'py, PyDict>> {
         crate::solids::solids(py, &self.terrain, merged)

@@ -152,8 +152,9 @@ class Terrain:
         """``mesh(part)`` as a ``trimesh.Trimesh`` (``process=False``); needs ``pip install
         trimesh``."""
     def solids(self, merged: bool = False) -> _Solids:
-        """The solids as collider primitives (see ``_Solids``); with ``merged``, the ground's
-        axis-aligned boxes merged as the default MJCF file writes them."""
+        """The solids as collider primitives (see ``_Solids``); with ``merged``, as the default
+        MJCF file writes them: the ground's axis-aligned boxes merged, and each ramp and ramp
+        corner as one 1 x 1 heightfield with the same surface."""
     def heightmap(self, resolution: float = 0.05) -> npt.NDArray[np.float32]:
         """Top of the ground ignoring overhangs, ``a[iy, ix]`` at ``x = (ix + 0.5)·res``,
         ``y = (iy + 0.5)·res`` (row 0 = minimum y); the ``S_heightmap.npy`` values."""

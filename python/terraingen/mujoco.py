@@ -4,9 +4,11 @@ This module owns the mapping from ``Terrain.solids()`` to MuJoCo's model-editing
 the same model as the crate's MJCF export (``src/export/mjcf.rs``), solid for solid:
 
 - boxes (axis boxes and rotated cuboids) become ``box`` geoms, ``quat`` in MuJoCo's w x y z;
-- prisms (ramps) become one convex ``mesh`` asset each, vertices in terrain coordinates and no
+- prisms become one convex ``mesh`` asset each, vertices in terrain coordinates and no
   geom ``pos`` (MuJoCo centres the mesh and composes the offset into the geom frame), with
-  ``inertia="shell"``;
+  ``inertia="shell"``; but by default (``names=False``, as the default file) each ramp and ramp
+  corner arrives from ``Terrain.solids(merged=True)`` as a 1 x 1 heightfield and becomes an
+  ``hfield`` like the rough patches;
 - heightfields (rough patches) become one ``hfield`` asset each (identical ones share one),
   laid out exactly as the MJCF export does (cell diagonals included, a ``flipped`` field transposed and its geom turned 90°
   about z), so the surface is ours, not just at the vertices;
