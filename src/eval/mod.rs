@@ -7,6 +7,7 @@
 //! or ONNX) → [`robot`] (the reduced-order model follows the 6D command); [`table`] runs the
 //! episodes (whole or as [`shard`]s), [`stats`] and [`report`] summarise them.
 
+pub mod dispatch;
 pub mod env;
 pub mod episode;
 pub mod feasibility;

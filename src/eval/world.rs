@@ -6,7 +6,10 @@
 //! heightfield over a cuboid base, with the same cell diagonals as the solid. Ground colliders
 //! are in [`GROUND`], overhangs in [`OVERHANG`]; each collider's `user_data` is the index of its
 //! solid in [`Terrain::solids`]. The world holds no rigid bodies: the robot is moved by shape
-//! casts against it (see [`robot`](super::robot)).
+//! casts against it (see [`robot`](super::robot)). Its query pipelines ([`World::queries`])
+//! dispatch through [`Dispatcher`], parry's default dispatcher behind an exact pre-test that
+//! skips the GJK casts and intersection tests of shapes provably apart (same answers, bit for
+//! bit).
 //!
 //! Ray casts for the observations ([`World::ray`]) go through a [`RayScene`] built with the
 //! world: a bounding-volume hierarchy of the colliders' AABBs (parry's binned SAH build) whose
@@ -17,14 +20,15 @@
 
 use glam::{Quat, Vec3};
 use rapier3d::parry::partitioning::{Bvh, BvhBuildStrategy};
+use rapier3d::parry::query::QueryDispatcher;
 use rapier3d::parry::shape::{HeightField, HeightFieldCellStatus, SharedShape};
 use rapier3d::parry::utils::Array2;
 use rapier3d::prelude::{
     BroadPhaseBvh, ColliderBuilder, ColliderHandle, ColliderSet, Group, IntegrationParameters,
-    InteractionGroups, InteractionTestMode, NarrowPhase, Pose, QueryFilter, QueryPipeline, Ray,
-    RigidBodySet,
+    InteractionGroups, InteractionTestMode, Pose, QueryFilter, QueryPipeline, Ray, RigidBodySet,
 };
 
+use super::dispatch::Dispatcher;
 use crate::maps::SolidIndex;
 use crate::solid::{Shape, Tag};
 use crate::{Error, Result, Terrain};
@@ -42,7 +46,6 @@ pub struct World<'t> {
     bodies: RigidBodySet,
     colliders: ColliderSet,
     broad_phase: BroadPhaseBvh,
-    narrow_phase: NarrowPhase,
     scene: RayScene,
 }
 
@@ -82,7 +85,6 @@ impl<'t> World<'t> {
             bodies: RigidBodySet::new(),
             colliders,
             broad_phase,
-            narrow_phase: NarrowPhase::new(),
         })
     }
 
@@ -101,14 +103,21 @@ impl<'t> World<'t> {
         &self.colliders
     }
 
-    /// A rapier query pipeline over the colliders that pass `filter`.
+    /// A rapier query pipeline over the colliders that pass `filter`, with the world's
+    /// [`Dispatcher`] (parry's default dispatcher, the same answers, with fewer GJK casts
+    /// against heightfield triangles).
     pub fn queries<'a>(&'a self, filter: QueryFilter<'a>) -> QueryPipeline<'a> {
-        self.broad_phase.as_query_pipeline(
-            self.narrow_phase.query_dispatcher(),
-            &self.bodies,
-            &self.colliders,
-            filter,
-        )
+        self.queries_with(&Dispatcher, filter)
+    }
+
+    /// A rapier query pipeline over the colliders that pass `filter`, with `dispatcher`.
+    pub(crate) fn queries_with<'a>(
+        &'a self,
+        dispatcher: &'a dyn QueryDispatcher,
+        filter: QueryFilter<'a>,
+    ) -> QueryPipeline<'a> {
+        self.broad_phase
+            .as_query_pipeline(dispatcher, &self.bodies, &self.colliders, filter)
     }
 
     /// Whether a collider is ground or overhang.
