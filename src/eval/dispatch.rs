@@ -24,9 +24,9 @@ use rapier3d::parry::query::{
 };
 use rapier3d::parry::shape::Shape;
 
-/// Metres added to the target distance in the triangle pre-test: far beyond the tolerance of
-/// parry's GJK cast (about 1e-6 of the coordinates), so no triangle the cast could report is
-/// skipped.
+/// Metres added to the target distance (to 0 for intersection tests) in the pre-test: far
+/// beyond the rounding of parry's GJK queries and of the bounding boxes (about 1e-6 of the
+/// coordinates, 1e-4 m at 120 m), so nothing a query could report is skipped.
 pub const SLACK: Real = 1e-3;
 
 /// The robot's query dispatcher (module docs).
@@ -165,7 +165,8 @@ mod tests {
     use rapier3d::parry::shape::Cuboid;
     use rapier3d::prelude::QueryFilter;
 
-    /// On training terrains (heightfields, ramps, boxes, overhangs), rapier's shape casts and
+    /// On training terrains (heightfields, ramps, boxes, overhangs) and on one reaching 120 m
+    /// from the origin, rapier's shape casts and
     /// intersection queries of robot-sized boxes (any attitude, motions of every length and
     /// none, target distances from 0 to 5 cm) answer the same through [`Dispatcher`] as
     /// through parry's default dispatcher: the same collider, time, normals and witness
@@ -176,15 +177,28 @@ mod tests {
         let library = TileLibrary::default();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let (mut hits, mut misses, mut intersecting) = (0, 0, 0);
-        for seed in 1..=6 {
+        // five training terrains, and one of 60 × 30 tiles whose solids reach 120 m from the
+        // origin (where f32 coordinates are coarsest)
+        for (seed, grid) in [
+            (1, (6, 4)),
+            (2, (6, 4)),
+            (3, (6, 4)),
+            (4, (6, 4)),
+            (5, (6, 4)),
+        ]
+        .into_iter()
+        .chain([(6, (60, 30))])
+        {
             let config = Config {
-                grid: (6, 4),
+                grid,
                 overhangs: Some(crate::overhangs::OverhangConfig::default()),
                 ..Config::default()
             };
             let terrain = generate(&library, &config, seed).unwrap();
             let world = World::new(&terrain).unwrap();
+            // the last 12 × 8 m of the terrain (all of a training terrain)
             let ext = terrain.extent();
+            let (x0, y0) = ((ext.x - 12.0).max(0.0), (ext.y - 8.0).max(0.0));
             for _ in 0..400 {
                 let half = Vec3::new(
                     rng.random_range(0.05..0.4),
@@ -192,8 +206,8 @@ mod tests {
                     rng.random_range(0.02..0.15),
                 );
                 let at = Vec3::new(
-                    rng.random_range(0.0..ext.x),
-                    rng.random_range(0.0..ext.y),
+                    rng.random_range(x0..ext.x),
+                    rng.random_range(y0..ext.y),
                     rng.random_range(-0.2..1.2),
                 );
                 let tilt = if rng.random_bool(0.5) { 0.4 } else { 0.0 };

@@ -104,8 +104,8 @@ impl<'t> World<'t> {
     }
 
     /// A rapier query pipeline over the colliders that pass `filter`, with the world's
-    /// [`Dispatcher`] (parry's default dispatcher, the same answers, with fewer GJK casts
-    /// against heightfield triangles).
+    /// [`Dispatcher`] (the answers of parry's default dispatcher, with fewer GJK casts and
+    /// intersection tests).
     pub fn queries<'a>(&'a self, filter: QueryFilter<'a>) -> QueryPipeline<'a> {
         self.queries_with(&Dispatcher, filter)
     }
