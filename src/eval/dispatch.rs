@@ -16,13 +16,14 @@
 //! parry, so every answer (hit, time, normal, witness points, intersecting or not) is the
 //! default dispatcher's, bit for bit.
 
+use rapier3d::parry::bounding_volume::{Aabb, BoundingVolume};
 use rapier3d::parry::math::{Pose, Real, Vector};
 use rapier3d::parry::query::details::cast_shapes_heightfield_shape;
 use rapier3d::parry::query::{
     ClosestPoints, Contact, DefaultQueryDispatcher, NonlinearRigidMotion, QueryDispatcher,
     ShapeCastHit, ShapeCastOptions, ShapeDistance, ShapeIntersection, Unsupported,
 };
-use rapier3d::parry::shape::Shape;
+use rapier3d::parry::shape::{Shape, ShapeType};
 
 /// Metres added to the target distance (to 0 for intersection tests) in the pre-test: far
 /// beyond the rounding of parry's GJK queries and of the bounding boxes (about 1e-6 of the
@@ -38,21 +39,19 @@ pub struct Dispatcher;
 /// bounding boxes) and, for a convex hull, its face normals. `false` when unsure: `g1` of
 /// another kind, or a swept box that is not finite.
 fn apart(g1: &dyn Shape, pos12: &Pose, motion: Vector, g2: &dyn Shape, reach: Real) -> bool {
-    let (lo1, hi1) = if let Some(t) = g1.as_triangle() {
-        (t.a.min(t.b).min(t.c), t.a.max(t.b).max(t.c))
-    } else if g1.as_cuboid().is_some() || g1.as_convex_polyhedron().is_some() {
-        let b = g1.compute_local_aabb();
-        (b.mins, b.maxs)
-    } else {
-        return false;
-    };
-    let start = g2.compute_aabb(pos12);
-    let lo2 = start.mins.min(start.mins + motion) - Vector::splat(reach);
-    let hi2 = start.maxs.max(start.maxs + motion) + Vector::splat(reach);
-    if !(lo2.is_finite() && hi2.is_finite()) {
+    if !matches!(
+        g1.shape_type(),
+        ShapeType::Triangle | ShapeType::Cuboid | ShapeType::ConvexPolyhedron
+    ) {
         return false;
     }
-    if lo1.cmpgt(hi2).any() || hi1.cmplt(lo2).any() {
+    let start = g2.compute_aabb(pos12);
+    let moved = Aabb::new(start.mins + motion, start.maxs + motion);
+    let swept = start.merged(&moved).loosened(reach);
+    if !(swept.mins.is_finite() && swept.maxs.is_finite()) {
+        return false;
+    }
+    if !g1.compute_local_aabb().intersects(&swept) {
         return true;
     }
     let (Some(hull), Some(support)) = (g1.as_convex_polyhedron(), g2.as_support_map()) else {
