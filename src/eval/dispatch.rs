@@ -23,7 +23,7 @@ use rapier3d::parry::query::{
     ClosestPoints, Contact, DefaultQueryDispatcher, NonlinearRigidMotion, QueryDispatcher,
     ShapeCastHit, ShapeCastOptions, ShapeDistance, ShapeIntersection, Unsupported,
 };
-use rapier3d::parry::shape::{Shape, ShapeType};
+use rapier3d::parry::shape::{ConvexPolyhedron, Shape, ShapeType};
 
 /// Metres added to the target distance (to 0 for intersection tests) in the pre-test: far
 /// beyond the rounding of parry's GJK queries and of the bounding boxes (about 1e-6 of the
@@ -57,13 +57,22 @@ fn apart(g1: &dyn Shape, pos12: &Pose, motion: Vector, g2: &dyn Shape, reach: Re
     let (Some(hull), Some(support)) = (g1.as_convex_polyhedron(), g2.as_support_map()) else {
         return false;
     };
-    let (points, adj) = (hull.points(), hull.vertices_adj_to_face());
-    hull.faces().iter().any(|f| {
+    hull_faces(hull).any(|(n, p)| {
         // g1 lies in n · x <= d; g2's lowest point along n over the motion beyond d + reach
-        let n = f.normal;
-        let d = n.dot(points[adj[f.first_vertex_or_edge as usize] as usize]);
+        let d = n.dot(p);
         let low = support.support_point(pos12, -n).dot(n) + n.dot(motion).min(0.0);
         low > d + reach
+    })
+}
+
+/// Each face of `hull` as its outward normal and one of its vertices (local frame).
+pub(super) fn hull_faces(hull: &ConvexPolyhedron) -> impl Iterator<Item = (Vector, Vector)> + '_ {
+    let (points, adj) = (hull.points(), hull.vertices_adj_to_face());
+    hull.faces().iter().map(move |f| {
+        (
+            f.normal,
+            points[adj[f.first_vertex_or_edge as usize] as usize],
+        )
     })
 }
 

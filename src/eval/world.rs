@@ -28,7 +28,7 @@ use rapier3d::prelude::{
     InteractionGroups, InteractionTestMode, Pose, QueryFilter, QueryPipeline, Ray, RigidBodySet,
 };
 
-use super::dispatch::Dispatcher;
+use super::dispatch::{hull_faces, Dispatcher};
 use crate::maps::SolidIndex;
 use crate::solid::{Shape, Tag};
 use crate::{Error, Result, Terrain};
@@ -184,12 +184,9 @@ impl RayScene {
             targets.push(match hull {
                 Some(hull) => {
                     let start = planes.len();
-                    let points = hull.points();
-                    let adj = hull.vertices_adj_to_face();
-                    for f in hull.faces() {
-                        let n = c.position().rotation * f.normal;
-                        let p =
-                            c.position() * points[adj[f.first_vertex_or_edge as usize] as usize];
+                    for (normal, vertex) in hull_faces(hull) {
+                        let n = c.position().rotation * normal;
+                        let p = c.position() * vertex;
                         planes.push((n, n.dot(p)));
                     }
                     Target::Planes {
