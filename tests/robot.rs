@@ -38,7 +38,8 @@ fn penetration(world: &World, cfg: &RobotConfig, r: &Robot) -> Option<String> {
     let s = &r.state;
     let half = cfg.half_extents();
     let skin = cfg.skin;
-    let q = world.queries(QueryFilter::new());
+    // parry's own dispatcher, not the robot's (whose pre-test this check must not share)
+    let q = world.reference_queries(QueryFilter::new());
     let trunk = Cuboid::new(half - Vec3::splat(skin));
     if let Some((h, _)) = q
         .intersect_shape(Pose::from_parts(s.position, s.orientation()), &trunk)

@@ -243,7 +243,7 @@ mod tests {
                 };
                 let shape = Cuboid::new(half);
                 let ours = world.queries(QueryFilter::new());
-                let theirs = world.queries_with(&DefaultQueryDispatcher, QueryFilter::new());
+                let theirs = world.reference_queries(QueryFilter::new());
                 let a = ours.cast_shape(&pose, motion, &shape, options);
                 let b = theirs.cast_shape(&pose, motion, &shape, options);
                 let bits = |r: Option<(_, ShapeCastHit)>| {

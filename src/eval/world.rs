@@ -20,7 +20,7 @@
 
 use glam::{Quat, Vec3};
 use rapier3d::parry::partitioning::{Bvh, BvhBuildStrategy};
-use rapier3d::parry::query::QueryDispatcher;
+use rapier3d::parry::query::{DefaultQueryDispatcher, QueryDispatcher};
 use rapier3d::parry::shape::{HeightField, HeightFieldCellStatus, SharedShape};
 use rapier3d::parry::utils::Array2;
 use rapier3d::prelude::{
@@ -110,8 +110,15 @@ impl<'t> World<'t> {
         self.queries_with(&Dispatcher, filter)
     }
 
+    /// [`World::queries`] with parry's own [`DefaultQueryDispatcher`]: the reference the
+    /// robot's queries are tested against, and what an independent check of the robot (such as
+    /// the penetration test of `tests/robot.rs`) should ask.
+    pub fn reference_queries<'a>(&'a self, filter: QueryFilter<'a>) -> QueryPipeline<'a> {
+        self.queries_with(&DefaultQueryDispatcher, filter)
+    }
+
     /// A rapier query pipeline over the colliders that pass `filter`, with `dispatcher`.
-    pub(crate) fn queries_with<'a>(
+    fn queries_with<'a>(
         &'a self,
         dispatcher: &'a dyn QueryDispatcher,
         filter: QueryFilter<'a>,
