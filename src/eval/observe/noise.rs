@@ -24,8 +24,10 @@
 //!    are walked cell by cell with a 3D DDA (Amanatides–Woo) that takes exactly the
 //!    Manhattan number of steps and stops at the first occupied cell; a cell with no exposed
 //!    face is hidden without a walk (exact under both rules: any segment from the sensor enters
-//!    it through an occupied neighbour), so only surface cells are walked. Hidden and free
-//!    cells both read 0 (unknown = free).
+//!    it through an occupied neighbour), so only surface cells are walked. A segment's steps do
+//!    not depend on the occupancy and the sensor is fixed in the grid, so the column tests of
+//!    a walk are recorded once per thread and repeated on later steps (same answers, to the
+//!    bit). Hidden and free cells both read 0 (unknown = free).
 //! 3. **Dropout.** Each cell still occupied becomes free with probability `dropout`.
 //! 4. **Flips.** Each cell of the grid toggles (0 ↔ 1) with probability `flip`.
 //!
@@ -232,17 +234,81 @@ pub fn flip(grid: &mut OccupancyGrid, p: f32, rng: &mut ChaCha8Rng) {
 /// walk (a running OR of the columns from the sensor's column outwards answers that in one
 /// word test), and a walk tests the z run it takes through each column with one mask instead
 /// of cell by cell. The walk takes the same steps as the cell-by-cell DDA, so the result is
-/// the same to the bit.
+/// the same to the bit. Where columns are one word and the sensor is in the grid, each
+/// thread records the column tests of each segment's first walk and later repeats the tests
+/// without the DDA (see [`Paths`]): the sensor is fixed in the grid, so the segments of one
+/// step are those of the next.
 pub fn occlude(grid: &OccupancyGrid, sensor: Vec3, rule: Visibility, out: &mut OccupancyGrid) {
     thread_local! {
-        /// The occupancy without the sensor's cell and the running ORs, reused between calls
-        /// on one thread so that a step allocates nothing.
-        static SCRATCH: std::cell::RefCell<(Vec<u64>, Vec<u64>)> = Default::default();
+        /// The occupancy without the sensor's cell, the running ORs and the recorded walks,
+        /// reused between calls on one thread so that a step allocates nothing.
+        static SCRATCH: std::cell::RefCell<Scratch> = Default::default();
     }
     SCRATCH.with(|scratch| {
-        let (occ, reach) = &mut *scratch.borrow_mut();
-        occlude_with(grid, sensor, rule, out, occ, reach);
+        let Scratch { occ, reach, paths } = &mut *scratch.borrow_mut();
+        occlude_with(grid, sensor, rule, out, occ, reach, paths);
     });
+}
+
+/// The buffers of [`occlude`] on one thread.
+#[derive(Default)]
+struct Scratch {
+    occ: Vec<u64>,
+    reach: Vec<u64>,
+    paths: std::cell::RefCell<Paths>,
+}
+
+/// Most column tests [`Paths`] keeps (8 bytes each, 32 MiB): past it, the recorded walks are
+/// dropped and recorded again as they are needed.
+const MAX_PATH_STEPS: usize = 1 << 22;
+
+/// Most cells of a grid whose walks [`Paths`] records (its slots take 32 bytes a cell: 8 MiB).
+const MAX_RECORDED_CELLS: usize = 1 << 18;
+
+/// The walks of [`Walk::clear`] recorded for one sensor point and grid size, where columns
+/// are one word and the sensor's cell is in the grid.
+///
+/// A walk's steps depend only on the sensor point, the end cell and the aim point, not on
+/// the occupancy, and the sensor point is fixed relative to the grid (see the module docs):
+/// every step of an episode, and every episode of one robot and noise config, walks the same
+/// segments through different occupancies. The first walk of a segment records the column
+/// tests it makes, as `(column << nz) | z mask`; later walks of it are those tests, in the
+/// same order, without the DDA. The answers are the walk's, to the bit.
+#[derive(Default)]
+struct Paths {
+    /// The sensor point's bits and the grid's dims the recorded walks are for.
+    key: Option<([u32; 3], [usize; 3])>,
+    /// Per segment slot ([`slot`]): the range of its tests in `steps`, `(u32::MAX, 0)` when
+    /// not recorded yet.
+    slots: Vec<(u32, u32)>,
+    steps: Vec<u64>,
+}
+
+/// The segment slot of target cell `cell` (its index in the grid) aiming at the centre of
+/// its face along axis `a` (0, 1, 2) or, with `a = 3`, at its centre.
+fn slot(cell: usize, a: usize) -> usize {
+    cell * 4 + a
+}
+
+impl Paths {
+    /// Makes the recorded walks those for `sensor` in a grid of `dims`; whether walks can be
+    /// recorded there: a column test packs into one word (`nz < 64` bits of mask and the column
+    /// index above them, which holds as the grid has at most [`MAX_RECORDED_CELLS`] cells).
+    fn prepare(&mut self, sensor: Vec3, dims: [usize; 3]) -> bool {
+        let [nx, ny, nz] = dims;
+        let cells = nx.saturating_mul(ny).saturating_mul(nz);
+        if nz >= 64 || cells > MAX_RECORDED_CELLS {
+            return false;
+        }
+        let key = Some((sensor.to_array().map(f32::to_bits), dims));
+        if self.key != key || self.steps.len() > MAX_PATH_STEPS {
+            self.key = key;
+            self.slots.clear();
+            self.slots.resize(nx * ny * nz * 4, (u32::MAX, 0));
+            self.steps.clear();
+        }
+        true
+    }
 }
 
 /// [`occlude`] with its scratch buffers.
@@ -253,6 +319,7 @@ fn occlude_with(
     out: &mut OccupancyGrid,
     occ: &mut Vec<u64>,
     reach: &mut Vec<u64>,
+    paths: &std::cell::RefCell<Paths>,
 ) {
     let [nx, ny, nz] = grid.dims();
     out.reset([nx, ny, nz]);
@@ -303,6 +370,8 @@ fn occlude_with(
             }
         }
     }
+    let one_word = words == 1 && inside;
+    let recorded = one_word && paths.borrow_mut().prepare(sensor, [nx, ny, nz]);
     let walk = Walk {
         bits: occ,
         reach,
@@ -311,7 +380,8 @@ fn occlude_with(
         n,
         stride,
         words,
-        one_word: words == 1 && inside,
+        one_word,
+        paths: recorded.then_some(paths),
     };
     for ix in 0..nx {
         for iy in 0..ny {
@@ -357,7 +427,8 @@ fn occlude_with(
                     let iz = w * 64 + b as usize;
                     let target = [t[0], t[1], iz as i32];
                     let faces = [(2, zfree), (0, xfree), (1, yfree)];
-                    if walk.visible(target, rule, faces.map(|(a, m)| (a, m >> b & 1 == 1))) {
+                    let exposed = faces.map(|(a, m)| (a, m >> b & 1 == 1));
+                    if walk.visible(target, (ix * ny + iy) * nz + iz, rule, exposed) {
                         out.bits_mut()[col + w] |= 1 << b;
                     }
                 }
@@ -438,6 +509,8 @@ struct Walk<'g> {
     /// then in the grid (it lies in the box of cells from the sensor's to one in the grid),
     /// so [`Walk::clear`] tests a column as one word without clamping.
     one_word: bool,
+    /// The recorded walks, where they can be kept (then `one_word` holds).
+    paths: Option<&'g std::cell::RefCell<Paths>>,
 }
 
 /// The cells `lo..=hi` (0 ≤ lo ≤ hi ≤ 63) of a one-word column, as a mask.
@@ -450,7 +523,13 @@ impl Walk<'_> {
     /// axis (z, x, y), whether `t` has a face towards the sensor along it whose neighbour is
     /// free. A cell with none is hidden (any segment from the sensor enters it through an
     /// occupied cell).
-    fn visible(&self, t: [i32; 3], rule: Visibility, faces: [(usize, bool); 3]) -> bool {
+    fn visible(
+        &self,
+        t: [i32; 3],
+        cell: usize,
+        rule: Visibility,
+        faces: [(usize, bool); 3],
+    ) -> bool {
         let centre = Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32) + 0.5;
         match rule {
             Visibility::Faces => faces.iter().any(|&(a, exposed)| {
@@ -462,9 +541,11 @@ impl Walk<'_> {
                 neighbour[a] -= s;
                 let mut aim = centre;
                 aim[a] = (t[a] + i32::from(s < 0)) as f32;
-                self.clear(neighbour, aim)
+                self.clear(neighbour, aim, slot(cell, a))
             }),
-            Visibility::Centres => faces.iter().any(|f| f.1) && self.clear(t, centre),
+            Visibility::Centres => {
+                faces.iter().any(|f| f.1) && self.clear(t, centre, slot(cell, 3))
+            }
         }
     }
 
@@ -490,8 +571,9 @@ impl Walk<'_> {
     /// `end` along any axis, so it always ends in `end`, and every cell it visits lies in the
     /// box of cells from the sensor's to `end`: when that box holds nothing occupied (but
     /// `end` itself), the segment is clear without a walk. Otherwise the walk runs, testing
-    /// the cells it enters in one column by one mask as it leaves the column.
-    fn clear(&self, end: [i32; 3], aim: Vec3) -> bool {
+    /// the cells it enters in one column by one mask as it leaves the column. `slot` names the
+    /// segment for the recorded walks ([`Paths`]).
+    fn clear(&self, end: [i32; 3], aim: Vec3, slot: usize) -> bool {
         let sc = self.sc;
         let (zl, zh) = (sc[2].min(end[2]), sc[2].max(end[2]));
         if self.one_word {
@@ -500,7 +582,27 @@ impl Walk<'_> {
             if self.reach[(end[0] as isize * ny + end[1] as isize) as usize] & z_mask(zl, zh) == 0 {
                 return true;
             }
-            return self.walk_one(end, aim);
+            let Some(paths) = self.paths else {
+                return self.walk_one(end, aim, |col, m| self.bits[col] & m != 0);
+            };
+            let mut paths = paths.borrow_mut();
+            let Paths { slots, steps, .. } = &mut *paths;
+            let nz = self.n[2] as u32;
+            let (mut start, mut len) = slots[slot];
+            if start == u32::MAX {
+                // the first walk of this segment: record its column tests
+                let at = steps.len();
+                self.walk_one(end, aim, |col, m| {
+                    steps.push((col as u64) << nz | m);
+                    false
+                });
+                (start, len) = (at as u32, (steps.len() - at) as u32);
+                slots[slot] = (start, len);
+            }
+            let low = (1u64 << nz) - 1;
+            return steps[start as usize..][..len as usize]
+                .iter()
+                .all(|&t| self.bits[(t >> nz) as usize] & t & low == 0);
         }
         // the box test: the running OR at `end`'s column (clamped into the grid) over the z
         // range between the sensor's and `end`'s
@@ -516,9 +618,15 @@ impl Walk<'_> {
 
     /// [`Walk::walk`] for columns of one word with every visited cell in the grid: the same
     /// DDA steps, with the cells entered in one column (the z steps there, after the x or y
-    /// step into it) tested as one mask when the walk leaves the column or ends.
+    /// step into it) tested as one mask when the walk leaves the column or ends:
+    /// `blocked(column, mask)` says whether the walk stops there.
     #[inline]
-    fn walk_one(&self, end: [i32; 3], aim: Vec3) -> bool {
+    fn walk_one(
+        &self,
+        end: [i32; 3],
+        aim: Vec3,
+        mut blocked: impl FnMut(usize, u64) -> bool,
+    ) -> bool {
         let sc = self.sc;
         let Dda {
             step,
@@ -546,7 +654,7 @@ impl Walk<'_> {
                 steps -= 1;
                 entered = true;
             }
-            if entered && self.bits[col as usize] & z_mask(first.min(z), first.max(z)) != 0 {
+            if entered && blocked(col as usize, z_mask(first.min(z), first.max(z))) {
                 return false;
             }
             if steps <= 1 {

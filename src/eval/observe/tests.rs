@@ -409,7 +409,9 @@ fn occlusion_agrees_with_a_fine_march() {
 /// The column-word occlusion gives the same grid, to the bit, as the cell-by-cell DDA it
 /// replaced: on random grids of every density (one word per column, exactly 64 cells, and
 /// several words), with the sensor inside, on cell boundaries and outside the grid, under
-/// both rules, and on the exact grids of a generated terrain.
+/// both rules, and on the exact grids of a generated terrain. Each grid is occluded twice, and
+/// grids of one size share sensors, so walks recorded on one grid are repeated on itself and
+/// on others.
 #[test]
 fn occlusion_is_bit_identical_to_the_cell_by_cell_walk() {
     use rand::Rng;
@@ -417,9 +419,12 @@ fn occlusion_is_bit_identical_to_the_cell_by_cell_walk() {
     let check = |g: &OccupancyGrid, sensor: Vec3, what: &str| {
         for rule in [Visibility::Faces, Visibility::Centres] {
             let (mut fast, mut slow) = (OccupancyGrid::default(), OccupancyGrid::default());
-            noise::occlude(g, sensor, rule, &mut fast);
             noise::reference::occlude(g, sensor, rule, &mut slow);
-            assert_eq!(fast, slow, "{what}, sensor {sensor}, {rule:?}");
+            // twice: the first call may record its walks, the second repeats the recording
+            for call in ["first", "second"] {
+                noise::occlude(g, sensor, rule, &mut fast);
+                assert_eq!(fast, slow, "{what}, sensor {sensor}, {rule:?}, {call} call");
+            }
         }
     };
     let mut checked = 0;
