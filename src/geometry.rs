@@ -174,6 +174,96 @@ pub fn contains_convex(poly: &[Vec2], p: Vec2) -> bool {
     (0..n).all(|i| (poly[(i + 1) % n] - poly[i]).perp_dot(p - poly[i]) >= -ON_EDGE)
 }
 
+/// For the row of square cells `[x, x + res] × [y0, y1]`, `x = i · res` (in `f32`, as
+/// `Vec2::new(i as f32, j as f32) * res` and [`rect`] make them), `i` in `cells`: the cells
+/// that may not be [`apart`] from `poly` (every other cell of `cells` is: some edge of `poly`
+/// has the cell's four corners beyond its limit), and among those the cells whose four
+/// corners [`contains_convex`] certainly holds for. Both are ranges within `cells`.
+///
+/// Both follow from the same per-edge tests as those functions, solved along the row in
+/// `f64` with a margin of `|e| · (1e-4 + 1e-6 · D)` for an edge `e`, `D` bounding the
+/// coordinates (ten times the rounding of the tests in `f32`), and widened (or narrowed) by
+/// one more cell: a cell outside the first range is apart, and a cell in the second has its
+/// corners inside, whatever the rounding. Cells in neither need the exact tests. A NaN gives
+/// every cell as maybe and none as certain.
+pub fn row_spans(
+    poly: &[Vec2],
+    res: f32,
+    (y0, y1): (f32, f32),
+    cells: std::ops::Range<usize>,
+) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+    let none = cells.start..cells.start;
+    let r = f64::from(res);
+    let (y0, y1) = (f64::from(y0), f64::from(y1));
+    // a bound on |corner − vertex|: the largest coordinate either may have, twice
+    let far = poly
+        .iter()
+        .map(|p| f64::from(p.x.abs().max(p.y.abs())))
+        .fold(y0.abs().max(y1.abs()), f64::max)
+        .max(cells.end as f64 * r + r);
+    let d = 2.0 * far + r;
+    let (mut may, mut inside) = (
+        (f64::NEG_INFINITY, f64::INFINITY),
+        (f64::NEG_INFINITY, f64::INFINITY),
+    );
+    let n = poly.len();
+    for k in 0..n {
+        let (a, b) = (poly[k].as_dvec2(), poly[(k + 1) % n].as_dvec2());
+        let e = b - a;
+        let len = e.length();
+        let margin = len * (1e-4 + 1e-6 * d);
+        // f(x, y) = e.x (y − a.y) − e.y (x − a.x) at the corners, along the row: c − e.y r i
+        let at = |y: f64, off: f64| e.x * (y - a.y) - e.y * (off - a.x);
+        let slope = e.y * r;
+        // contains_convex at every corner: the least f at least −ON_EDGE, with the margin
+        let need = -f64::from(ON_EDGE) + margin;
+        let c = at(
+            if e.x >= 0.0 { y0 } else { y1 },
+            if e.y > 0.0 { r } else { 0.0 },
+        );
+        // apart along this edge: the greatest f under its limit, with the margin
+        let limit = (-f64::from(tolerance::APART) * len).min(-f64::from(ON_EDGE)) - margin;
+        let c2 = at(
+            if e.x >= 0.0 { y1 } else { y0 },
+            if e.y > 0.0 { 0.0 } else { r },
+        );
+        if c.is_nan() || c2.is_nan() || slope.is_nan() || margin.is_nan() {
+            return (cells, none);
+        }
+        if slope == 0.0 {
+            if c2 <= limit {
+                // the whole row lies beyond this edge
+                return (none.clone(), none);
+            }
+            if c < need {
+                inside = (f64::INFINITY, f64::NEG_INFINITY);
+            }
+        } else {
+            // c − slope · i ≥ need, and c2 − slope · i ≤ limit (apart)
+            let (bi, ba) = ((c - need) / slope, (c2 - limit) / slope);
+            if slope > 0.0 {
+                inside.1 = inside.1.min(bi);
+                may.1 = may.1.min(ba);
+            } else {
+                inside.0 = inside.0.max(bi);
+                may.0 = may.0.max(ba);
+            }
+        }
+    }
+    let clamp = |lo: f64, hi: f64, within: &std::ops::Range<usize>| {
+        let lo = lo.max(within.start as f64);
+        let hi = hi.min(within.end as f64 - 1.0);
+        if lo <= hi {
+            lo as usize..hi as usize + 1
+        } else {
+            within.start..within.start
+        }
+    };
+    let maybe = clamp(may.0.floor() - 1.0, may.1.ceil() + 1.0, &cells);
+    let certain = clamp(inside.0.ceil() + 1.0, inside.1.floor() - 1.0, &maybe);
+    (maybe, certain)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -253,6 +343,86 @@ mod tests {
         assert!(
             apart_n > 2000 && apart_n >= far,
             "{apart_n} apart, {far} far"
+        );
+    }
+
+    /// `row_spans` never skips a cell that is not [`apart`] and never takes a cell as inside
+    /// whose corners [`contains_convex`] does not all hold for: on random convex polygons and
+    /// rotated rectangles, near and far (up to 2 km) from the origin, at several cell sizes,
+    /// against both tests on every cell of the rows. It must also skip and take many cells,
+    /// or it would be no faster.
+    #[test]
+    fn row_spans_agree_with_the_cell_tests() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut cells, mut skipped, mut taken) = (0usize, 0usize, 0usize);
+        for case in 0..600 {
+            let res = [0.1f32, 0.07, 0.13, 0.5][case % 4];
+            let far = [0.0f32, 37.0, 160.0, 2000.0][case / 4 % 4];
+            let centre = Vec2::new(
+                far + rng.random_range(0.0..5.0),
+                far * 0.5 + rng.random_range(0.0..5.0),
+            );
+            let poly: Vec<Vec2> = if case % 3 == 0 {
+                // a rotated rectangle, as overhang footprints are
+                let (h, a) = (
+                    Vec2::new(rng.random_range(0.05..3.0), rng.random_range(0.05..3.0)),
+                    rng.random_range(-3.2f32..3.2),
+                );
+                let (s, c) = a.sin_cos();
+                [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                    .iter()
+                    .map(|&(x, y)| {
+                        let p = Vec2::new(x * h.x, y * h.y);
+                        centre + Vec2::new(c * p.x - s * p.y, s * p.x + c * p.y)
+                    })
+                    .collect()
+            } else {
+                let pts: Vec<Vec2> = (0..rng.random_range(3..8))
+                    .map(|_| {
+                        centre + Vec2::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0))
+                    })
+                    .collect();
+                convex_hull(&pts)
+            };
+            if poly.len() < 3 {
+                continue;
+            }
+            let (lo, hi) = bounds(&poly);
+            let i0 = ((lo.x / res).floor() as usize).saturating_sub(2);
+            let i1 = (hi.x / res).ceil() as usize + 2;
+            for j in
+                ((lo.y / res).floor() as usize).saturating_sub(2)..(hi.y / res).ceil() as usize + 2
+            {
+                let y0 = (Vec2::new(0.0, j as f32) * res).y;
+                let (maybe, inside) = row_spans(&poly, res, (y0, y0 + res), i0..i1);
+                assert!(
+                    inside.is_empty() || (maybe.start <= inside.start && inside.end <= maybe.end)
+                );
+                for i in i0..i1 {
+                    let cmin = Vec2::new(i as f32, j as f32) * res;
+                    let cell = rect(cmin, cmin + Vec2::splat(res));
+                    cells += 1;
+                    if !maybe.contains(&i) {
+                        skipped += 1;
+                        assert!(
+                            apart(&cell, &poly),
+                            "case {case}: cell ({i}, {j}) skipped, not apart"
+                        );
+                    }
+                    if inside.contains(&i) {
+                        taken += 1;
+                        assert!(
+                            cell.iter().all(|&q| contains_convex(&poly, q)),
+                            "case {case}: cell ({i}, {j}) taken, not inside"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            skipped * 5 > cells && taken * 5 > cells,
+            "{cells} cells: {skipped} skipped, {taken} taken"
         );
     }
 }

@@ -20,7 +20,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{at_most, non_negative, positive, range, Error, Result};
 use crate::geometry::tolerance::{CELL_SNAP, ON_EDGE, SLIVER_AREA, SPAWN_OVERLAP_AREA};
-use crate::geometry::{apart, area, bounds, clip_convex, contains_convex, convex_hull, rect};
+use crate::geometry::{
+    apart, area, bounds, clip_convex, contains_convex, convex_hull, rect, row_spans,
+};
 use crate::index::{prism_plane, SolidIndex};
 use crate::rng;
 use crate::solid::{Aabb, Shape, Solid};
@@ -722,10 +724,16 @@ fn raster_solid(
             let pl = prism_plane(footprint, top);
             let plane = |q: &Vec2| pl.x * q.x + pl.y * q.y + pl.z;
             for j in js {
-                for i in is.clone() {
+                // the cells of the row certainly apart are skipped, and those certainly inside
+                // need no corner tests: the same cells and heights
+                let y0 = corner(0, j).y;
+                let (maybe, inside) = row_spans(footprint, res, (y0, y0 + res), is.clone());
+                for i in maybe {
                     let cmin = corner(i, j);
                     let cell = rect(cmin, cmin + Vec2::splat(res));
-                    let z = if cell.iter().all(|&q| contains_convex(footprint, q)) {
+                    let z = if inside.contains(&i)
+                        || cell.iter().all(|&q| contains_convex(footprint, q))
+                    {
                         cell.iter().map(plane).fold(f32::NEG_INFINITY, f32::max)
                     } else if apart(&cell, footprint) {
                         continue;
@@ -994,11 +1002,16 @@ impl CellRaster {
         let [i0, i1, j0, j1] = cell_span(lo, hi, res, self.nx, self.ny);
         let mut out = Vec::new();
         for j in j0..j1 {
-            for i in i0..i1 {
+            // cells certainly apart are not under it, cells certainly inside are (their
+            // centres are inside): only the others need the tests
+            let y0 = (Vec2::new(0.0, j as f32) * res).y;
+            let (maybe, inside) = row_spans(poly, res, (y0, y0 + res), i0..i1);
+            for i in maybe {
                 // conservative: a cell counts if any part of it lies under the polygon
                 let cmin = Vec2::new(i as f32, j as f32) * res;
                 let cell = rect(cmin, cmin + Vec2::splat(res));
-                if contains_convex(poly, cmin + Vec2::splat(res * 0.5))
+                if inside.contains(&i)
+                    || contains_convex(poly, cmin + Vec2::splat(res * 0.5))
                     || (!apart(&cell, poly) && area(&clip_convex(&cell, poly)) > SLIVER_AREA)
                 {
                     out.push(j * self.nx + i);
