@@ -174,6 +174,9 @@ pub fn contains_convex(poly: &[Vec2], p: Vec2) -> bool {
     (0..n).all(|i| (poly[(i + 1) % n] - poly[i]).perp_dot(p - poly[i]) >= -ON_EDGE)
 }
 
+/// Coordinates beyond which [`row_spans`] leaves every cell to the exact tests, metres.
+const MAX_SPAN_COORDINATE: f64 = 1e6;
+
 /// For the row of square cells `[x, x + res] × [y0, y1]`, `x = i · res` (in `f32`, as
 /// `Vec2::new(i as f32, j as f32) * res` and [`rect`] make them), `i` in `cells`: the cells
 /// that may not be [`apart`] from `poly` (every other cell of `cells` is: some edge of `poly`
@@ -184,8 +187,9 @@ pub fn contains_convex(poly: &[Vec2], p: Vec2) -> bool {
 /// `f64` with a margin of `|e| · (1e-4 + 1e-6 · D)` for an edge `e`, `D` bounding the
 /// coordinates (ten times the rounding of the tests in `f32`), and widened (or narrowed) by
 /// one more cell: a cell outside the first range is apart, and a cell in the second has its
-/// corners inside, whatever the rounding. Cells in neither need the exact tests. A NaN gives
-/// every cell as maybe and none as certain.
+/// corners inside, whatever the rounding. Cells in neither need the exact tests. A number
+/// that is not finite, or coordinates beyond 1 000 km, give every cell as maybe and none as
+/// certain.
 pub fn row_spans(
     poly: &[Vec2],
     res: f32,
@@ -202,6 +206,10 @@ pub fn row_spans(
         .fold(y0.abs().max(y1.abs()), f64::max)
         .max(cells.end as f64 * r + r);
     let d = 2.0 * far + r;
+    if d.is_nan() || d > MAX_SPAN_COORDINATE {
+        // far beyond any terrain (or not a number): the f32 tests could overflow
+        return (cells, none);
+    }
     let (mut may, mut inside) = (
         (f64::NEG_INFINITY, f64::INFINITY),
         (f64::NEG_INFINITY, f64::INFINITY),
@@ -227,7 +235,7 @@ pub fn row_spans(
             if e.x >= 0.0 { y1 } else { y0 },
             if e.y > 0.0 { 0.0 } else { r },
         );
-        if c.is_nan() || c2.is_nan() || slope.is_nan() || margin.is_nan() {
+        if ![c, c2, slope, need, limit].iter().all(|v| v.is_finite()) {
             return (cells, none);
         }
         if slope == 0.0 {
@@ -424,5 +432,35 @@ mod tests {
             skipped * 5 > cells && taken * 5 > cells,
             "{cells} cells: {skipped} skipped, {taken} taken"
         );
+        // hostile polygons: not finite, past f32's range for products, degenerate
+        let v = |x: f32, y: f32| Vec2::new(x, y);
+        for poly in [
+            vec![v(0.0, 0.0), v(f32::NAN, 0.0), v(1.0, 1.0)],
+            vec![v(0.0, 0.0), v(f32::INFINITY, 0.0), v(1.0, 1.0)],
+            vec![v(0.0, 0.0), v(3e38, 0.0), v(3e38, 3e38), v(0.0, 3e38)],
+            vec![v(0.0, 0.0), v(1e20, 0.0), v(0.0, 1e20)],
+            vec![v(1.0, 1.0), v(1.0, 1.0), v(1.0, 1.0)],
+            vec![v(0.0, 0.0), v(1.0, 1.0), v(2.0, 2.0)],
+            vec![v(2.0, 0.5), v(0.0, 0.5)],
+        ] {
+            for res in [0.1f32, 0.5] {
+                for j in 0..30usize {
+                    let y0 = (Vec2::new(0.0, j as f32) * res).y;
+                    let (maybe, inside) = row_spans(&poly, res, (y0, y0 + res), 0..30);
+                    for i in 0..30usize {
+                        let cmin = Vec2::new(i as f32, j as f32) * res;
+                        let cell = rect(cmin, cmin + Vec2::splat(res));
+                        assert!(
+                            maybe.contains(&i) || apart(&cell, &poly),
+                            "{poly:?} ({i}, {j})"
+                        );
+                        assert!(
+                            !inside.contains(&i) || cell.iter().all(|&q| contains_convex(&poly, q)),
+                            "{poly:?} ({i}, {j})"
+                        );
+                    }
+                }
+            }
+        }
     }
 }
