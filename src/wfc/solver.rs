@@ -528,13 +528,16 @@ impl<'r> State<'r> {
                 while bits != 0 {
                     let tile = w * 64 + bits.trailing_zeros() as usize;
                     bits &= bits - 1;
-                    for (&o, &b) in tables.offsets[tile].iter().zip(&tables.bits[tile]) {
-                        let c = &mut sc[o as usize];
+                    // the sides by index, not a zip of the two tables: the loop unrolls
+                    let offsets = &tables.offsets[tile];
+                    for d in 0..SIDES {
+                        let c = &mut sc[offsets[d] as usize];
                         *c -= 1;
                         if *c == 0 {
                             let at = *block
                                 .get_or_insert_with(|| block_in(blocks, lost, cell, SIDES * lw));
-                            set_bit(&mut lost[at..], b as usize);
+                            let b = tables.bits[tile][d] as usize;
+                            lost[at + b / 64] |= 1 << (b % 64);
                         }
                     }
                 }
