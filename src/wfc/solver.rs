@@ -665,12 +665,13 @@ impl<'r> State<'r> {
             // Its tiles all carry labels it has, so banning the complement of the labels it
             // keeps removes the same tiles: whichever takes fewer masks is used.
             let lose = |w: usize| lost[w] & theirs[w];
+            // nothing to lose, the common case, is found without counting
+            if (0..lw).all(|w| lose(w) == 0) {
+                return false;
+            }
             let (n_lose, n_have) = (0..lw).fold((0, 0), |(a, b), w| {
                 (a + lose(w).count_ones(), b + theirs[w].count_ones())
             });
-            if n_lose == 0 {
-                return false;
-            }
             let keep = n_lose * 2 > n_have;
             let labels = (0..lw).map(|w| if keep { theirs[w] & !lost[w] } else { lose(w) });
             for l in ones(labels) {
