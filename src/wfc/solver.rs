@@ -487,7 +487,7 @@ impl<'r> State<'r> {
             Some(at) => at,
             None => *block.insert(self.block_for(cell)),
         };
-        set_bit(&mut self.lost[at..], b);
+        set_bit(&mut self.lost, at * 64 + b);
     }
 
     /// Bans the tiles in `mask` (one slice of `words` words) from `cell`.
@@ -536,8 +536,8 @@ impl<'r> State<'r> {
                         if *c == 0 {
                             let at = *block
                                 .get_or_insert_with(|| block_in(blocks, lost, cell, SIDES * lw));
-                            let b = tables.bits[tile][d] as usize;
-                            lost[at + b / 64] |= 1 << (b % 64);
+                            // bit `b` of the block at word `at`, without a sub-slice
+                            set_bit(lost, at * 64 + tables.bits[tile][d] as usize);
                         }
                     }
                 }
